@@ -24,6 +24,7 @@ import jax.numpy as jnp
 from jaxtyping import Array, ArrayLike, Bool, Float
 
 from jaxins import quaternion as quat
+from jaxins._linalg import matmul
 from jaxins.ekf import EKFParams, MeasurementParams
 
 __all__ = [
@@ -65,11 +66,21 @@ class AttitudeDynamics:
         qdot = 0.5 * jnp.sum(_xi(q) * (u - bias), axis=-1)
         return jnp.concatenate([qdot, jnp.zeros(x.shape[0] - 4, dtype=x.dtype)])
 
+    #: only the quaternion's derivative depends on the state (the biases are random walks)
+    coupled_states = 4
+
     def noise_input(self, x: Array, u: Array, s: Array, theta: None) -> Array:
         n = x.shape[0]
         G = jnp.zeros((n, n - 1), dtype=x.dtype)
         G = G.at[:4, :3].set(-0.5 * _xi(x[:4]))
         return G.at[4:, 3:].set(jnp.eye(n - 4, dtype=x.dtype))
+
+    def noise_covariance(self, x: Array, u: Array, s: Array, theta: None, Q: Array) -> Array:
+        """``G Q Gᵀ`` by blocks, with ``G = [[-½Ξ(q), 0], [0, I]]``."""
+        half_xi = -0.5 * _xi(x[:4])
+        qq = matmul(matmul(half_xi, Q[:3, :3]), half_xi.T)
+        qb = matmul(half_xi, Q[:3, 3:])
+        return jnp.block([[qq, qb], [qb.T, Q[3:, 3:]]])
 
     def null_space(self, x: Array) -> Array:
         rest = jnp.zeros(x.shape[0] - 4, dtype=x.dtype)
@@ -94,8 +105,8 @@ class AttitudeDynamics:
         # the projection onto the tangent space removes the round-off that would otherwise
         # build up along the norm direction (it matters in float32)
         tangent = jnp.eye(4, dtype=x_post.dtype) - jnp.outer(q_post, q_post)
-        T = jnp.eye(x_post.shape[0], dtype=x_post.dtype)
-        T = T.at[:4, :4].set(tangent @ _right_multiplication(delta))
+        # acts on the quaternion only (the biases are left as they are)
+        T = matmul(tangent, _right_multiplication(delta))
         return jnp.concatenate([q_post, x_post[4:]]), T
 
 

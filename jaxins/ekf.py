@@ -57,12 +57,14 @@ __all__ = [
 # such operations on 7x7 matrices, so dispatch costs more than the arithmetic: compiled as
 # one kernel the attitude filter runs about twice as fast.  A small matrix product written
 # with `@` in a model (the translation block's R(q) v) is handed to the YNNPACK library,
-# which a single kernel cannot call; leaving individual dots to XLA's own code keeps the
-# loop whole.  These options can only be given through XLA_FLAGS before JAX starts its CPU
-# backend, hence at import.
+# which a single kernel cannot call, and so is a multiply-and-sum over a batch of them once
+# it holds about 8,000 elements (a product of 10x10 matrices under `jax.vmap` over 8 or more
+# parameter sets, which made the vmapped filter 10x slower per member); leaving dots and
+# reductions to XLA's own code keeps the loop whole.  These options can only be given
+# through XLA_FLAGS before JAX starts its CPU backend, hence at import.
 _XLA_OPTIONS = (
     ("--xla_backend_extra_options=", "xla_cpu_small_while_loop_byte_threshold", f"={10**15}"),
-    ("--xla_cpu_experimental_ynn_fusion_type=", "", "-individual_dot"),
+    ("--xla_cpu_experimental_ynn_fusion_type=", "", "-individual_dot,-reduce"),
 )
 
 
@@ -116,6 +118,15 @@ class DynamicsModel(Protocol):
     ``u`` is the input of the current interval (a pytree of arrays), ``s ∈ [0, 1]`` the
     fraction of the interval elapsed (for inputs that vary within it), ``theta`` the model's
     constants from :attr:`EKFParams.dynamics`.
+
+    Two optional members let :func:`predict` skip arithmetic the model's structure makes
+    zero (the prediction is most of a filter step's cost):
+
+    * ``coupled_states: int``: only the first ``coupled_states`` components of ``f`` depend
+      on ``x`` (the rest, e.g. random-walk biases, are rows of zeros in ``F``), so ``F P`` is
+      formed for those rows only;
+    * ``noise_covariance(x, u, s, theta, Q)``: ``G Q Gᵀ`` written out for the model's ``G``
+      (by default it is formed from :meth:`noise_input`).
     """
 
     def f(self, x: Array, u: PyTree, s: Array, theta: PyTree) -> Array:
@@ -135,7 +146,9 @@ class DynamicsModel(Protocol):
         """Put the updated state back on its manifold.
 
         Returns the constrained state and the matrix ``T`` that carries the covariance
-        along, ``P ← T P Tᵀ`` (the identity for an unconstrained state).
+        along, ``P ← T P Tᵀ``.  ``T`` may be ``(r, r)`` with ``r < d``: it then acts on the
+        leading ``r`` components and the rest are left as they are (``(0, 0)`` for an
+        unconstrained state).
         """
         ...
 
@@ -251,13 +264,24 @@ def predict(
     third value returned is None.
     """
 
-    def derivative(x, P, s):
-        F = jax.jacfwd(model.f)(x, u, s, theta)
+    d = x.shape[0]
+    rows = getattr(model, "coupled_states", d)
+
+    def noise_covariance(x, s):
+        if hasattr(model, "noise_covariance"):
+            return model.noise_covariance(x, u, s, theta, Q)
         G = model.noise_input(x, u, s, theta)
-        # Ṗ = M + Mᵀ with M = F P + ½ G Q Gᵀ = [F, ½G] [P; Q Gᵀ]: two products where
-        # F P, G Q and (G Q) Gᵀ took three
-        FG = jnp.concatenate([F, 0.5 * G], axis=1)
-        M = matmul(FG, jnp.concatenate([P, matmul(Q, G.T)], axis=0))
+        return matmul(G, matmul(Q, G.T))
+
+    def derivative(x, P, s):
+        # Ṗ = M + Mᵀ with M = F P + ½ G Q Gᵀ, F's rows below `rows` being zero.  Written as
+        # separate blocks: adding explicit zeros made XLA's loop about twice as slow.
+        F = jax.jacfwd(lambda x: model.f(x, u, s, theta)[:rows])(x)
+        half_noise = 0.5 * noise_covariance(x, s)
+        M = matmul(F, P) + half_noise[:rows]
+        if rows < d:
+            M = jnp.concatenate([M, half_noise[rows:]])
+            F = jnp.concatenate([F, jnp.zeros((d - rows, d), F.dtype)])
         return model.f(x, u, s, theta), M + M.T, F
 
     half = 0.5 * dt
@@ -313,8 +337,10 @@ def update(
     log_det = 2.0 * sum(jnp.log(L[i, i]) for i in range(m))
     loglik = -0.5 * (nis + log_det + m * math.log(2.0 * math.pi))
 
-    IKH = jnp.eye(x.shape[0], dtype=P.dtype) - matmul(K, H)
-    P_joseph = _symmetrize(matmul(matmul(IKH, P), IKH.T) + matmul(matmul(K, R), K.T))
+    # Joseph form (I - KH) P (I - KH)ᵀ + K R Kᵀ, with (I - KH) applied as low-rank updates:
+    # A = (I - KH) P = P - K (HP), then A (I - KH)ᵀ + K R Kᵀ = A - (A Hᵀ - K R) Kᵀ
+    A = P - matmul(K, HP)
+    P_joseph = _symmetrize(A - matmul(matmul(A, H.T) - matmul(K, R), K.T))
     x_new = jnp.where(accepted, x + matvec(K, innovation), x)
     P_new = jnp.where(accepted, P_joseph, P)
     info = MeasurementInfo(
@@ -333,7 +359,17 @@ def _constrain(
     model: DynamicsModel, x_prior: Array, x_post: Array, P: Array
 ) -> tuple[Array, Array]:
     x, T = model.constrain(x_prior, x_post)
-    return x, _symmetrize(matmul(matmul(T, P), T.T))
+    r = T.shape[0]
+    if r == 0:
+        return x, P
+    if r == P.shape[0]:
+        return x, _symmetrize(matmul(matmul(T, P), T.T))
+    # T acts on the leading r components only: P ← [[T P₁₁ Tᵀ, T P₁₂], [P₂₁ Tᵀ, P₂₂]]
+    top = matmul(T, P[:r])
+    corner = _symmetrize(matmul(top[:, :r], T.T))
+    upper = jnp.concatenate([corner, top[:, r:]], axis=1)
+    lower = jnp.concatenate([top[:, r:].T, P[r:, r:]], axis=1)
+    return x, jnp.concatenate([upper, lower])
 
 
 def _diagonal(P: Array) -> Array:

@@ -78,14 +78,22 @@ class TranslationDynamics:
             velocity_dot = u.accel - x[6:] - g * R[2, :] - jnp.cross(u.omega, v)
         return jnp.concatenate([position_dot, velocity_dot, jnp.zeros(3, dtype=x.dtype)])
 
+    #: the accelerometer biases are random walks: their rows of ``F`` are zero
+    coupled_states = 6
+
     def noise_input(self, x: Array, u: TranslationInput, s: Array, theta: Array) -> Array:
         return jnp.eye(9, dtype=x.dtype)
+
+    def noise_covariance(
+        self, x: Array, u: TranslationInput, s: Array, theta: Array, Q: Array
+    ) -> Array:
+        return Q  # G = I
 
     def null_space(self, x: Array) -> Array:
         return jnp.zeros((9, 0), dtype=x.dtype)
 
     def constrain(self, x_prior: Array, x_post: Array) -> tuple[Array, Array]:
-        return x_post, jnp.eye(x_post.shape[0], dtype=x_post.dtype)
+        return x_post, jnp.zeros((0, 0), dtype=x_post.dtype)  # unconstrained
 
 
 @dataclass(frozen=True)

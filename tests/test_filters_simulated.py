@@ -4,6 +4,7 @@ consistency (NEES, NIS) over a Monte Carlo with the true noise settings, float32
 from __future__ import annotations
 
 import math
+from dataclasses import dataclass
 from pathlib import Path
 
 import jax
@@ -476,3 +477,60 @@ def monte_carlo_translation():
         nis.append(np.asarray(info.nis))
         accepted.append(np.asarray(info.accepted))
     return np.concatenate(nis), np.concatenate(accepted)
+
+
+@dataclass(frozen=True)
+class _Generic:
+    """A model with the structural shortcuts hidden: full ``F``, ``G Q Gᵀ`` from ``G``, a
+    full-size constraint matrix."""
+
+    model: object
+
+    def f(self, x, u, s, theta):
+        return self.model.f(x, u, s, theta)
+
+    def noise_input(self, x, u, s, theta):
+        return self.model.noise_input(x, u, s, theta)
+
+    def null_space(self, x):
+        return self.model.null_space(x)
+
+    def constrain(self, x_prior, x_post):
+        x, T = self.model.constrain(x_prior, x_post)
+        full = jnp.eye(x.shape[0], dtype=x.dtype)
+        return x, full.at[: T.shape[0], : T.shape[0]].set(T)
+
+
+def test_structural_shortcuts_equal_the_generic_filter(launch):
+    """``coupled_states``, ``noise_covariance`` and a leading-block constraint only skip
+    zeros: both blocks give the same states, covariances and likelihood through the
+    release, the fall and the impact as the generic formulas."""
+    record, _, result, (pa, pt, rest) = launch
+    sl = slice(1500, 3500)
+    t = jnp.asarray(record.t[sl])
+    attitude_dynamics, attitude_measurements = cascade.attitude_models()
+    attitude_obs = (jnp.asarray(record.accel[sl]),)
+    attitude_in = jnp.asarray(record.gyro[sl])
+    inputs = cascade.translation_input(
+        record.gyro[sl], record.accel[sl], result.attitude.x_post[sl]
+    )
+    translation_dynamics, translation_measurements = cascade.translation_models(
+        depth=True, zupt=True
+    )
+    translation_obs = (
+        jnp.asarray(record.depth[sl])[:, None],
+        cascade.zero_velocity_observations(rest[sl]),
+    )
+    cases = [
+        (attitude_dynamics, attitude_measurements, pa, attitude_in, attitude_obs),
+        (translation_dynamics, translation_measurements, pt, inputs, translation_obs),
+    ]
+    for dynamics, measurements, params, u, z in cases:
+        assert hasattr(dynamics, "coupled_states") and hasattr(dynamics, "noise_covariance")
+        fast = ekf.filter(dynamics, measurements, params, t, u, z)
+        slow = ekf.filter(_Generic(dynamics), measurements, params, t, u, z)
+        np.testing.assert_allclose(fast.x_post, slow.x_post, rtol=0, atol=1e-10)
+        scale = np.max(np.abs(np.asarray(slow.P_post)), axis=0)
+        np.testing.assert_allclose(fast.P_post / scale, slow.P_post / scale, atol=1e-9)
+        np.testing.assert_allclose(fast.transition, slow.transition, atol=1e-12)
+        assert float(fast.loglik) == pytest.approx(float(slow.loglik), rel=1e-10)

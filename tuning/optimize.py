@@ -697,6 +697,9 @@ class TuneResult(NamedTuple):
         rest_samples: samples at rest (gravity and zero-velocity updates).
         seconds: wall time, compilation included, s.
         settings: the settings used.
+        problems: the blocks' likelihoods (``"attitude"`` always; ``"translation"`` when it
+            was tuned, its inputs from the smoothed attitude at the attitude optimum), for
+            sampling their posteriors (:mod:`tuning.posterior`).
     """
 
     attitude: BlockFit | None
@@ -705,6 +708,7 @@ class TuneResult(NamedTuple):
     rest_samples: int
     seconds: float
     settings: TuneSettings
+    problems: dict[str, BlockProblem]
 
     @property
     def fits(self) -> tuple[BlockFit, ...]:
@@ -770,6 +774,7 @@ def tune(record: ImuRecord, settings: TuneSettings | None = None) -> TuneResult:
     u_a = fit_a.u if fit_a is not None else pa.reference
     nis: dict[str, list[NisSummary]] | None = {} if s.nis else None
     fit_t = None
+    problems = {"attitude": problem_a}
     if pt is not None or s.nis:
         states, forward = smoothed_attitude(problem_a, u_a)
         if nis is not None:
@@ -779,6 +784,7 @@ def tune(record: ImuRecord, settings: TuneSettings | None = None) -> TuneResult:
             record, pt, states, rest=rest, g=s.g, subtract_accel_bias=s.subtract_accel_bias
         )
         fit_t = fit_block(problem_t, s.fit)
+        problems["translation"] = problem_t
         if nis is not None:
             nis["translation"] = nis_summary(problem_t, fit_t.u)
     return TuneResult(
@@ -788,4 +794,5 @@ def tune(record: ImuRecord, settings: TuneSettings | None = None) -> TuneResult:
         rest_samples=int(rest.sum()),
         seconds=time.perf_counter() - t0,
         settings=s,
+        problems=problems,
     )
