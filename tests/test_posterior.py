@@ -1,7 +1,9 @@
-"""emcee sampling with a vmapped log-probability, its diagnostics, and the predictive mixture."""
+"""emcee sampling with a vmapped log-probability, its moves and diagnostics, and the
+predictive mixture."""
 
 from __future__ import annotations
 
+import emcee
 import jax.numpy as jnp
 import numpy as np
 import pytest
@@ -12,29 +14,98 @@ from tuning import posterior
 
 MEAN = np.array([0.5, -1.0, 2.0])
 SD = np.array([0.1, 0.3, 1.0])
+CORRELATED = np.array([[1.0, 0.8, 0.0], [0.8, 1.0, -0.3], [0.0, -0.3, 1.0]]) * np.outer(SD, SD)
 
 
 def gaussian_log_prob(theta):
     return -0.5 * jnp.sum(((theta - MEAN) / SD) ** 2)
 
 
-def test_sampler_recovers_a_known_gaussian():
+def correlated_log_prob(theta, mean, precision):
+    d = theta - mean
+    return -0.5 * d @ precision @ d
+
+
+def test_sampler_recovers_a_correlated_gaussian_and_stops_at_50_tau():
+    calls = []
     result = posterior.sample_posterior(
-        gaussian_log_prob, MEAN + SD, SD, walkers=16, steps=3000, seed=1
+        correlated_log_prob,
+        MEAN + SD,
+        CORRELATED,
+        args=(jnp.asarray(MEAN), jnp.asarray(np.linalg.inv(CORRELATED))),
+        walkers=16,
+        steps=4000,
+        seed=1,
+        progress=lambda done, steps, tau: calls.append((done, steps)),
     )
     assert result.trustworthy, result.warnings
-    assert result.chain.shape == (3000, 16, 3)
-    assert 0.2 < result.acceptance.mean() < 0.8
-    n_eff = result.samples.shape[0]
-    assert n_eff > 500
-    # mean within 4 standard errors, spread within 15 %
-    np.testing.assert_array_less(np.abs(result.samples.mean(0) - MEAN), 4 * SD / np.sqrt(n_eff / 2))
-    np.testing.assert_allclose(result.samples.std(0), SD, rtol=0.15)
-    assert result.chain_in_tau == pytest.approx(3000 / result.autocorr_time.max())
+    steps = result.chain.shape[0]
+    assert steps < 4000 and steps >= 50 * result.autocorr_time.max()
+    assert calls[-1] == (steps, 4000) and len(calls) == steps
+    assert result.chain.shape == (steps, 16, 3)
+    assert result.chain_log_prob.shape == (steps, 16)
+    assert result.evaluations == steps * 16
+    # the Gaussian move mixes in a few steps where the stretch move needs ~35
+    assert result.autocorr_time.max() < 8
+    n_eff = steps * 16 / result.autocorr_time.max()
+    np.testing.assert_array_less(np.abs(result.samples.mean(0) - MEAN), 5 * SD / np.sqrt(n_eff))
+    correlation = CORRELATED / np.outer(SD, SD)
+    np.testing.assert_allclose(np.corrcoef(result.samples, rowvar=False), correlation, atol=0.05)
+    np.testing.assert_allclose(result.samples.std(0), SD, rtol=0.1)
+
+
+def test_default_moves_sample_a_skewed_target():
+    """Not Gaussian: a log-normal in x (shape 0.8) and a Student-t (3 dof) in y."""
+
+    def log_prob(theta):
+        x, y = theta
+        lognormal = jnp.where(
+            x > 0, -jnp.log(x) - 0.5 * (jnp.log(jnp.abs(x) + 1e-300) / 0.8) ** 2, -jnp.inf
+        )
+        return lognormal - 2.0 * jnp.log1p(y * y / 3.0)
+
+    result = posterior.sample_posterior(
+        log_prob,
+        np.array([1.0, 0.0]),
+        np.array([0.3, 0.3]),
+        walkers=32,
+        steps=20000,
+        min_autocorr_times=200,
+        seed=3,
+    )
+    assert result.trustworthy, result.warnings
+    probs = [0.05, 0.25, 0.5, 0.75, 0.95]
+    np.testing.assert_allclose(
+        np.quantile(result.samples[:, 0], probs),
+        scipy.stats.lognorm(0.8).ppf(probs),
+        rtol=0.1,
+    )
+    np.testing.assert_allclose(
+        np.quantile(result.samples[:, 1], probs), scipy.stats.t(3).ppf(probs), atol=0.15
+    )
+
+
+def test_gaussian_move_is_exact_for_its_own_proposal():
+    """With the stretch move's detailed balance as reference, one Gaussian-move round on an
+    ensemble at equilibrium keeps a 1-D standard normal's variance."""
+    rng = np.random.default_rng(5)
+    sampler = emcee.EnsembleSampler(
+        400,
+        1,
+        lambda x: -0.5 * np.sum(x * x, axis=1),
+        vectorize=True,
+        moves=posterior.EnsembleGaussianMove(widen=2.0),
+    )
+    sampler.run_mcmc(rng.standard_normal((400, 1)), 300)
+    draws = sampler.get_chain(discard=20, flat=True)[:, 0]
+    assert draws.var() == pytest.approx(1.0, rel=0.05)
+    assert 0.2 < sampler.acceptance_fraction.mean() < 0.9
 
 
 def test_short_chain_is_flagged():
-    result = posterior.sample_posterior(gaussian_log_prob, MEAN, SD, walkers=8, steps=60, seed=2)
+    result = posterior.sample_posterior(
+        gaussian_log_prob, MEAN, SD, walkers=8, steps=30, seed=2, moves=emcee.moves.StretchMove()
+    )
     assert not result.trustworthy
     assert any("autocorrelation times" in w for w in result.warnings)
 
@@ -45,18 +116,22 @@ def test_too_few_walkers_is_refused():
 
 
 def test_non_finite_log_prob_becomes_minus_inf():
-    evaluate = posterior.vectorized_log_prob(lambda th: jnp.log(th[0]))
+    evaluate = posterior.VectorizedLogProb(lambda th: jnp.log(th[0]), workers=1)
     values = evaluate(np.array([[1.0], [-1.0]]))
     assert values[0] == 0.0 and values[1] == -np.inf
 
 
-def test_vectorized_equals_walker_by_walker_and_is_timed():
-    thetas = np.random.default_rng(0).normal(size=(32, 3))
-    evaluate = posterior.vectorized_log_prob(gaussian_log_prob)
+@pytest.mark.parametrize("workers", [1, 2, 3])
+def test_vectorized_equals_walker_by_walker_and_is_timed(workers):
+    thetas = np.random.default_rng(0).normal(size=(13, 3))  # not a multiple of the workers
+    evaluate = posterior.VectorizedLogProb(gaussian_log_prob, workers=workers)
     looped = np.array([float(gaussian_log_prob(jnp.asarray(th))) for th in thetas])
     np.testing.assert_allclose(evaluate(thetas), looped, rtol=1e-12)
-    timing = posterior.walker_speedup(gaussian_log_prob, thetas, repeat=1)
+    timing = posterior.walker_speedup(evaluate, thetas, repeat=1)
+    evaluate.close()
     assert timing["speedup"] == pytest.approx(timing["walker_by_walker_s"] / timing["vectorized_s"])
+    assert timing["max_abs_difference"] < 1e-9
+    assert timing["walkers"] == 13 and timing["workers"] == workers
 
 
 def test_mixture_of_one_gaussian_has_its_quantiles():

@@ -11,6 +11,9 @@ noise covariance".  This package turns that knob into an estimate:
   :func:`tune` for a whole record.
 * :mod:`tuning.params_file`: the shared ``jaxins-params/1`` file that ``jaxins reconstruct
   --params`` reads.
+* :mod:`tuning.posterior`: emcee over the same log posterior, vectorised over the walkers.
+* :mod:`tuning.report`: the posterior predictive of the final tilt, depth and penetration
+  (``jaxins report``), rendered by :mod:`tuning.report_html`.
 
 Units are SI throughout: gyro noise density rad/s/√Hz, gyro-bias walk rad/s/√s,
 accelerometer σ m/s² per sample, accelerometer noise density m/s²/√Hz, bias walk m/s²/√s,
@@ -44,10 +47,13 @@ from tuning.optimize import (
     StartResult,
     TuneResult,
     TuneSettings,
+    TuneSetup,
     autodiff_hessian,
     finite_difference_gradient,
     fit_block,
+    translation_block,
     tune,
+    tune_setup,
 )
 from tuning.parameters import (
     ATTITUDE_TERMS,
@@ -87,6 +93,7 @@ __all__ = [
     "StartResult",
     "TuneResult",
     "TuneSettings",
+    "TuneSetup",
     "attitude_parameters",
     "attitude_problem",
     "autodiff_hessian",
@@ -101,9 +108,11 @@ __all__ = [
     "reference_values",
     "rest_mask",
     "smoothed_attitude",
+    "translation_block",
     "translation_parameters",
     "translation_problem",
     "tune",
+    "tune_setup",
     "vertical_bias_sigma",
     "write_params_file",
 ]

@@ -68,6 +68,7 @@ import numpy as np
 import optimistix as optx
 from jaxtyping import Array, Float
 
+from jaxins import ekf
 from jaxins.record import ImuRecord
 from tuning.likelihood import (
     BlockProblem,
@@ -94,10 +95,13 @@ __all__ = [
     "TrustBFGS",
     "TuneResult",
     "TuneSettings",
+    "TuneSetup",
     "autodiff_hessian",
     "finite_difference_gradient",
     "fit_block",
+    "translation_block",
     "tune",
+    "tune_setup",
 ]
 
 #: a parameter counts as identified when its standard error from the likelihood alone is
@@ -715,15 +719,25 @@ class TuneResult(NamedTuple):
         return tuple(f for f in (self.attitude, self.translation) if f is not None)
 
 
-def tune(record: ImuRecord, settings: TuneSettings | None = None) -> TuneResult:
-    """Tune the noise levels of one or both filter blocks on ``record``.
+class TuneSetup(NamedTuple):
+    """What a record gives the fit before any filter runs (:func:`tune_setup`).
 
-    The attitude block is fitted first (or, for ``block="translation"``, run at its
-    reference values); its RTS-smoothed states drive the translation block, which is then
-    fitted.  See :mod:`tuning.likelihood` for what enters each likelihood.
+    Attributes:
+        rest: the samples at rest.
+        attitude: the attitude block's likelihood.
+        translation: the translation block's parameters (None when it is not tuned); its
+            likelihood needs the attitude at the attitude block's values
+            (:func:`translation_block`).
     """
+
+    rest: np.ndarray
+    attitude: BlockProblem
+    translation: ParameterSet | None
+
+
+def tune_setup(record: ImuRecord, settings: TuneSettings | None = None) -> TuneSetup:
+    """Rests, reference values, priors and the attitude block's likelihood of ``record``."""
     s = TuneSettings() if settings is None else settings
-    t0 = time.perf_counter()
     if record.n < 20:
         raise ValueError("the record is too short to tune on (fewer than 20 samples)")
     rest = rest_mask(record, g=s.g, settings=s.rest)
@@ -770,28 +784,62 @@ def tune(record: ImuRecord, settings: TuneSettings | None = None) -> TuneResult:
         g=s.g,
         vertical_bias_sigma0=vertical_bias_sigma(record, rest) if from_rest else None,
     )
+    return TuneSetup(rest, problem_a, pt)
+
+
+def translation_block(
+    record: ImuRecord,
+    setup: TuneSetup,
+    u_attitude: Float[np.ndarray, " k"],
+    settings: TuneSettings | None = None,
+) -> tuple[BlockProblem, ekf.FilterResult]:
+    """The translation block's likelihood, its inputs from the RTS-smoothed attitude at
+    ``u_attitude``, and that attitude run (for its NIS)."""
+    s = TuneSettings() if settings is None else settings
+    if setup.translation is None:
+        raise ValueError("the setup has no translation block")
+    states, forward = smoothed_attitude(setup.attitude, u_attitude)
+    problem = translation_problem(
+        record,
+        setup.translation,
+        states,
+        rest=setup.rest,
+        g=s.g,
+        subtract_accel_bias=s.subtract_accel_bias,
+    )
+    return problem, forward
+
+
+def tune(record: ImuRecord, settings: TuneSettings | None = None) -> TuneResult:
+    """Tune the noise levels of one or both filter blocks on ``record``.
+
+    The attitude block is fitted first (or, for ``block="translation"``, run at its
+    reference values); its RTS-smoothed states drive the translation block, which is then
+    fitted.  See :mod:`tuning.likelihood` for what enters each likelihood.
+    """
+    s = TuneSettings() if settings is None else settings
+    t0 = time.perf_counter()
+    setup = tune_setup(record, s)
+    problem_a, pt = setup.attitude, setup.translation
     fit_a = fit_block(problem_a, s.fit) if s.block in ("attitude", "both") else None
-    u_a = fit_a.u if fit_a is not None else pa.reference
+    u_a = fit_a.u if fit_a is not None else problem_a.parameters.reference
     nis: dict[str, list[NisSummary]] | None = {} if s.nis else None
     fit_t = None
     problems = {"attitude": problem_a}
-    if pt is not None or s.nis:
-        states, forward = smoothed_attitude(problem_a, u_a)
-        if nis is not None:
-            nis["attitude"] = nis_summary(problem_a, u_a, filtered=forward)
     if pt is not None:
-        problem_t = translation_problem(
-            record, pt, states, rest=rest, g=s.g, subtract_accel_bias=s.subtract_accel_bias
-        )
+        problem_t, forward = translation_block(record, setup, u_a, s)
         fit_t = fit_block(problem_t, s.fit)
         problems["translation"] = problem_t
         if nis is not None:
+            nis["attitude"] = nis_summary(problem_a, u_a, filtered=forward)
             nis["translation"] = nis_summary(problem_t, fit_t.u)
+    elif nis is not None:
+        nis["attitude"] = nis_summary(problem_a, u_a)
     return TuneResult(
         attitude=fit_a,
         translation=fit_t,
         nis=nis,
-        rest_samples=int(rest.sum()),
+        rest_samples=int(setup.rest.sum()),
         seconds=time.perf_counter() - t0,
         settings=s,
         problems=problems,

@@ -18,7 +18,16 @@ from collections.abc import Sequence
 __all__ = ["main"]
 
 # module names under jaxins.cli, in the order shown by --help
-COMMANDS = ("summary", "simulate", "allan", "bench", "reconstruct", "montecarlo", "tune")
+COMMANDS = (
+    "summary",
+    "simulate",
+    "allan",
+    "bench",
+    "reconstruct",
+    "montecarlo",
+    "tune",
+    "report",
+)
 
 
 def _enable_compilation_cache() -> None:

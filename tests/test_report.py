@@ -1,0 +1,228 @@
+"""The posterior report: predictive at the optimum equals the reconstruction, interval
+ordering and tolerance probabilities, the mixture's quantiles, the CLI and its bad input, and
+the posterior's concentration as the record grows."""
+
+from __future__ import annotations
+
+import json
+import math
+
+import jax.numpy as jnp
+import numpy as np
+import pytest
+import scipy.optimize
+import scipy.stats
+
+import jaxins  # noqa: F401
+from jaxins import simulate as sim
+from jaxins.cli import main
+from jaxins.records import write_record
+from tuning import TuneSettings, likelihood, posterior, report, report_html, tune, tune_setup
+from tuning.params_file import read_params_file, write_params_file
+
+SMALL = dict(walkers=8, steps=40, min_autocorr_times=5.0, predictive=6, draws_per_sample=50)
+
+
+@pytest.fixture(scope="module")
+def launch():
+    sensor = sim.SensorConfig(imu_rate_hz=50.0, depth_noise_m=0.5)
+    return sim.simulate_launch(5, sim.LaunchConfig(duration_s=30.0, release_time_s=8.0), sensor)
+
+
+@pytest.fixture(scope="module")
+def params_file(launch, tmp_path_factory):
+    record, _ = launch
+    path = tmp_path_factory.mktemp("report") / "params.json"
+    result = tune(record, TuneSettings(block="both"))
+    write_params_file(path, result)
+    return path, result
+
+
+@pytest.fixture(scope="module")
+def small_report(launch, params_file):
+    record, _ = launch
+    path, _ = params_file
+    return report.posterior_report(
+        record, report.ReportSettings(**SMALL), params=read_params_file(path)
+    )
+
+
+def test_predictive_at_the_optimum_equals_the_reconstruction(small_report):
+    r = small_report
+    recon = r.reconstruction
+    prep = recon.prepared
+    blocks = r.blocks
+    static = {
+        "layouts": tuple(report._free_only(blocks[b].parameters).layout() for b in blocks),
+        "smoothed": True,
+        "subtract": True,
+        "long_axis": "z",
+    }
+    out = report._predict_batch(
+        jnp.asarray(blocks["attitude"].center[None]),
+        jnp.asarray(blocks["translation"].center[None]),
+        prep.attitude,
+        prep.translation,
+        prep.inputs,
+        prep.summary_args(),
+        **static,
+    )
+    means, sigmas = np.asarray(out[0][0]), np.asarray(out[1][0])
+    for j, key in enumerate(report.QUANTITIES):
+        assert means[j] == pytest.approx(recon.values[key], abs=1e-9)
+        assert sigmas[j] == pytest.approx(recon.sigma[key], rel=1e-7)
+
+
+def test_intervals_are_ordered_and_near_the_reconstruction(small_report, launch):
+    r = small_report
+    _, truth = launch
+    for key in report.QUANTITIES:
+        i = r.intervals[key]
+        assert i.lo95 <= i.lo68 <= i.median <= i.hi68 <= i.hi95
+        sigma = r.reconstruction.sigma[key]
+        # the mixture is at least as wide as the filter's own σ (Q uncertainty adds to it)
+        assert i.hi68 - i.lo68 > 1.8 * sigma
+        assert abs(i.median - r.reconstruction.values[key]) < 2 * sigma
+    incl = r.intervals["final_inclination_deg"]
+    assert abs(incl.median - truth.final_inclination_deg) < 0.3
+    assert 0.0 <= r.p_inclination_over_tolerance <= 1.0
+    # the simulated pile ends about 1.5 degrees off vertical, ~50 sigma inside 3 degrees
+    assert r.p_inclination_over_tolerance < 1e-6
+    doc = r.to_json()
+    for key in report.QUANTITIES:
+        assert set(doc[key]) == {"median", "lo68", "hi68", "lo95", "hi95"}
+    assert doc["diagnostics"]["attitude"]["walkers"] == 8
+    # 40 steps cannot reach the default 50 autocorrelation times, but 5 was asked for
+    assert r.trustworthy == all(b.posterior.trustworthy for b in r.blocks.values())
+
+
+def test_tolerance_probability_follows_the_mixture(small_report):
+    p = small_report.predictive
+    median = small_report.intervals["final_inclination_deg"].median
+    mu, sd = p.means[:, 0], p.sigmas[:, 0]
+    for tol, expected in ((median, 0.5), (median - 5 * sd.max() - 1, 1.0)):
+        prob = float(np.mean(1 - scipy.stats.norm.cdf((tol - mu) / sd)))
+        assert prob == pytest.approx(expected, abs=0.1)
+
+
+def test_mixture_quantiles_by_bisection_match_root_finding():
+    rng = np.random.default_rng(1)
+    means = rng.normal(0.0, 1.0, (7, 3))
+    sigmas = rng.uniform(0.2, 1.5, (7, 3))
+    probs = np.array(report.BAND_PROBABILITIES)
+    q = np.asarray(report._mixture_quantiles(jnp.asarray(means), jnp.asarray(sigmas), probs))
+    for col in range(3):
+        for row, p in enumerate(probs):
+
+            def cdf(x, col=col, p=p):
+                return np.mean(scipy.stats.norm.cdf((x - means[:, col]) / sigmas[:, col])) - p
+
+            assert q[row, col] == pytest.approx(scipy.optimize.brentq(cdf, -20, 20), abs=1e-9)
+
+
+def test_cli_report_json_html_and_progress(launch, params_file, tmp_path, capsys):
+    record, _ = launch
+    csv = tmp_path / "launch.csv"
+    write_record(csv, record, significant_digits=12)
+    path, result = params_file
+    out = tmp_path / "out"
+    code = main(
+        [
+            "report",
+            str(csv),
+            "--params",
+            str(path),
+            "--walkers",
+            "8",
+            "--steps",
+            "30",
+            "--min-tau",
+            "5",
+            "--predictive",
+            "4",
+            "--json",
+            "--out",
+            str(out),
+        ]
+    )
+    captured = capsys.readouterr()
+    assert code == 0
+    doc = json.loads(captured.out)
+    for key in ("final_inclination_deg", "final_depth_m", "penetration_m"):
+        assert set(doc[key]) == {"median", "lo68", "hi68", "lo95", "hi95"}
+    assert 0 <= doc["p_inclination_over_tolerance"] <= 1
+    assert "steps" in captured.err and "[" in captured.err  # the progress bar
+    assert "walker by walker" in captured.err
+    html = (out / "report.html").read_text()
+    assert html.count("data:image/png;base64,") == len(report_html.FIGURES)
+    assert "Convergence diagnostics" in html and "Settings" in html
+    assert json.loads((out / "report.json").read_text())["source"] == str(path)
+    # the walkers started at the tuned optimum
+    assert doc["optimum"]["attitude"]["accel_sigma"] == pytest.approx(
+        result.attitude.builder_kwargs()["accel_sigma"], rel=1e-9
+    )
+
+
+@pytest.mark.parametrize(
+    ("extra", "message"),
+    [
+        (["--walkers", "4"], "at least 6 walkers"),
+        (["--steps", "0"], "--steps must be at least 1"),
+        (["--min-tau", "nan"], "--min-tau must be a positive number"),
+        (["--tolerance", "-1"], "--tolerance must be a positive angle"),
+    ],
+)
+def test_cli_bad_input_is_one_sentence(launch, params_file, tmp_path, capsys, extra, message):
+    record, _ = launch
+    csv = tmp_path / "launch.csv"
+    write_record(csv, record, significant_digits=12)
+    path, _ = params_file
+    code = main(["report", str(csv), "--params", str(path), "--out", str(tmp_path), *extra])
+    err = capsys.readouterr().err
+    assert code == 2
+    assert message in err and "Traceback" not in err
+
+
+def test_cli_bad_params_file(launch, tmp_path, capsys):
+    record, _ = launch
+    csv = tmp_path / "launch.csv"
+    write_record(csv, record, significant_digits=12)
+    bad = tmp_path / "bad.json"
+    bad.write_text('{"format": "something else"}')
+    assert main(["report", str(csv), "--params", str(bad)]) == 2
+    assert "is not a jaxins-params/1 file" in capsys.readouterr().err
+    assert main(["report", str(tmp_path / "missing.csv")]) == 2
+
+
+def test_posterior_concentrates_on_the_truth_as_the_record_grows():
+    """The attitude block's accelerometer σ and the translation block's gauge σ: the
+    posterior standard deviation of their logs shrinks about as 1/√(samples at rest), and
+    the truth stays within 3 of them."""
+    sensor = sim.SensorConfig(imu_rate_hz=25.0, depth_noise_m=0.8)
+    widths, errors = [], []
+    for duration in (20.0, 80.0):
+        record, truth = sim.simulate_launch(
+            11, sim.LaunchConfig(duration_s=duration, release_time_s=5.0), sensor
+        )
+        setup = tune_setup(
+            record, TuneSettings(block="attitude", free={"attitude": ("accel_sigma",)})
+        )
+        problem = setup.attitude
+        result = posterior.sample_posterior(
+            lambda u, data, spec=problem.spec: likelihood._log_posterior(u, data, spec),
+            problem.parameters.reference,
+            np.array([0.05]),
+            args=(problem.data,),
+            walkers=8,
+            steps=300,
+            min_autocorr_times=40,
+            seed=2,
+        )
+        samples = result.samples[:, 0]
+        widths.append(samples.std())
+        errors.append(abs(samples.mean() - math.log(truth.accel_sigma)) / samples.std())
+        rest = int(likelihood.rest_mask(record).sum())
+        widths[-1] *= math.sqrt(rest)
+    # σ·√n roughly constant (within 40 %), i.e. the width fell as 1/√n
+    assert widths[1] == pytest.approx(widths[0], rel=0.4)
+    assert max(errors) < 3.0

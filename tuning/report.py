@@ -1,0 +1,589 @@
+"""The posterior report of a launch: how sure we are of the final tilt and the penetration.
+
+:func:`posterior_report` chains four stages:
+
+1. **The tuning optimum** (:func:`tuning.optimize.tune`, or a params file from
+   ``jaxins tune``): the maximum a-posteriori noise levels of both blocks and their Laplace
+   covariance.
+2. **The posterior of the noise levels** of each block, sampled with emcee
+   (:func:`tuning.posterior.sample_posterior`): innovation log-likelihood of the block
+   (:mod:`tuning.likelihood`) plus the documented priors of :mod:`tuning.parameters` — a
+   Gaussian on the natural log of each level, centred on the Allan-variance value measured
+   on the record's rests with σ = 0.25 for the white noises (``allan_prior_sd``), one
+   decade (σ = ln 10) elsewhere.  The walkers start as draws from the Laplace
+   approximation at the optimum.  The translation block is sampled conditionally on the
+   attitude at the attitude block's optimum, as the open-loop cascade is tuned.
+3. **The posterior predictive** of the quantities of interest: ``predictive`` retained
+   samples (one of each block, paired at random) are pushed through the reconstruction
+   (:func:`jaxins.reconstruct.reconstruct_core` with the RTS smoothers and
+   :func:`jaxins.reconstruct.summarize_core`), each giving the final inclination, final
+   depth and penetration with their filter σ; the equal-weight mixture of those Gaussians
+   (:func:`tuning.posterior.mixture_intervals`) is the predictive distribution, so the
+   spread from the uncertainty of Q and the spread from sensor noise both count.  The same
+   mixture, time step by time step, gives the credible bands of the depth and inclination.
+4. **Diagnostics**: acceptance fractions, integrated autocorrelation times, the chain's
+   length in autocorrelation times and a warning when it is under 50.
+
+Units: degrees for angles, metres for depths (positive down), seconds.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import os
+import time
+from collections.abc import Callable, Mapping
+from concurrent.futures import ThreadPoolExecutor
+from dataclasses import dataclass, field
+from functools import partial
+from typing import Any, NamedTuple
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+from jax.scipy.special import ndtr
+from jaxtyping import Array, Float
+
+from jaxins import reconstruct as rc
+from jaxins.record import ImuRecord
+from tuning.likelihood import BlockProblem, _log_posterior
+from tuning.optimize import TuneSettings, translation_block, tune, tune_setup
+from tuning.parameters import ParameterSet
+from tuning.params_file import ParamsFile
+from tuning.posterior import (
+    MIN_AUTOCORR_TIMES,
+    Interval,
+    PosteriorSamples,
+    VectorizedLogProb,
+    mixture_intervals,
+    sample_posterior,
+    walker_speedup,
+)
+
+__all__ = [
+    "QUANTITIES",
+    "BlockPosterior",
+    "PosteriorReport",
+    "Predictive",
+    "ReportSettings",
+    "posterior_report",
+]
+
+#: the quantities of interest, in the order of :attr:`Predictive.means`
+QUANTITIES = ("final_inclination_deg", "final_depth_m", "penetration_m")
+
+#: quantiles of the credible bands (95 % and 68 % central intervals and the median)
+BAND_PROBABILITIES = (0.025, 0.16, 0.5, 0.84, 0.975)
+
+
+@dataclass(frozen=True)
+class ReportSettings:
+    """Options of :func:`posterior_report`.
+
+    Attributes:
+        walkers: emcee walkers per block (at least twice the number of parameters).
+        steps: the most steps per block; sampling stops once the chain is
+            ``min_autocorr_times`` autocorrelation times long.
+        min_autocorr_times: the chain length, in autocorrelation times, that ends sampling
+            and below which the report warns.
+        predictive: posterior samples pushed through the reconstruction.
+        draws_per_sample: draws from each sample's Gaussian in the predictive mixture.
+        seed: seeds the walkers' start, emcee and the predictive draws.
+        workers: threads for the walkers and the predictive batches (default: the cores).
+        tune: how the optimum and the likelihoods are set up.
+        reconstruct: the reconstruction's settings (tolerance, long axis, ...).
+    """
+
+    walkers: int = 32
+    steps: int = 2000
+    min_autocorr_times: float = MIN_AUTOCORR_TIMES
+    predictive: int = 128
+    draws_per_sample: int = 200
+    seed: int = 0
+    workers: int | None = None
+    tune: TuneSettings = field(default_factory=TuneSettings)
+    reconstruct: rc.ReconstructSettings = field(default_factory=rc.ReconstructSettings)
+
+    def __post_init__(self) -> None:
+        for name in ("walkers", "steps", "predictive", "draws_per_sample"):
+            value = getattr(self, name)
+            if isinstance(value, bool) or not isinstance(value, int) or value < 1:
+                raise ValueError(f"{name} must be a positive whole number, got {value!r}")
+        if not self.min_autocorr_times > 0:
+            raise ValueError("min_autocorr_times must be positive")
+        if self.tune.block != "both":
+            raise ValueError("the report samples both blocks; tune settings must have block='both'")
+
+
+class BlockPosterior(NamedTuple):
+    """One block's posterior.
+
+    Attributes:
+        block: ``"attitude"`` or ``"translation"``.
+        parameters: the block's parameter set (which levels are free, their priors).
+        labels: the sampled coordinates (natural logs of the levels, SI units).
+        center, covariance: the optimum and its Laplace covariance (the walkers' start).
+        posterior: the emcee run.
+        speedup: :func:`tuning.posterior.walker_speedup` on the ensemble.
+        info: the likelihood's gating (updates used).
+    """
+
+    block: str
+    parameters: ParameterSet
+    labels: tuple[str, ...]
+    center: np.ndarray
+    covariance: np.ndarray
+    posterior: PosteriorSamples
+    speedup: dict[str, float]
+    info: dict
+
+    def values(self) -> np.ndarray:
+        """The retained samples as levels (``exp`` of the log coordinates), SI units."""
+        kinds = np.array([k == "log" for k in self.parameters.kinds])
+        s = self.posterior.samples
+        return np.where(kinds, np.exp(s), s)
+
+
+class Predictive(NamedTuple):
+    """The posterior predictive (see the module docstring).
+
+    Attributes:
+        means, sigmas: per predictive sample, the smoother's value and 1σ of each of
+            :data:`QUANTITIES` ``(m, 3)``.
+        intervals: the mixture's median and 68 %/95 % intervals of each quantity.
+        pooled: draws from the mixture ``(m · draws, 3)``.
+        t: times of the bands, s from the record's first stamp.
+        depth_band, inclination_band: the mixture's quantiles :data:`BAND_PROBABILITIES`
+            at each time ``(5, len(t))``: depth (m, positive down) and inclination (deg).
+    """
+
+    means: np.ndarray
+    sigmas: np.ndarray
+    intervals: list[Interval]
+    pooled: np.ndarray
+    t: np.ndarray
+    depth_band: np.ndarray
+    inclination_band: np.ndarray
+
+
+class PosteriorReport(NamedTuple):
+    """What :func:`posterior_report` found.
+
+    Attributes:
+        intervals: per quantity of :data:`QUANTITIES`, its :class:`~tuning.posterior.Interval`
+            (None where the reconstruction cannot estimate it, see ``notes``).
+        p_inclination_over_tolerance: the predictive probability that the final inclination
+            exceeds ``tolerance_deg``.
+        tolerance_deg: the tolerance, deg.
+        blocks: the two blocks' posteriors.
+        predictive: the posterior predictive.
+        reconstruction: the reconstruction at the optimum (events, trajectory).
+        optimum: the levels at the optimum, per block (builder keywords, SI units).
+        source: where the optimum came from (``"tuned"`` or the params file's path).
+        trustworthy: every chain is long enough and mixes.
+        warnings: why not, one sentence each.
+        notes: quantities not estimated and why (from the reconstruction).
+        timing: seconds per stage.
+        settings: the settings used.
+    """
+
+    intervals: dict[str, Interval | None]
+    p_inclination_over_tolerance: float | None
+    tolerance_deg: float
+    blocks: dict[str, BlockPosterior]
+    predictive: Predictive
+    reconstruction: rc.Reconstruction
+    optimum: dict[str, dict[str, float]]
+    source: str
+    trustworthy: bool
+    warnings: tuple[str, ...]
+    notes: tuple[str, ...]
+    timing: dict[str, float]
+    settings: ReportSettings
+
+    def to_json(self) -> dict[str, Any]:
+        """The ``--json`` output: the intervals, the probability over the tolerance and the
+        diagnostics."""
+        out: dict[str, Any] = {}
+        for key in QUANTITIES:
+            interval = self.intervals[key]
+            out[key] = None if interval is None else interval._asdict()
+        out["p_inclination_over_tolerance"] = self.p_inclination_over_tolerance
+        out["tolerance_deg"] = self.tolerance_deg
+        out["trustworthy"] = self.trustworthy
+        out["warnings"] = list(self.warnings)
+        out["notes"] = list(self.notes)
+        out["diagnostics"] = {
+            name: {
+                "labels": list(b.labels),
+                "walkers": int(b.posterior.chain.shape[1]),
+                "steps": int(b.posterior.chain.shape[0]),
+                "acceptance_fraction": float(b.posterior.acceptance.mean()),
+                "autocorr_time_steps": dict(
+                    zip(b.labels, map(float, b.posterior.autocorr_time), strict=True)
+                ),
+                "chain_in_autocorr_times": float(b.posterior.chain_in_tau),
+                "retained_samples": int(b.posterior.samples.shape[0]),
+                "seconds": float(b.posterior.seconds),
+                "vectorized_speedup": float(b.speedup["speedup"]),
+            }
+            for name, b in self.blocks.items()
+        }
+        out["optimum"] = self.optimum
+        out["source"] = self.source
+        out["timing_s"] = self.timing
+        return out
+
+
+# ------------------------------------------------------------------------------------------
+# the optimum
+
+
+def _settings_from_params(params: ParamsFile, base: TuneSettings) -> TuneSettings:
+    """The tune settings a params file was written with (its ``meta``), over ``base``."""
+    meta = params.meta
+    s = meta.get("settings", {}) if isinstance(meta.get("settings"), dict) else {}
+    free: dict[str, tuple[str, ...]] = {}
+    per_axis: dict[str, tuple[str, ...]] = {}
+    for block, labels in (meta.get("free") or {}).items():
+        names = []
+        for label in labels:
+            name = label.split("[")[0]
+            if name not in names:
+                names.append(name)
+            if "[" in label:
+                per_axis.setdefault(block, ())
+                if name not in per_axis[block]:
+                    per_axis[block] = (*per_axis[block], name)
+        free[block] = tuple(names)
+    replace: dict[str, Any] = {"free": free or base.free, "per_axis": per_axis or base.per_axis}
+    for key, attr in (
+        ("start", "start"),
+        ("accel_bias_states", "accel_bias"),
+        ("gravity", "gravity"),
+        ("gravity_gate", "gravity_gate"),
+        ("g", "g"),
+        ("subtract_accel_bias", "subtract_accel_bias"),
+        ("allan_prior_sd", "allan_prior_sd"),
+    ):
+        if key in s:
+            replace[attr] = s[key]
+    return dataclasses.replace(base, **replace)
+
+
+def _center_from_params(parameters: ParameterSet, params: ParamsFile, block: str) -> np.ndarray:
+    """``u`` at the params file's levels (per-axis levels from ``meta.per_axis``)."""
+    values = getattr(params, block)
+    per_axis = (params.meta.get("per_axis") or {}).get(block, {})
+    u = []
+    for p in parameters.free:
+        term = parameters.terms[p.name]
+        if term.kind != "log":
+            raise ValueError(
+                f"the params file frees {p.name}, an initial state; the report samples noise "
+                "levels only"
+            )
+        if p.per_axis:
+            if p.name not in per_axis:
+                raise ValueError(f"the params file has no per-axis values of {p.name}")
+            u += list(np.log(np.asarray(per_axis[p.name], dtype=float)))
+        else:
+            if p.name not in values:
+                raise ValueError(f"the params file has no {block} value of {p.name}")
+            u.append(math.log(values[p.name]))
+    return np.asarray(u, dtype=float)
+
+
+def _laplace(problem: BlockProblem, u: np.ndarray, params: ParamsFile, block: str) -> np.ndarray:
+    """A start covariance from the params file's standard errors of the logs (diagonal)."""
+    stderr = ((params.meta.get("stderr_log") or {}).get(block)) or {}
+    sd = [float(stderr.get(label) or 0.1) for label in problem.parameters.labels]
+    return np.diag(np.square(sd))
+
+
+# ------------------------------------------------------------------------------------------
+# the predictive
+
+
+def _free_only(parameters: ParameterSet) -> ParameterSet:
+    """The free parameters alone, laid out for the reconstruction's blocks (depth and ZUPT
+    measurements both present)."""
+    return dataclasses.replace(parameters, parameters=parameters.free, depth=True, zupt=True)
+
+
+@partial(jax.jit, static_argnames=("layouts", "smoothed", "subtract", "long_axis"))
+def _predict_batch(u_a, u_t, attitude, translation, inputs, summary_args, **static):
+    layout_a, layout_t = static["layouts"]
+
+    def one(ua, ut):
+        pa = layout_a.apply(attitude, ua)
+        pt = layout_t.apply(translation, ut)
+        core = rc.reconstruct_core(
+            pa, pt, inputs, smoothed=static["smoothed"], subtract_bias=static["subtract"]
+        )
+        summary = rc.summarize_core(core, inputs, *summary_args, long_axis=static["long_axis"])
+        _, incl, incl_s, _ = rc._attitude_track(
+            core.attitude_x[:, :4], core.attitude_P[:, :4, :4], long_axis=static["long_axis"]
+        )
+        scalars = jnp.stack([summary[k] for k in QUANTITIES])
+        sigmas = jnp.stack([summary[k + "_sigma"] for k in QUANTITIES])
+        depth = -core.translation_x[:, 2]
+        depth_s = jnp.sqrt(core.translation_P[:, 2, 2])
+        return scalars, sigmas, depth, depth_s, incl * rc._DEG, incl_s * rc._DEG
+
+    return jax.vmap(one)(u_a, u_t)
+
+
+@jax.jit
+def _mixture_quantiles(
+    means: Float[Array, "m n"], sigmas: Float[Array, "m n"], probabilities: Float[Array, " p"]
+) -> Float[Array, "p n"]:
+    """Quantiles of the equal-weight Gaussian mixture at each column, by bisection of its
+    CDF (60 halvings of the range ±8σ around the component means)."""
+    lo = jnp.min(means - 8.0 * sigmas, axis=0)
+    hi = jnp.max(means + 8.0 * sigmas, axis=0)
+
+    def quantile(p):
+        def halve(_, bounds):
+            a, b = bounds
+            mid = 0.5 * (a + b)
+            cdf = jnp.mean(ndtr((mid - means) / sigmas), axis=0)
+            below = cdf < p
+            return jnp.where(below, mid, a), jnp.where(below, b, mid)
+
+        a, b = jax.lax.fori_loop(0, 60, halve, (lo, hi))
+        return 0.5 * (a + b)
+
+    return jax.vmap(quantile)(probabilities)
+
+
+def _predictive(
+    prep: rc.Prepared,
+    blocks: Mapping[str, BlockPosterior],
+    settings: ReportSettings,
+    say: Callable[[str], None],
+) -> Predictive:
+    rng = np.random.default_rng(settings.seed + 17)
+    m = settings.predictive
+    picks = []
+    for name in ("attitude", "translation"):
+        samples = blocks[name].posterior.samples
+        replace = samples.shape[0] < m
+        picks.append(samples[rng.choice(samples.shape[0], m, replace=replace)])
+    s = prep.settings
+    static = {
+        "layouts": (
+            _free_only(blocks["attitude"].parameters).layout(),
+            _free_only(blocks["translation"].parameters).layout(),
+        ),
+        "smoothed": s.smoothed,
+        "subtract": s.subtract_accel_bias and s.accel_bias_states,
+        "long_axis": s.long_axis,
+    }
+    workers = max(1, settings.workers or os.cpu_count() or 1)
+    batch = 4
+    starts = list(range(0, m, batch))
+
+    def run(i):
+        ua, ut = picks[0][i : i + batch], picks[1][i : i + batch]
+        short = batch - ua.shape[0]
+        if short:  # pad to one shape so that a single compilation serves every batch
+            ua = np.concatenate([ua, np.repeat(ua[-1:], short, 0)])
+            ut = np.concatenate([ut, np.repeat(ut[-1:], short, 0)])
+        out = _predict_batch(
+            jnp.asarray(ua),
+            jnp.asarray(ut),
+            prep.attitude,
+            prep.translation,
+            prep.inputs,
+            prep.summary_args(),
+            **static,
+        )
+        return [np.asarray(o)[: batch - short] for o in out]
+
+    say(f"pushing {m} posterior samples through the filters and smoothers")
+    run(0)  # compile once before the threads start
+    with ThreadPoolExecutor(workers) as pool:
+        parts = list(pool.map(run, starts))
+    means, sigmas, depth, depth_s, incl, incl_s = (
+        np.concatenate([p[j] for p in parts]) for j in range(6)
+    )
+    intervals, pooled = mixture_intervals(
+        means, sigmas, draws_per_sample=settings.draws_per_sample, seed=settings.seed
+    )
+    t = np.asarray(prep.inputs.t) - float(prep.inputs.t[0])
+    stride = max(1, t.shape[0] // 2000)
+    probs = jnp.asarray(BAND_PROBABILITIES)
+    tiny = 1e-12
+    depth_band = np.asarray(
+        _mixture_quantiles(
+            jnp.asarray(depth[:, ::stride]), jnp.asarray(depth_s[:, ::stride] + tiny), probs
+        )
+    )
+    incl_band = np.asarray(
+        _mixture_quantiles(
+            jnp.asarray(incl[:, ::stride]), jnp.asarray(incl_s[:, ::stride] + tiny), probs
+        )
+    )
+    return Predictive(means, sigmas, intervals, pooled, t[::stride], depth_band, incl_band)
+
+
+# ------------------------------------------------------------------------------------------
+# the report
+
+
+def _sample_block(
+    name: str,
+    problem: BlockProblem,
+    center: np.ndarray,
+    covariance: np.ndarray,
+    settings: ReportSettings,
+    progress: Callable[[str, int, int, float], None] | None,
+) -> BlockPosterior:
+    evaluate = VectorizedLogProb(
+        partial(_log_posterior, spec=problem.spec), (problem.data,), workers=settings.workers
+    )
+    try:
+        rng = np.random.default_rng(settings.seed + 1)
+        probe = center + rng.standard_normal((settings.walkers // 2, center.size)) @ (
+            np.linalg.cholesky(covariance).T
+        )
+        speedup = walker_speedup(evaluate, probe, repeat=1)
+        chain = sample_posterior(
+            evaluate,
+            center,
+            covariance,
+            walkers=settings.walkers,
+            steps=settings.steps,
+            min_autocorr_times=settings.min_autocorr_times,
+            seed=settings.seed,
+            progress=None if progress is None else partial(progress, name),
+        )
+    finally:
+        evaluate.close()
+    return BlockPosterior(
+        block=name,
+        parameters=problem.parameters,
+        labels=problem.parameters.labels,
+        center=np.asarray(center, dtype=float),
+        covariance=np.asarray(covariance, dtype=float),
+        posterior=chain,
+        speedup=speedup,
+        info=problem.info,
+    )
+
+
+def _covariance(cov: np.ndarray, k: int) -> np.ndarray:
+    """The Laplace covariance, made safe to draw the start from (symmetric, positive)."""
+    cov = np.asarray(cov, dtype=float).reshape(k, k)
+    cov = 0.5 * (cov + cov.T)
+    w, V = np.linalg.eigh(cov)
+    w = np.clip(w, 1e-8, None)
+    return (V * w) @ V.T
+
+
+def posterior_report(
+    record: ImuRecord,
+    settings: ReportSettings | None = None,
+    *,
+    params: ParamsFile | None = None,
+    params_source: str | None = None,
+    say: Callable[[str], None] | None = None,
+    progress: Callable[[str, int, int, float], None] | None = None,
+) -> PosteriorReport:
+    """The posterior report of ``record`` (see the module docstring).
+
+    Args:
+        record: the launch record (canonical units).
+        settings: the options.
+        params: a params file (``jaxins tune --out``): its levels are the optimum and its
+            standard errors the walkers' spread; without it the record is tuned first.
+        params_source: the params file's path, for the report.
+        say: called with one sentence before each stage.
+        progress: called after every emcee step with the block, steps done, the most steps
+            and the latest autocorrelation time.
+    """
+    s = ReportSettings() if settings is None else settings
+    tell = say or (lambda _m: None)
+    timing: dict[str, float] = {}
+    clock = time.perf_counter()
+    if params is None:
+        tell("tuning the noise levels of both blocks (the posterior's starting point)")
+        tuned = tune(record, s.tune)
+        fits = {"attitude": tuned.attitude, "translation": tuned.translation}
+        problems = tuned.problems
+        centers = {k: np.asarray(f.u) for k, f in fits.items()}
+        covs = {k: _covariance(f.covariance, f.u.size) for k, f in fits.items()}
+        source = "tuned"
+    else:
+        tell("setting up the likelihoods at the params file's levels")
+        tune_settings = _settings_from_params(params, s.tune)
+        setup = tune_setup(record, tune_settings)
+        if setup.translation is None:
+            raise ValueError("the record gives the translation block nothing to sample")
+        problems = {"attitude": setup.attitude}
+        centers = {"attitude": _center_from_params(setup.attitude.parameters, params, "attitude")}
+        problems["translation"], _ = translation_block(
+            record, setup, centers["attitude"], tune_settings
+        )
+        centers["translation"] = _center_from_params(setup.translation, params, "translation")
+        covs = {k: _laplace(problems[k], centers[k], params, k) for k in problems}
+        source = params_source or "params file"
+    timing["optimum"] = time.perf_counter() - clock
+    for name, problem in problems.items():
+        if 2 * problem.parameters.size > s.walkers:
+            raise ValueError(
+                f"the {name} block has {problem.parameters.size} free levels: give at least "
+                f"{2 * problem.parameters.size} walkers"
+            )
+
+    blocks = {}
+    for name in ("attitude", "translation"):
+        tell(f"sampling the {name} block's noise levels ({s.walkers} walkers)")
+        clock = time.perf_counter()
+        blocks[name] = _sample_block(name, problems[name], centers[name], covs[name], s, progress)
+        timing[f"sample_{name}"] = time.perf_counter() - clock
+
+    clock = time.perf_counter()
+    optimum = {name: b.parameters.builder_kwargs(b.center) for name, b in blocks.items()}
+    rs = dataclasses.replace(
+        s.reconstruct,
+        attitude={**s.reconstruct.attitude, **optimum["attitude"]},
+        translation={**s.reconstruct.translation, **optimum["translation"]},
+    )
+    tell("reconstructing the launch at the optimum")
+    recon = rc.reconstruct(record, rs)
+    predictive = _predictive(recon.prepared, blocks, s, tell)
+    timing["predictive"] = time.perf_counter() - clock
+
+    intervals: dict[str, Interval | None] = {}
+    for j, key in enumerate(QUANTITIES):
+        known = recon.values.get(key) is not None and np.all(np.isfinite(predictive.means[:, j]))
+        if not known:
+            intervals[key] = None
+            continue
+        intervals[key] = predictive.intervals[j]
+    tol = rs.tolerance_deg
+    p_over = None
+    if intervals["final_inclination_deg"] is not None:
+        mu, sd = predictive.means[:, 0], np.maximum(predictive.sigmas[:, 0], 1e-12)
+        p_over = float(np.mean(1.0 - np.asarray(ndtr((tol - mu) / sd))))
+    warnings = tuple(
+        f"{name} block: {w}" for name, b in blocks.items() for w in b.posterior.warnings
+    )
+    return PosteriorReport(
+        intervals=intervals,
+        p_inclination_over_tolerance=p_over,
+        tolerance_deg=tol,
+        blocks=blocks,
+        predictive=predictive,
+        reconstruction=recon,
+        optimum=optimum,
+        source=source,
+        trustworthy=not warnings,
+        warnings=warnings,
+        notes=recon.notes,
+        timing=timing,
+        settings=s,
+    )

@@ -1,0 +1,378 @@
+"""The posterior report as one self-contained HTML file (figures embedded as PNG).
+
+:func:`write_html` writes ``report.html``: the verdict and the intervals of the final
+inclination, final depth and penetration, the launch's events, the predictive histograms,
+the depth and inclination with their credible bands, a corner plot of each block's noise
+levels, the chains' traces and diagnostics, and the settings.  Nothing is fetched from
+elsewhere: the file can be mailed as it is.
+"""
+
+from __future__ import annotations
+
+import base64
+import html
+import io
+import math
+import os
+from typing import Any
+
+import numpy as np
+from matplotlib.backends.backend_agg import FigureCanvasAgg
+from matplotlib.figure import Figure
+
+import jaxins
+from tuning.report import QUANTITIES, PosteriorReport
+
+__all__ = ["FIGURES", "figures", "render_html", "write_html"]
+
+FIGURES = ("predictive", "bands", "corner_attitude", "corner_translation", "traces")
+
+_TITLES = {
+    "final_inclination_deg": ("Final inclination", "deg"),
+    "final_depth_m": ("Final depth", "m"),
+    "penetration_m": ("Penetration", "m"),
+}
+_EVENTS = (("release_time_s", "tab:green"), ("impact_time_s", "tab:red"), ("stop_time_s", "k"))
+
+
+def _png(fig: Figure) -> str:
+    FigureCanvasAgg(fig)
+    buffer = io.BytesIO()
+    fig.savefig(buffer, format="png", dpi=110)
+    return base64.b64encode(buffer.getvalue()).decode("ascii")
+
+
+def _predictive(report: PosteriorReport) -> Figure:
+    fig = Figure(figsize=(11, 3.4), layout="tight")
+    axes = fig.subplots(1, 3)
+    for j, (ax, key) in enumerate(zip(axes, QUANTITIES, strict=True)):
+        title, unit = _TITLES[key]
+        interval = report.intervals[key]
+        ax.set_title(title)
+        ax.set_xlabel(unit)
+        if interval is None:
+            ax.text(0.5, 0.5, "not estimated", ha="center", transform=ax.transAxes)
+            continue
+        draws = report.predictive.pooled[:, j]
+        ax.hist(draws, bins=60, density=True, color="tab:blue", alpha=0.6)
+        ax.axvline(interval.median, color="k", lw=1.2)
+        for lo, hi, style in (
+            (interval.lo68, interval.hi68, "--"),
+            (interval.lo95, interval.hi95, ":"),
+        ):
+            ax.axvline(lo, color="k", lw=0.9, ls=style)
+            ax.axvline(hi, color="k", lw=0.9, ls=style)
+        if key == "final_inclination_deg" and report.tolerance_deg <= interval.hi95 * 1.5:
+            ax.axvline(report.tolerance_deg, color="tab:red", lw=1.5, label="tolerance")
+            ax.legend(loc="upper right", fontsize=8)
+        ax.set_yticks([])
+    return fig
+
+
+def _events(ax, report: PosteriorReport) -> None:
+    for key, colour in _EVENTS:
+        value = report.reconstruction.values.get(key)
+        if value is not None:
+            ax.axvline(value, color=colour, lw=0.8, ls="--", alpha=0.7)
+
+
+def _bands(report: PosteriorReport) -> Figure:
+    p = report.predictive
+    fig = Figure(figsize=(11, 6.5), layout="tight")
+    (ax_d, ax_z), (ax_i, ax_j) = fig.subplots(2, 2, gridspec_kw={"width_ratios": (2, 1)})
+    values = report.reconstruction.values
+    impact, stop = values.get("impact_time_s"), values.get("stop_time_s")
+    prep = report.reconstruction.prepared
+    depth = np.asarray(prep.inputs.depth)
+    t_all = np.asarray(prep.inputs.t) - float(prep.inputs.t[0])
+    finite = np.isfinite(depth)
+    for ax, band, label in (
+        (ax_d, p.depth_band, "depth (m, down)"),
+        (ax_z, p.depth_band, "depth (m, down)"),
+        (ax_i, p.inclination_band, "inclination (deg)"),
+        (ax_j, p.inclination_band, "inclination (deg)"),
+    ):
+        ax.fill_between(p.t, band[0], band[4], color="tab:blue", alpha=0.2, lw=0, label="95 %")
+        ax.fill_between(p.t, band[1], band[3], color="tab:blue", alpha=0.4, lw=0, label="68 %")
+        ax.plot(p.t, band[2], color="tab:blue", lw=1.0, label="median")
+        ax.set_ylabel(label)
+        ax.set_xlabel("time from the first sample (s)")
+        _events(ax, report)
+    ax_d.plot(t_all[finite], depth[finite], ".", color="0.5", ms=2, label="gauge")
+    ax_d.invert_yaxis()
+    ax_d.legend(loc="lower left", fontsize=8)
+    ax_d.set_title("Depth, posterior predictive")
+    ax_i.set_title("Inclination, posterior predictive")
+    # zoom on the penetration and the rest after it
+    if impact is not None and stop is not None:
+        lo, hi = (
+            impact - 0.5 * (stop - impact) - 0.2,
+            min(stop + 2.0 * (stop - impact) + 0.5, p.t[-1]),
+        )
+        for ax in (ax_z, ax_j):
+            ax.set_xlim(lo, hi)
+        rows = (p.t >= lo) & (p.t <= hi)
+        if rows.any():
+            ax_z.set_ylim(p.depth_band[4][rows].max() + 0.3, p.depth_band[0][rows].min() - 0.3)
+            band = p.inclination_band[:, rows]
+            pad = 0.1 * (band.max() - band.min()) + 0.05
+            ax_j.set_ylim(band.min() - pad, band.max() + pad)
+    else:
+        ax_z.invert_yaxis()
+    ax_z.set_title("Penetration (zoom)")
+    ax_j.set_title("Inclination through the stop (zoom)")
+    return fig
+
+
+def _corner(report: PosteriorReport, block: str) -> Figure:
+    b = report.blocks[block]
+    values = np.log10(b.values())
+    center = np.log10(np.exp(b.center))
+    labels = [f"log10 {label}" for label in b.labels]
+    k = values.shape[1]
+    fig = Figure(figsize=(2.3 * k + 0.5, 2.3 * k + 0.5), layout="tight")
+    axes = np.atleast_2d(fig.subplots(k, k, squeeze=False))
+    reference = np.log10(np.exp(b.parameters.reference))
+    prior_sd = b.parameters.prior_sd / math.log(10.0)
+    for i in range(k):
+        for j in range(k):
+            ax = axes[i, j]
+            if j > i:
+                ax.axis("off")
+                continue
+            if i == j:
+                ax.hist(values[:, i], bins=40, density=True, color="tab:blue", alpha=0.6)
+                ax.axvline(center[i], color="tab:red", lw=1.0)
+                grid = np.linspace(*ax.get_xlim(), 200)
+                if math.isfinite(prior_sd[i]):
+                    prior = np.exp(-0.5 * ((grid - reference[i]) / prior_sd[i]) ** 2)
+                    prior /= prior_sd[i] * math.sqrt(2 * math.pi)
+                    ax.plot(grid, prior, color="0.4", lw=1.0, ls="--")
+                ax.set_yticks([])
+            else:
+                ax.hist2d(values[:, j], values[:, i], bins=35, cmap="Blues")
+                ax.plot(center[j], center[i], "+", color="tab:red", ms=10)
+            if i == k - 1:
+                ax.set_xlabel(labels[j], fontsize=8)
+            if j == 0 and i > 0:
+                ax.set_ylabel(labels[i], fontsize=8)
+            ax.tick_params(labelsize=7)
+    fig.suptitle(
+        f"{block} block: posterior of the noise levels (red: optimum; dashed: prior)",
+        fontsize=10,
+    )
+    return fig
+
+
+def _traces(report: PosteriorReport) -> Figure:
+    rows = sum(len(b.labels) for b in report.blocks.values())
+    fig = Figure(figsize=(11, 1.5 * rows + 0.5), layout="tight")
+    axes = np.atleast_1d(fig.subplots(rows, 1))
+    i = 0
+    for name, b in report.blocks.items():
+        chain = b.posterior.chain
+        for j, label in enumerate(b.labels):
+            ax = axes[i]
+            ax.plot(chain[:, :, j] / math.log(10.0), color="k", lw=0.3, alpha=0.3)
+            ax.axvline(b.posterior.burn, color="tab:red", lw=0.8, ls="--")
+            ax.set_ylabel(f"{name}\nlog10 {label}", fontsize=7)
+            ax.tick_params(labelsize=7)
+            i += 1
+    axes[-1].set_xlabel("step (red: end of burn-in)")
+    return fig
+
+
+def figures(report: PosteriorReport) -> dict[str, Figure]:
+    """The report's figures by name (:data:`FIGURES`)."""
+    return {
+        "predictive": _predictive(report),
+        "bands": _bands(report),
+        "corner_attitude": _corner(report, "attitude"),
+        "corner_translation": _corner(report, "translation"),
+        "traces": _traces(report),
+    }
+
+
+def _fmt(x: Any, digits: int = 4) -> str:
+    if x is None:
+        return "–"
+    if isinstance(x, float):
+        return f"{x:.{digits}g}" if math.isfinite(x) else "–"
+    return html.escape(str(x))
+
+
+def _table(rows: list[list[Any]], header: list[str]) -> str:
+    head = "".join(f"<th>{html.escape(h)}</th>" for h in header)
+    body = "".join(
+        "<tr>"
+        + "".join(f"<td>{_fmt(c) if not isinstance(c, str) else html.escape(c)}</td>" for c in row)
+        + "</tr>"
+        for row in rows
+    )
+    return f"<table><tr>{head}</tr>{body}</table>"
+
+
+def _verdict(report: PosteriorReport) -> str:
+    p = report.p_inclination_over_tolerance
+    tol = report.tolerance_deg
+    if p is None:
+        return "The final inclination could not be estimated (see the notes)."
+    interval = report.intervals["final_inclination_deg"]
+    text = (
+        f"Final inclination {interval.median:.2f}° (95 % interval {interval.lo95:.2f}° to "
+        f"{interval.hi95:.2f}°); probability that it exceeds the {tol:g}° tolerance: "
+        f"{p:.2g}."
+    )
+    if p < 0.01:
+        return "WITHIN TOLERANCE. " + text
+    if p > 0.99:
+        return "OUTSIDE TOLERANCE. " + text
+    return "MARGINAL. " + text
+
+
+def render_html(report: PosteriorReport, *, record_name: str = "") -> str:
+    """The report as an HTML document (a string)."""
+    figs = {name: _png(fig) for name, fig in figures(report).items()}
+    recon = report.reconstruction
+    parts = [
+        "<!DOCTYPE html><html><head><meta charset='utf-8'>",
+        f"<title>jaxins report {html.escape(record_name)}</title>",
+        "<style>body{font-family:sans-serif;max-width:1150px;margin:2em auto;color:#222}"
+        "table{border-collapse:collapse;margin:0.5em 0 1.5em}td,th{border:1px solid #bbb;"
+        "padding:3px 8px;text-align:right}th{background:#eee}img{max-width:100%}"
+        ".warn{background:#fee;border:1px solid #c00;padding:0.5em}"
+        ".verdict{font-size:1.2em;font-weight:bold;padding:0.5em;background:#eef}</style>",
+        "</head><body>",
+        f"<h1>Launch report: {html.escape(record_name)}</h1>",
+        f"<p class='verdict'>{html.escape(_verdict(report))}</p>",
+    ]
+    for w in report.warnings:
+        parts.append(f"<p class='warn'>Warning: {html.escape(w)}</p>")
+    for note in report.notes:
+        parts.append(f"<p class='warn'>Note: {html.escape(note)}</p>")
+    rows = []
+    for key in QUANTITIES:
+        title, unit = _TITLES[key]
+        i = report.intervals[key]
+        if i is None:
+            rows.append([f"{title} ({unit})", "not estimated", "", "", "", ""])
+        else:
+            rows.append([f"{title} ({unit})", i.median, i.lo68, i.hi68, i.lo95, i.hi95])
+    parts.append("<h2>Final tilt and penetration</h2>")
+    parts.append(
+        _table(rows, ["quantity", "median", "68 % low", "68 % high", "95 % low", "95 % high"])
+    )
+    parts.append(
+        "<p>Intervals of the posterior predictive: the spread from the uncertainty of the noise "
+        "levels (emcee over the innovation likelihood) and from the sensor noise (the RTS "
+        "smoother's covariance) both count.</p>"
+    )
+    parts.append(f"<img src='data:image/png;base64,{figs['predictive']}'>")
+    parts.append("<h2>Launch events and reconstruction at the optimum</h2>")
+    event_rows = []
+    for key, label in (
+        ("release_time_s", "release (s)"),
+        ("impact_time_s", "impact (s)"),
+        ("stop_time_s", "stop (s)"),
+        ("fall_time_s", "fall time (s)"),
+        ("impact_speed_m_s", "impact speed (m/s)"),
+        ("impact_depth_m", "depth at impact (m)"),
+        ("peak_deceleration_g", "peak deceleration (g)"),
+        ("tilt_azimuth_deg", "tilt azimuth (deg)"),
+    ):
+        event_rows.append([label, recon.values.get(key), recon.sigma.get(key)])
+    parts.append(_table(event_rows, ["", "value", "1σ"]))
+    parts.append(f"<img src='data:image/png;base64,{figs['bands']}'>")
+    parts.append("<h2>Posterior of the noise levels</h2>")
+    for block in ("attitude", "translation"):
+        b = report.blocks[block]
+        values = b.values()
+        rows = []
+        for j, label in enumerate(b.labels):
+            q = np.quantile(values[:, j], [0.5, 0.16, 0.84])
+            rows.append([label, float(np.exp(b.center[j])), float(q[0]), float(q[1]), float(q[2])])
+        parts.append(f"<h3>{block} block</h3>")
+        parts.append(_table(rows, ["level (SI)", "optimum", "median", "16 %", "84 %"]))
+        parts.append(f"<img src='data:image/png;base64,{figs['corner_' + block]}'>")
+    parts.append("<h2>Convergence diagnostics</h2>")
+    rows = []
+    for name, b in report.blocks.items():
+        post = b.posterior
+        for j, label in enumerate(b.labels):
+            rows.append(
+                [
+                    name,
+                    label,
+                    float(post.autocorr_time[j]),
+                    float(post.chain.shape[0] / post.autocorr_time[j]),
+                ]
+            )
+    parts.append(_table(rows, ["block", "parameter", "autocorrelation time (steps)", "chain / τ"]))
+    rows = [
+        [
+            name,
+            int(b.posterior.chain.shape[1]),
+            int(b.posterior.chain.shape[0]),
+            float(b.posterior.acceptance.mean()),
+            float(b.posterior.chain_in_tau),
+            int(b.posterior.burn),
+            int(b.posterior.thin),
+            int(b.posterior.samples.shape[0]),
+            float(b.posterior.seconds),
+            float(b.speedup["speedup"]),
+            "yes" if b.posterior.trustworthy else "NO",
+        ]
+        for name, b in report.blocks.items()
+    ]
+    parts.append(
+        _table(
+            rows,
+            [
+                "block",
+                "walkers",
+                "steps",
+                "acceptance",
+                "chain / max τ",
+                "burn-in",
+                "thin",
+                "retained",
+                "seconds",
+                "vectorised speed-up",
+                "trustworthy",
+            ],
+        )
+    )
+    parts.append(f"<img src='data:image/png;base64,{figs['traces']}'>")
+    s = report.settings
+    parts.append("<h2>Settings</h2>")
+    settings_rows = [
+        ["source of the optimum", report.source],
+        ["walkers", s.walkers],
+        ["most steps", s.steps],
+        ["target chain length (autocorrelation times)", s.min_autocorr_times],
+        ["predictive samples", s.predictive],
+        ["seed", s.seed],
+        ["tolerance (deg)", report.tolerance_deg],
+        ["long axis", recon.prepared.settings.long_axis],
+        ["Allan prior σ (ln)", s.tune.allan_prior_sd],
+        ["jaxins version", jaxins.__version__],
+    ]
+    for block, levels in report.optimum.items():
+        for name, value in levels.items():
+            settings_rows.append([f"{block}: {name} at the optimum (SI)", value])
+    for stage, seconds in report.timing.items():
+        settings_rows.append([f"time: {stage} (s)", seconds])
+    parts.append(_table(settings_rows, ["setting", "value"]))
+    parts.append("</body></html>")
+    return "\n".join(parts)
+
+
+def write_html(
+    report: PosteriorReport, out_dir: str | os.PathLike[str], *, record_name: str = ""
+) -> str:
+    """Write ``report.html`` into ``out_dir`` (created if needed); returns its path."""
+    os.makedirs(out_dir, exist_ok=True)
+    path = os.path.join(os.fspath(out_dir), "report.html")
+    with open(path, "w", encoding="utf-8") as handle:
+        handle.write(render_html(report, record_name=record_name))
+    return path
