@@ -152,3 +152,30 @@ def test_mixture_counts_both_spreads():
     sigmas = np.full((400, 1), 0.4)
     _, pooled = posterior.mixture_intervals(means, sigmas, draws_per_sample=500, seed=5)
     assert pooled.std() == pytest.approx(np.sqrt(means.var() + 0.4**2), rel=0.02)
+
+
+def test_walkers_are_sharded_over_several_devices():
+    """With two (forced) CPU devices the walker axis is split over them and the values are
+    those of the single-device evaluation."""
+    import os
+    import subprocess
+    import sys
+
+    code = """
+import numpy as np, jax, jax.numpy as jnp
+import jaxins
+from tuning import posterior
+assert len(jax.devices()) == 2, jax.devices()
+ev = posterior.VectorizedLogProb(lambda t: -0.5 * jnp.sum(t * t), workers=4)
+assert ev.workers == 1 and ev._sharding is not None
+x = np.random.default_rng(0).normal(size=(8, 3))
+np.testing.assert_allclose(ev(x), -0.5 * np.sum(x * x, axis=1), rtol=1e-12)
+print("ok")
+"""
+    env = dict(os.environ, XLA_FLAGS="--xla_force_host_platform_device_count=2")
+    env.pop("JAX_PLATFORMS", None)
+    out = subprocess.run(
+        [sys.executable, "-c", code], env=env, capture_output=True, text=True, timeout=300
+    )
+    assert out.returncode == 0, out.stderr[-2000:]
+    assert out.stdout.strip().endswith("ok")

@@ -68,6 +68,7 @@ __all__ = [
     "Predictive",
     "ReportSettings",
     "posterior_report",
+    "sample_block",
 ]
 
 #: the quantities of interest, in the order of :attr:`Predictive.means`
@@ -295,7 +296,7 @@ def _center_from_params(parameters: ParameterSet, params: ParamsFile, block: str
     return np.asarray(u, dtype=float)
 
 
-def _laplace(problem: BlockProblem, u: np.ndarray, params: ParamsFile, block: str) -> np.ndarray:
+def _laplace(problem: BlockProblem, params: ParamsFile, block: str) -> np.ndarray:
     """A start covariance from the params file's standard errors of the logs (diagonal)."""
     stderr = ((params.meta.get("stderr_log") or {}).get(block)) or {}
     sd = [float(stderr.get(label) or 0.1) for label in problem.parameters.labels]
@@ -403,9 +404,9 @@ def _predictive(
         return [np.asarray(o)[: batch - short] for o in out]
 
     say(f"pushing {m} posterior samples through the filters and smoothers")
-    run(0)  # compile once before the threads start
+    parts = [run(0)]  # compiles once, before the threads start
     with ThreadPoolExecutor(workers) as pool:
-        parts = list(pool.map(run, starts))
+        parts += list(pool.map(run, starts[1:]))
     means, sigmas, depth, depth_s, incl, incl_s = (
         np.concatenate([p[j] for p in parts]) for j in range(6)
     )
@@ -433,14 +434,17 @@ def _predictive(
 # the report
 
 
-def _sample_block(
+def sample_block(
     name: str,
     problem: BlockProblem,
     center: np.ndarray,
     covariance: np.ndarray,
     settings: ReportSettings,
-    progress: Callable[[str, int, int, float], None] | None,
+    progress: Callable[[str, int, int, float], None] | None = None,
 ) -> BlockPosterior:
+    """Sample one block's log posterior with emcee (:func:`tuning.posterior.sample_posterior`),
+    the walkers drawn from ``N(center, covariance)``, after timing the vectorised
+    log-probability against walker-by-walker calls on half an ensemble."""
     evaluate = VectorizedLogProb(
         partial(_log_posterior, spec=problem.spec), (problem.data,), workers=settings.workers
     )
@@ -528,7 +532,8 @@ def posterior_report(
             record, setup, centers["attitude"], tune_settings
         )
         centers["translation"] = _center_from_params(setup.translation, params, "translation")
-        covs = {k: _laplace(problems[k], centers[k], params, k) for k in problems}
+        covs = {k: _laplace(problems[k], params, k) for k in problems}
+        s = dataclasses.replace(s, tune=tune_settings)
         source = params_source or "params file"
     timing["optimum"] = time.perf_counter() - clock
     for name, problem in problems.items():
@@ -542,7 +547,7 @@ def posterior_report(
     for name in ("attitude", "translation"):
         tell(f"sampling the {name} block's noise levels ({s.walkers} walkers)")
         clock = time.perf_counter()
-        blocks[name] = _sample_block(name, problems[name], centers[name], covs[name], s, progress)
+        blocks[name] = sample_block(name, problems[name], centers[name], covs[name], s, progress)
         timing[f"sample_{name}"] = time.perf_counter() - clock
 
     clock = time.perf_counter()

@@ -66,6 +66,7 @@ def _predictive(report: PosteriorReport) -> Figure:
             ax.axvline(report.tolerance_deg, color="tab:red", lw=1.5, label="tolerance")
             ax.legend(loc="upper right", fontsize=8)
         ax.set_yticks([])
+        ax.ticklabel_format(axis="x", useOffset=False)
     return fig
 
 
