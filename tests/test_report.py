@@ -226,3 +226,31 @@ def test_posterior_concentrates_on_the_truth_as_the_record_grows():
     # σ·√n roughly constant (within 40 %), i.e. the width fell as 1/√n
     assert widths[1] == pytest.approx(widths[0], rel=0.4)
     assert max(errors) < 3.0
+
+
+def test_cli_warns_when_the_chain_is_too_short(launch, params_file, tmp_path, capsys):
+    record, _ = launch
+    csv = tmp_path / "launch.csv"
+    write_record(csv, record, significant_digits=12)
+    path, _ = params_file
+    out = tmp_path / "out"
+    argv = ["report", str(csv), "--params", str(path), "--walkers", "8", "--steps", "20"]
+    code = main([*argv, "--predictive", "2", "--out", str(out), "--no-progress"])
+    captured = capsys.readouterr()
+    assert code == 0
+    assert "warning: attitude block: the chain is" in captured.err
+    assert "fewer than 50" in captured.err
+    assert "class='warn'>Warning: attitude block" in (out / "report.html").read_text()
+    assert "P(inclination > 3 deg)" in captured.out
+
+
+def test_params_file_reproduces_the_tuned_problem(small_report, params_file):
+    """From a params file the report rebuilds the same parameters, priors and optimum as the
+    tuning run that wrote it."""
+    _, result = params_file
+    for name, fit in (("attitude", result.attitude), ("translation", result.translation)):
+        block = small_report.blocks[name]
+        assert block.labels == fit.labels
+        np.testing.assert_allclose(block.center, fit.u, rtol=1e-12)
+        np.testing.assert_allclose(block.parameters.prior_sd, fit.parameters.prior_sd)
+        np.testing.assert_allclose(block.parameters.reference, fit.parameters.reference, rtol=1e-12)

@@ -258,7 +258,14 @@ def _settings_from_params(params: ParamsFile, base: TuneSettings) -> TuneSetting
                 if name not in per_axis[block]:
                     per_axis[block] = (*per_axis[block], name)
         free[block] = tuple(names)
-    replace: dict[str, Any] = {"free": free or base.free, "per_axis": per_axis or base.per_axis}
+    prior_sd: dict[str, dict[str, float]] = {}
+    for block, sds in (meta.get("prior_sd") or {}).items():
+        prior_sd[block] = {label.split("[")[0]: float(sd) for label, sd in sds.items() if sd}
+    replace: dict[str, Any] = {
+        "free": free or base.free,
+        "per_axis": per_axis or base.per_axis,
+        "prior_sd": prior_sd or base.prior_sd,
+    }
     for key, attr in (
         ("start", "start"),
         ("accel_bias_states", "accel_bias"),
@@ -296,8 +303,9 @@ def _center_from_params(parameters: ParameterSet, params: ParamsFile, block: str
     return np.asarray(u, dtype=float)
 
 
-def _laplace(problem: BlockProblem, params: ParamsFile, block: str) -> np.ndarray:
-    """A start covariance from the params file's standard errors of the logs (diagonal)."""
+def _start_covariance(problem: BlockProblem, params: ParamsFile, block: str) -> np.ndarray:
+    """The walkers' start from the params file's standard errors of the logs (diagonal; 0.1
+    where the file has none)."""
     stderr = ((params.meta.get("stderr_log") or {}).get(block)) or {}
     sd = [float(stderr.get(label) or 0.1) for label in problem.parameters.labels]
     return np.diag(np.square(sd))
@@ -532,7 +540,7 @@ def posterior_report(
             record, setup, centers["attitude"], tune_settings
         )
         centers["translation"] = _center_from_params(setup.translation, params, "translation")
-        covs = {k: _laplace(problems[k], params, k) for k in problems}
+        covs = {k: _start_covariance(problems[k], params, k) for k in problems}
         s = dataclasses.replace(s, tune=tune_settings)
         source = params_source or "params file"
     timing["optimum"] = time.perf_counter() - clock
