@@ -194,7 +194,7 @@ def figures(report: PosteriorReport) -> dict[str, Figure]:
     }
 
 
-def _fmt(x: Any, digits: int = 4) -> str:
+def _fmt(x: Any, digits: int) -> str:
     if x is None:
         return "–"
     if isinstance(x, float):
@@ -202,15 +202,22 @@ def _fmt(x: Any, digits: int = 4) -> str:
     return html.escape(str(x))
 
 
-def _table(rows: list[list[Any]], header: list[str]) -> str:
+def _table(rows: list[list[Any]], header: list[str], *, digits: int = 6) -> str:
+    """An HTML table; numbers with ``digits`` significant digits, text escaped."""
     head = "".join(f"<th>{html.escape(h)}</th>" for h in header)
     body = "".join(
         "<tr>"
-        + "".join(f"<td>{_fmt(c) if not isinstance(c, str) else html.escape(c)}</td>" for c in row)
+        + "".join(
+            f"<td>{html.escape(c) if isinstance(c, str) else _fmt(c, digits)}</td>" for c in row
+        )
         + "</tr>"
         for row in rows
     )
     return f"<table><tr>{head}</tr>{body}</table>"
+
+
+def _probability(p: float) -> str:
+    return "below 1e-6" if p < 1e-6 else ("above 1 - 1e-6" if p > 1 - 1e-6 else f"{p:.3g}")
 
 
 def _verdict(report: PosteriorReport) -> str:
@@ -222,7 +229,7 @@ def _verdict(report: PosteriorReport) -> str:
     text = (
         f"Final inclination {interval.median:.2f}° (95 % interval {interval.lo95:.2f}° to "
         f"{interval.hi95:.2f}°); probability that it exceeds the {tol:g}° tolerance: "
-        f"{p:.2g}."
+        f"{_probability(p)}."
     )
     if p < 0.01:
         return "WITHIN TOLERANCE. " + text
@@ -258,7 +265,10 @@ def render_html(report: PosteriorReport, *, record_name: str = "") -> str:
         if i is None:
             rows.append([f"{title} ({unit})", "not estimated", "", "", "", ""])
         else:
-            rows.append([f"{title} ({unit})", i.median, i.lo68, i.hi68, i.lo95, i.hi95])
+            rows.append(
+                [f"{title} ({unit})"]
+                + [f"{v:.3f}" for v in (i.median, i.lo68, i.hi68, i.lo95, i.hi95)]
+            )
     parts.append("<h2>Final tilt and penetration</h2>")
     parts.append(
         _table(rows, ["quantity", "median", "68 % low", "68 % high", "95 % low", "95 % high"])
@@ -293,7 +303,7 @@ def render_html(report: PosteriorReport, *, record_name: str = "") -> str:
             q = np.quantile(values[:, j], [0.5, 0.16, 0.84])
             rows.append([label, float(np.exp(b.center[j])), float(q[0]), float(q[1]), float(q[2])])
         parts.append(f"<h3>{block} block</h3>")
-        parts.append(_table(rows, ["level (SI)", "optimum", "median", "16 %", "84 %"]))
+        parts.append(_table(rows, ["level (SI)", "optimum", "median", "16 %", "84 %"], digits=4))
         parts.append(f"<img src='data:image/png;base64,{figs['corner_' + block]}'>")
     parts.append("<h2>Convergence diagnostics</h2>")
     rows = []
