@@ -146,7 +146,7 @@ def test_cli_report_json_html_and_progress(launch, params_file, tmp_path, capsys
         ]
     )
     captured = capsys.readouterr()
-    assert code == 0
+    assert code == 0, captured.err
     doc = json.loads(captured.out)
     for key in ("final_inclination_deg", "final_depth_m", "penetration_m"):
         assert set(doc[key]) == {"median", "lo68", "hi68", "lo95", "hi95"}
@@ -254,3 +254,26 @@ def test_params_file_reproduces_the_tuned_problem(small_report, params_file):
         np.testing.assert_allclose(block.center, fit.u, rtol=1e-12)
         np.testing.assert_allclose(block.parameters.prior_sd, fit.parameters.prior_sd)
         np.testing.assert_allclose(block.parameters.reference, fit.parameters.reference, rtol=1e-12)
+
+
+def test_non_finite_predictive_samples_are_counted_not_hidden(launch, params_file, monkeypatch):
+    """A sample whose reconstruction gives NaN is left out of that quantity's interval and
+    said so; the other quantities keep all their samples."""
+    record, _ = launch
+    path, _ = params_file
+    original = report._predict_batch
+
+    def with_a_failure(*args, **kwargs):
+        out = list(original(*args, **kwargs))
+        out[0] = out[0].at[0, 2].set(jnp.nan)  # the penetration of each batch's first sample
+        return tuple(out)
+
+    monkeypatch.setattr(report, "_predict_batch", with_a_failure)
+    settings = report.ReportSettings(**{**SMALL, "predictive": 8})
+    r = report.posterior_report(record, settings, params=read_params_file(path))
+    assert r.predictive.left_out == [0, 0, 2]  # two batches of 4
+    assert any("2 of 8 posterior samples gave a non-finite penetration_m" in w for w in r.warnings)
+    assert not r.trustworthy
+    assert r.intervals["penetration_m"] is not None
+    assert r.predictive.pooled[2].shape == (6 * SMALL["draws_per_sample"],)
+    assert r.predictive.pooled[0].shape == (8 * SMALL["draws_per_sample"],)

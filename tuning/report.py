@@ -152,8 +152,11 @@ class Predictive(NamedTuple):
     Attributes:
         means, sigmas: per predictive sample, the smoother's value and 1σ of each of
             :data:`QUANTITIES` ``(m, 3)``.
-        intervals: the mixture's median and 68 %/95 % intervals of each quantity.
-        pooled: draws from the mixture ``(m · draws, 3)``.
+        intervals: the mixture's median and 68 %/95 % intervals of each quantity (None
+            where no sample gave a finite value), over the samples that did.
+        pooled: per quantity, draws from its mixture ``(m_j · draws,)``.
+        left_out: per quantity, the samples left out of its mixture because the
+            reconstruction gave a non-finite value or σ for them.
         t: times of the bands, s from the record's first stamp.
         depth_band, inclination_band: the mixture's quantiles :data:`BAND_PROBABILITIES`
             at each time ``(5, len(t))``: depth (m, positive down) and inclination (deg).
@@ -161,8 +164,9 @@ class Predictive(NamedTuple):
 
     means: np.ndarray
     sigmas: np.ndarray
-    intervals: list[Interval]
-    pooled: np.ndarray
+    intervals: list[Interval | None]
+    pooled: list[np.ndarray]
+    left_out: list[int]
     t: np.ndarray
     depth_band: np.ndarray
     inclination_band: np.ndarray
@@ -418,24 +422,47 @@ def _predictive(
     means, sigmas, depth, depth_s, incl, incl_s = (
         np.concatenate([p[j] for p in parts]) for j in range(6)
     )
-    intervals, pooled = mixture_intervals(
-        means, sigmas, draws_per_sample=settings.draws_per_sample, seed=settings.seed
-    )
+    intervals: list[Interval | None] = []
+    pooled: list[np.ndarray] = []
+    left_out: list[int] = []
+    for j in range(len(QUANTITIES)):
+        ok = np.isfinite(means[:, j]) & np.isfinite(sigmas[:, j])
+        left_out.append(int(m - ok.sum()))
+        if not ok.any():
+            intervals.append(None)
+            pooled.append(np.zeros(0))
+            continue
+        (interval,), draws = mixture_intervals(
+            means[ok, j : j + 1],
+            sigmas[ok, j : j + 1],
+            draws_per_sample=settings.draws_per_sample,
+            seed=settings.seed,
+        )
+        intervals.append(interval)
+        pooled.append(draws[:, 0])
     t = np.asarray(prep.inputs.t) - float(prep.inputs.t[0])
     stride = max(1, t.shape[0] // 2000)
     probs = jnp.asarray(BAND_PROBABILITIES)
-    tiny = 1e-12
-    depth_band = np.asarray(
-        _mixture_quantiles(
-            jnp.asarray(depth[:, ::stride]), jnp.asarray(depth_s[:, ::stride] + tiny), probs
+
+    def band(values: np.ndarray, sigmas: np.ndarray) -> np.ndarray:
+        v, e = values[:, ::stride], sigmas[:, ::stride]
+        rows = np.all(np.isfinite(v) & np.isfinite(e), axis=1)  # whole series only
+        if not rows.any():
+            return np.full((len(BAND_PROBABILITIES), v.shape[1]), np.nan)
+        return np.asarray(
+            _mixture_quantiles(jnp.asarray(v[rows]), jnp.asarray(e[rows] + 1e-12), probs)
         )
+
+    return Predictive(
+        means,
+        sigmas,
+        intervals,
+        pooled,
+        left_out,
+        t[::stride],
+        band(depth, depth_s),
+        band(incl, incl_s),
     )
-    incl_band = np.asarray(
-        _mixture_quantiles(
-            jnp.asarray(incl[:, ::stride]), jnp.asarray(incl_s[:, ::stride] + tiny), probs
-        )
-    )
-    return Predictive(means, sigmas, intervals, pooled, t[::stride], depth_band, incl_band)
 
 
 # ------------------------------------------------------------------------------------------
@@ -571,20 +598,22 @@ def posterior_report(
     timing["predictive"] = time.perf_counter() - clock
 
     intervals: dict[str, Interval | None] = {}
+    warnings = [f"{name} block: {w}" for name, b in blocks.items() for w in b.posterior.warnings]
     for j, key in enumerate(QUANTITIES):
-        known = recon.values.get(key) is not None and np.all(np.isfinite(predictive.means[:, j]))
-        if not known:
-            intervals[key] = None
-            continue
-        intervals[key] = predictive.intervals[j]
+        # what the reconstruction cannot estimate (no impact, ...) has a note already
+        known = recon.values.get(key) is not None
+        intervals[key] = predictive.intervals[j] if known else None
+        if known and predictive.left_out[j]:
+            warnings.append(
+                f"{predictive.left_out[j]} of {s.predictive} posterior samples gave a "
+                f"non-finite {key} and were left out of its interval"
+            )
     tol = rs.tolerance_deg
     p_over = None
     if intervals["final_inclination_deg"] is not None:
-        mu, sd = predictive.means[:, 0], np.maximum(predictive.sigmas[:, 0], 1e-12)
+        ok = np.isfinite(predictive.means[:, 0]) & np.isfinite(predictive.sigmas[:, 0])
+        mu, sd = predictive.means[ok, 0], np.maximum(predictive.sigmas[ok, 0], 1e-12)
         p_over = float(np.mean(1.0 - np.asarray(ndtr((tol - mu) / sd))))
-    warnings = tuple(
-        f"{name} block: {w}" for name, b in blocks.items() for w in b.posterior.warnings
-    )
     return PosteriorReport(
         intervals=intervals,
         p_inclination_over_tolerance=p_over,
@@ -595,7 +624,7 @@ def posterior_report(
         optimum=optimum,
         source=source,
         trustworthy=not warnings,
-        warnings=warnings,
+        warnings=tuple(warnings),
         notes=recon.notes,
         timing=timing,
         settings=s,

@@ -53,7 +53,7 @@ def _predictive(report: PosteriorReport) -> Figure:
         if interval is None:
             ax.text(0.5, 0.5, "not estimated", ha="center", transform=ax.transAxes)
             continue
-        draws = report.predictive.pooled[:, j]
+        draws = report.predictive.pooled[j]
         ax.hist(draws, bins=60, density=True, color="tab:blue", alpha=0.6)
         ax.axvline(interval.median, color="k", lw=1.2)
         for lo, hi, style in (
@@ -104,23 +104,25 @@ def _bands(report: PosteriorReport) -> Figure:
     ax_d.legend(loc="lower left", fontsize=8)
     ax_d.set_title("Depth, posterior predictive")
     ax_i.set_title("Inclination, posterior predictive")
-    # zoom on the penetration and the rest after it
+    # zooms: the final depth over the rest after the stop, the inclination through the stop
     if impact is not None and stop is not None:
-        lo, hi = (
-            impact - 0.5 * (stop - impact) - 0.2,
-            min(stop + 2.0 * (stop - impact) + 0.5, p.t[-1]),
-        )
-        for ax in (ax_z, ax_j):
-            ax.set_xlim(lo, hi)
-        rows = (p.t >= lo) & (p.t <= hi)
+        rows = (p.t >= stop) & np.all(np.isfinite(p.depth_band), axis=0)
         if rows.any():
-            ax_z.set_ylim(p.depth_band[4][rows].max() + 0.3, p.depth_band[0][rows].min() - 0.3)
-            band = p.inclination_band[:, rows]
+            ax_z.set_xlim(stop - 0.5, p.t[-1])
+            low, high = p.depth_band[0][rows].min(), p.depth_band[4][rows].max()
+            pad = 0.2 * (high - low) + 1e-3
+            ax_z.set_ylim(high + pad, low - pad)
+            ax_z.ticklabel_format(axis="y", useOffset=False)
+        window = (p.t >= impact - 0.3) & (p.t <= min(stop + 2.0 * (stop - impact), p.t[-1]))
+        window &= np.all(np.isfinite(p.inclination_band), axis=0)
+        if window.any():
+            ax_j.set_xlim(p.t[window][0], p.t[window][-1])
+            band = p.inclination_band[:, window]
             pad = 0.1 * (band.max() - band.min()) + 0.05
             ax_j.set_ylim(band.min() - pad, band.max() + pad)
     else:
         ax_z.invert_yaxis()
-    ax_z.set_title("Penetration (zoom)")
+    ax_z.set_title("Final depth, rest after the stop (zoom)")
     ax_j.set_title("Inclination through the stop (zoom)")
     return fig
 

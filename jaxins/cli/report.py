@@ -67,8 +67,8 @@ def register(subparsers: argparse._SubParsersAction) -> None:
 class _Bar:
     """A one-line progress bar on stderr (redrawn at most 10 times a second)."""
 
-    def __init__(self, stream=sys.stderr):
-        self.stream = stream
+    def __init__(self, stream=None):
+        self.stream = sys.stderr if stream is None else stream
         self.last = 0.0
         self.began = time.perf_counter()
         self.block = None
