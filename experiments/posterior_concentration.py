@@ -1,6 +1,6 @@
 """The posterior of the noise levels concentrates around the truth as the record grows.
 
-Run from the repository root (about 5 minutes on the 2-core machine)::
+Run from the repository root (about 20 minutes on the 2-core machine)::
 
     PYTHONPATH=. python experiments/posterior_concentration.py
 
