@@ -72,6 +72,7 @@ __all__ = [
     "Prepared",
     "ReconstructSettings",
     "Reconstruction",
+    "attitude_track",
     "cross_covariance_to_final",
     "prepare",
     "read_params_file",
@@ -844,7 +845,7 @@ class Reconstruction:
         q = jnp.asarray(self.core.attitude_x[:, :4])
         P_q = jnp.asarray(self.core.attitude_P[:, :4, :4])
         long_axis = self.prepared.settings.long_axis
-        return np.asarray(_attitude_track(q, P_q, long_axis=long_axis)[3]) * _DEG
+        return np.asarray(attitude_track(q, P_q, long_axis=long_axis)[3]) * _DEG
 
 
 def _finite(x: float) -> float | None:
@@ -1020,7 +1021,7 @@ def reconstruct(
 
 
 @partial(jax.jit, static_argnames=("long_axis",))
-def _attitude_track(
+def attitude_track(
     q: Float[Array, "n 4"], P_q: Float[Array, "n 4 4"], *, long_axis: str
 ) -> tuple[Float[Array, "n 3 3"], Float[Array, " n"], Float[Array, " n"], Float[Array, "n 3"]]:
     """``R(q)``, the inclination (rad) and its 1σ, and the Euler angles (rad) at every
@@ -1039,7 +1040,7 @@ def _trajectory(recon: Reconstruction) -> dict[str, np.ndarray]:
     t = np.asarray(prep.inputs.t)
     x, P = core.translation_x, core.translation_P
     q, P_q = core.attitude_x[:, :4], core.attitude_P[:, :4, :4]
-    R, incl, incl_s, _ = _attitude_track(jnp.asarray(q), jnp.asarray(P_q), long_axis=long_axis)
+    R, incl, incl_s, _ = attitude_track(jnp.asarray(q), jnp.asarray(P_q), long_axis=long_axis)
     R = np.asarray(R)
     v_n = np.einsum("nij,nj->ni", R, x[:, 3:6])
     P_vn = R @ P[:, 3:6, 3:6] @ np.swapaxes(R, 1, 2)

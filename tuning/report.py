@@ -336,14 +336,15 @@ def _predict_batch(u_a, u_t, attitude, translation, inputs, summary_args, **stat
             pa, pt, inputs, smoothed=static["smoothed"], subtract_bias=static["subtract"]
         )
         summary = rc.summarize_core(core, inputs, *summary_args, long_axis=static["long_axis"])
-        _, incl, incl_s, _ = rc._attitude_track(
+        _, incl, incl_s, _ = rc.attitude_track(
             core.attitude_x[:, :4], core.attitude_P[:, :4, :4], long_axis=static["long_axis"]
         )
         scalars = jnp.stack([summary[k] for k in QUANTITIES])
         sigmas = jnp.stack([summary[k + "_sigma"] for k in QUANTITIES])
         depth = -core.translation_x[:, 2]
         depth_s = jnp.sqrt(core.translation_P[:, 2, 2])
-        return scalars, sigmas, depth, depth_s, incl * rc._DEG, incl_s * rc._DEG
+        deg = 180.0 / math.pi
+        return scalars, sigmas, depth, depth_s, incl * deg, incl_s * deg
 
     return jax.vmap(one)(u_a, u_t)
 
@@ -514,7 +515,8 @@ def sample_block(
 
 
 def _covariance(cov: np.ndarray, k: int) -> np.ndarray:
-    """The Laplace covariance, made safe to draw the start from (symmetric, positive)."""
+    """The Laplace covariance as the walkers' start: symmetrised, its eigenvalues floored at
+    1e-8 (only the start's spread; the posterior is not touched)."""
     cov = np.asarray(cov, dtype=float).reshape(k, k)
     cov = 0.5 * (cov + cov.T)
     w, V = np.linalg.eigh(cov)
