@@ -86,8 +86,8 @@ def test_default_moves_sample_a_skewed_target():
 
 
 def test_gaussian_move_is_exact_for_its_own_proposal():
-    """With the stretch move's detailed balance as reference, one Gaussian-move round on an
-    ensemble at equilibrium keeps a 1-D standard normal's variance."""
+    """The Gaussian move alone (widened 2x, so that it is not the target itself) leaves a
+    1-D standard normal invariant: 400 walkers started from it keep its variance."""
     rng = np.random.default_rng(5)
     sampler = emcee.EnsembleSampler(
         400,
