@@ -17,7 +17,7 @@ mostly :class:`EnsembleGaussianMove`: an independence proposal from a Gaussian f
 the complementary half of the ensemble (a one-kernel version of emcee's ``KDEMove``, exact
 under emcee's red-blue scheme because the proposal for one half depends only on the other),
 mixed with emcee's ``DEMove`` so that a non-Gaussian posterior is still explored.  On a
-Gaussian in 3 to 4 dimensions τ is 2 to 3 steps.
+correlated Gaussian in 3 (4) dimensions with 32 walkers τ is 3 (4) steps.
 
 **Chain length** adapts: the sampler runs in rounds of ``check_every`` steps and stops when
 the chain is :data:`MIN_AUTOCORR_TIMES` integrated autocorrelation times long with τ stable
