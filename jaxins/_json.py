@@ -1,13 +1,15 @@
-"""JSON output helpers shared by the command line and the experiments."""
+"""JSON helpers shared by the command line, the experiments and the parameter files."""
 
 from __future__ import annotations
 
+import json
 import math
+import os
 from typing import Any
 
 import numpy as np
 
-__all__ = ["json_ready"]
+__all__ = ["json_ready", "read_json_document"]
 
 
 def json_ready(value: Any) -> Any:
@@ -24,3 +26,23 @@ def json_ready(value: Any) -> Any:
     if isinstance(value, list | tuple):
         return [json_ready(v) for v in value]
     return value
+
+
+def read_json_document(path: str | os.PathLike[str], fmt: str) -> dict[str, Any]:
+    """The JSON object in ``path`` whose ``"format"`` entry is ``fmt``.
+
+    Raises:
+        ValueError: (one sentence) the file is not valid JSON, or not an object of that
+            format.
+    """
+    path = os.fspath(path)
+    with open(path, encoding="utf-8") as handle:
+        try:
+            data = json.load(handle)
+        except json.JSONDecodeError as error:
+            raise ValueError(
+                f"{path} is not valid JSON ({error.msg}, line {error.lineno})"
+            ) from None
+    if not isinstance(data, dict) or data.get("format") != fmt:
+        raise ValueError(f'{path} is not a {fmt} file (no "format": "{fmt}")')
+    return data

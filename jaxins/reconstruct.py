@@ -42,7 +42,6 @@ event times s from the record's first stamp.
 
 from __future__ import annotations
 
-import json
 import math
 import os
 from collections.abc import Callable, Mapping
@@ -61,6 +60,7 @@ from jaxins import cascade, ekf
 from jaxins import events as events_mod
 from jaxins import quaternion as quat
 from jaxins import translation as tr
+from jaxins._json import read_json_document
 from jaxins.record import ImuRecord
 
 __all__ = [
@@ -215,15 +215,7 @@ def read_params_file(path: str | os.PathLike[str]) -> tuple[dict[str, float], di
     else raises ValueError with one sentence (``stderr`` and ``meta`` are ignored).
     """
     path = os.fspath(path)
-    with open(path, encoding="utf-8") as handle:
-        try:
-            data = json.load(handle)
-        except json.JSONDecodeError as error:
-            raise ValueError(
-                f"{path} is not valid JSON ({error.msg}, line {error.lineno})"
-            ) from None
-    if not isinstance(data, dict) or data.get("format") != "jaxins-params/1":
-        raise ValueError(f'{path} is not a jaxins-params/1 file (no "format": "jaxins-params/1")')
+    data = read_json_document(path, "jaxins-params/1")
     blocks = []
     for block, known in (("attitude", ATTITUDE_TUNABLE), ("translation", TRANSLATION_TUNABLE)):
         values = data.get(block, {})

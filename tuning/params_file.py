@@ -33,6 +33,7 @@ from typing import Any, NamedTuple
 import numpy as np
 
 import jaxins
+from jaxins._json import json_ready, read_json_document
 
 __all__ = [
     "FILE_NAMES",
@@ -65,23 +66,6 @@ class ParamsFile(NamedTuple):
     translation: dict[str, float]
     stderr: dict[str, dict[str, float]]
     meta: dict[str, Any]
-
-
-def _finite(x: Any) -> Any:
-    """JSON-safe: non-finite floats become None, arrays lists."""
-    if isinstance(x, dict):
-        return {str(k): _finite(v) for k, v in x.items()}
-    if isinstance(x, list | tuple):
-        return [_finite(v) for v in x]
-    if isinstance(x, np.ndarray):
-        return _finite(x.tolist())
-    if isinstance(x, np.bool_ | bool):
-        return bool(x)
-    if isinstance(x, np.integer):
-        return int(x)
-    if isinstance(x, float | np.floating):
-        return float(x) if math.isfinite(x) else None
-    return x
 
 
 def params_document(result, *, source: str | None = None) -> dict[str, Any]:
@@ -150,7 +134,7 @@ def params_document(result, *, source: str | None = None) -> dict[str, Any]:
     meta["seconds"] = result.seconds
     doc["stderr"] = stderr
     doc["meta"] = meta
-    return _finite(doc)
+    return json_ready(doc)
 
 
 def write_params_file(
@@ -172,15 +156,7 @@ def read_params_file(path: str | os.PathLike[str]) -> ParamsFile:
             parameter name, or a value that is not a positive finite number.
     """
     path = os.fspath(path)
-    with open(path, encoding="utf-8") as handle:
-        try:
-            data = json.load(handle)
-        except json.JSONDecodeError as error:
-            raise ValueError(
-                f"{path} is not valid JSON ({error.msg}, line {error.lineno})"
-            ) from None
-    if not isinstance(data, dict) or data.get("format") != FORMAT:
-        raise ValueError(f'{path} is not a {FORMAT} file (no "format": "{FORMAT}")')
+    data = read_json_document(path, FORMAT)
     unknown = set(data) - {"format", "attitude", "translation", "stderr", "meta"}
     if unknown:
         raise ValueError(f"{path} has unknown entries: {', '.join(sorted(unknown))}")

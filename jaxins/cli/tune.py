@@ -20,6 +20,7 @@ import math
 import sys
 from typing import Any
 
+from jaxins._json import json_ready
 from jaxins.cli._options import add_record_options, record_from_args
 
 __all__ = ["register", "run"]
@@ -280,8 +281,6 @@ def run(args: argparse.Namespace) -> int:
     if args.out:
         write_params_file(args.out, result, source=args.record)
     if args.json:
-        from tuning.params_file import _finite
-
         doc: dict[str, Any] = {
             "params": {f.block: f.values for f in result.fits},
             "stderr": {f.block: f.stderr for f in result.fits},
@@ -300,7 +299,7 @@ def run(args: argparse.Namespace) -> int:
                 block: [s._asdict() | {"consistent": s.consistent} for s in summaries]
                 for block, summaries in result.nis.items()
             }
-        json.dump(_finite(doc), sys.stdout, indent=2, allow_nan=False)
+        json.dump(json_ready(doc), sys.stdout, indent=2, allow_nan=False)
         sys.stdout.write("\n")
     else:
         _print_text(record, result, args.out)
