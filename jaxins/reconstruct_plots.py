@@ -26,14 +26,15 @@ from matplotlib.figure import Figure
 
 from jaxins.reconstruct import Reconstruction
 
-__all__ = ["FIGURES", "figures", "save_figures"]
+__all__ = ["FIGURES", "figures", "mark_events", "save_figures"]
 
 FIGURES = ("depth_velocity", "attitude", "biases", "innovations", "gain")
 _DEG = 180.0 / math.pi
 _EVENTS = (("release_time_s", "tab:green"), ("impact_time_s", "tab:red"), ("stop_time_s", "k"))
 
 
-def _events(ax, recon: Reconstruction) -> None:
+def mark_events(ax, recon: Reconstruction) -> None:
+    """Dashed vertical lines at the release (green), impact (red) and stop (black)."""
     for key, colour in _EVENTS:
         value = recon.values[key]
         if value is not None:
@@ -75,7 +76,7 @@ def _depth_velocity(recon: Reconstruction) -> Figure:
     ax2.set_xlabel("t (s)")
     ax2.legend(loc="best", fontsize=8)
     for ax in (ax1, ax2):
-        _events(ax, recon)
+        mark_events(ax, recon)
         ax.grid(alpha=0.3)
     return fig
 
@@ -98,7 +99,7 @@ def _attitude(recon: Reconstruction) -> Figure:
     axes[3].set_xlabel("t (s)")
     axes[3].legend(loc="best", fontsize=8)
     for ax in axes:
-        _events(ax, recon)
+        mark_events(ax, recon)
         ax.grid(alpha=0.3)
     return fig
 
@@ -122,7 +123,7 @@ def _biases(recon: Reconstruction) -> Figure:
         axes[1].set_ylabel("accelerometer bias (mg)")
     axes[-1].set_xlabel("t (s)")
     for ax in axes:
-        _events(ax, recon)
+        mark_events(ax, recon)
         ax.legend(loc="best", fontsize=8)
         ax.grid(alpha=0.3)
     return fig
@@ -157,7 +158,7 @@ def _innovations(recon: Reconstruction) -> Figure:
     axes[4].set_xlabel("t (s)")
     axes[0].set_title("innovations (residues, eq. 25) of the forward filters with ±2σ bands")
     for ax in axes:
-        _events(ax, recon)
+        mark_events(ax, recon)
         ax.grid(alpha=0.3)
     return fig
 
@@ -174,7 +175,7 @@ def _gain(recon: Reconstruction) -> Figure:
     ):
         ax.semilogy(t, _only(used, gain), ".", ms=1.5)
         ax.set_ylabel(f"|K| {label}")
-        _events(ax, recon)
+        mark_events(ax, recon)
         ax.grid(alpha=0.3)
     axes[2].set_xlabel("t (s)")
     return fig

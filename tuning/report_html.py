@@ -21,6 +21,7 @@ from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 
 import jaxins
+from jaxins.reconstruct_plots import mark_events
 from tuning.report import QUANTITIES, PosteriorReport
 
 __all__ = ["FIGURES", "figures", "render_html", "write_html"]
@@ -32,7 +33,6 @@ _TITLES = {
     "final_depth_m": ("Final depth", "m"),
     "penetration_m": ("Penetration", "m"),
 }
-_EVENTS = (("release_time_s", "tab:green"), ("impact_time_s", "tab:red"), ("stop_time_s", "k"))
 
 
 def _png(fig: Figure) -> str:
@@ -70,13 +70,6 @@ def _predictive(report: PosteriorReport) -> Figure:
     return fig
 
 
-def _events(ax, report: PosteriorReport) -> None:
-    for key, colour in _EVENTS:
-        value = report.reconstruction.values.get(key)
-        if value is not None:
-            ax.axvline(value, color=colour, lw=0.8, ls="--", alpha=0.7)
-
-
 def _bands(report: PosteriorReport) -> Figure:
     p = report.predictive
     fig = Figure(figsize=(11, 6.5), layout="tight")
@@ -98,7 +91,7 @@ def _bands(report: PosteriorReport) -> Figure:
         ax.plot(p.t, band[2], color="tab:blue", lw=1.0, label="median")
         ax.set_ylabel(label)
         ax.set_xlabel("time from the first sample (s)")
-        _events(ax, report)
+        mark_events(ax, report.reconstruction)
     ax_d.plot(t_all[finite], depth[finite], ".", color="0.5", ms=2, label="gauge")
     ax_d.invert_yaxis()
     ax_d.legend(loc="lower left", fontsize=8)
