@@ -32,11 +32,6 @@ from tuning.report import QUANTITIES, ReportSettings, posterior_report
 
 ROOT = Path(__file__).resolve().parents[1]
 OUT = ROOT / "experiments" / "out"
-TRUTH = {
-    "final_inclination_deg": "final_inclination_deg",
-    "final_depth_m": "final_depth_m",
-    "penetration_m": "penetration_m",
-}
 
 
 def run_one(record, truth, settings: ReportSettings) -> dict:
@@ -45,7 +40,7 @@ def run_one(record, truth, settings: ReportSettings) -> dict:
     row: dict = {"seconds": time.perf_counter() - began, "trustworthy": report.trustworthy}
     for key in QUANTITIES:
         interval = report.intervals[key]
-        true = float(getattr(truth, TRUTH[key]))
+        true = float(getattr(truth, key))  # the truth has the same names
         row[key] = {
             "truth": true,
             "interval": None if interval is None else interval._asdict(),

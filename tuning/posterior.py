@@ -312,7 +312,8 @@ def sample_posterior(
                 done += 1
                 if progress is not None:
                     progress(done, steps, tau)
-            tau = float(np.max(_autocorr(sampler.get_chain())))
+            tau_each = _autocorr(sampler.get_chain())  # of the whole chain so far
+            tau = float(np.max(tau_each))
             if done >= min_autocorr_times * tau and abs(previous - tau) <= 0.1 * tau:
                 break
             previous = tau
@@ -321,8 +322,7 @@ def sample_posterior(
             evaluate.close()
     seconds = time.perf_counter() - began
     chain = sampler.get_chain()
-    tau_each = _autocorr(chain)
-    tau_max = float(np.max(tau_each))
+    tau_max = tau  # the last check ran on the final chain
     chain_in_tau = chain.shape[0] / tau_max
     acceptance = np.asarray(sampler.acceptance_fraction)
     notes = []

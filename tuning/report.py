@@ -122,8 +122,8 @@ class BlockPosterior(NamedTuple):
 
     Attributes:
         block: ``"attitude"`` or ``"translation"``.
-        parameters: the block's parameter set (which levels are free, their priors).
-        labels: the sampled coordinates (natural logs of the levels, SI units).
+        parameters: the block's parameter set (which levels are free, their priors; its
+            ``labels`` name the sampled coordinates, natural logs of the levels, SI units).
         center, covariance: the optimum and its Laplace covariance (the walkers' start).
         posterior: the emcee run.
         speedup: :func:`tuning.posterior.walker_speedup` on the ensemble.
@@ -132,12 +132,15 @@ class BlockPosterior(NamedTuple):
 
     block: str
     parameters: ParameterSet
-    labels: tuple[str, ...]
     center: np.ndarray
     covariance: np.ndarray
     posterior: PosteriorSamples
     speedup: dict[str, float]
     info: dict
+
+    @property
+    def labels(self) -> tuple[str, ...]:
+        return self.parameters.labels
 
     def values(self) -> np.ndarray:
         """The retained samples as levels (``exp`` of the log coordinates), SI units."""
@@ -179,33 +182,42 @@ class PosteriorReport(NamedTuple):
         intervals: per quantity of :data:`QUANTITIES`, its :class:`~tuning.posterior.Interval`
             (None where the reconstruction cannot estimate it, see ``notes``).
         p_inclination_over_tolerance: the predictive probability that the final inclination
-            exceeds ``tolerance_deg``.
-        tolerance_deg: the tolerance, deg.
+            exceeds :attr:`tolerance_deg`.
         blocks: the two blocks' posteriors.
         predictive: the posterior predictive.
         reconstruction: the reconstruction at the optimum (events, trajectory).
         optimum: the levels at the optimum, per block (builder keywords, SI units).
         source: where the optimum came from (``"tuned"`` or the params file's path).
-        trustworthy: every chain is long enough and mixes.
-        warnings: why not, one sentence each.
-        notes: quantities not estimated and why (from the reconstruction).
+        warnings: why the result is not :attr:`trustworthy`, one sentence each.
         timing: seconds per stage.
         settings: the settings used.
     """
 
     intervals: dict[str, Interval | None]
     p_inclination_over_tolerance: float | None
-    tolerance_deg: float
     blocks: dict[str, BlockPosterior]
     predictive: Predictive
     reconstruction: rc.Reconstruction
     optimum: dict[str, dict[str, float]]
     source: str
-    trustworthy: bool
     warnings: tuple[str, ...]
-    notes: tuple[str, ...]
     timing: dict[str, float]
     settings: ReportSettings
+
+    @property
+    def tolerance_deg(self) -> float:
+        """The verticality tolerance, deg."""
+        return self.settings.reconstruct.tolerance_deg
+
+    @property
+    def trustworthy(self) -> bool:
+        """Every chain is long enough and mixes, and no predictive sample failed."""
+        return not self.warnings
+
+    @property
+    def notes(self) -> tuple[str, ...]:
+        """Quantities the reconstruction could not estimate, and why."""
+        return self.reconstruction.notes
 
     def to_json(self) -> dict[str, Any]:
         """The ``--json`` output: the intervals, the probability over the tolerance and the
@@ -505,7 +517,6 @@ def sample_block(
     return BlockPosterior(
         block=name,
         parameters=problem.parameters,
-        labels=problem.parameters.labels,
         center=np.asarray(center, dtype=float),
         covariance=np.asarray(covariance, dtype=float),
         posterior=chain,
@@ -619,15 +630,12 @@ def posterior_report(
     return PosteriorReport(
         intervals=intervals,
         p_inclination_over_tolerance=p_over,
-        tolerance_deg=tol,
         blocks=blocks,
         predictive=predictive,
         reconstruction=recon,
         optimum=optimum,
         source=source,
-        trustworthy=not warnings,
         warnings=tuple(warnings),
-        notes=recon.notes,
         timing=timing,
         settings=s,
     )

@@ -11,7 +11,6 @@ diagnostics.  Progress (a bar while sampling) goes to stderr.
 from __future__ import annotations
 
 import argparse
-import dataclasses
 import json
 import math
 import os
@@ -65,17 +64,18 @@ def register(subparsers: argparse._SubParsersAction) -> None:
 
 
 class _Bar:
-    """A one-line progress bar on stderr (redrawn at most 10 times a second)."""
+    """A one-line progress bar on stderr (redrawn at most 10 times a second); a new block
+    starts a new line, :meth:`end` closes the line when one is open."""
 
-    def __init__(self, stream=None):
-        self.stream = sys.stderr if stream is None else stream
+    def __init__(self):
         self.last = 0.0
         self.began = time.perf_counter()
-        self.block = None
+        self.block: str | None = None
 
     def __call__(self, block: str, done: int, steps: int, tau: float) -> None:
         now = time.perf_counter()
         if block != self.block:
+            self.end()
             self.block, self.began = block, now
         if now - self.last < 0.1 and done < steps:
             return
@@ -83,19 +83,23 @@ class _Bar:
         width = 30
         filled = int(width * done / steps)
         lengths = "" if not math.isfinite(tau) else f"  τ≈{tau:.1f}, {done / tau:.0f} τ"
-        self.stream.write(
+        # sys.stderr looked up on each write: it may have been replaced since (pytest)
+        sys.stderr.write(
             f"\r  {block:<11} [{'#' * filled}{'.' * (width - filled)}] {done}/{steps} steps"
             f"{lengths}  {now - self.began:.0f} s   "
         )
-        self.stream.flush()
+        sys.stderr.flush()
 
     def end(self) -> None:
-        self.stream.write("\n")
-        self.stream.flush()
+        if self.block is not None:
+            sys.stderr.write("\n")
+            sys.stderr.flush()
+            self.block = None
 
 
 def run(args: argparse.Namespace) -> int:
     from jaxins.reconstruct import ReconstructSettings
+    from tuning.optimize import TuneSettings
     from tuning.params_file import read_params_file
     from tuning.report import ReportSettings, posterior_report
     from tuning.report_html import write_html
@@ -117,35 +121,25 @@ def run(args: argparse.Namespace) -> int:
         min_autocorr_times=args.min_tau,
         predictive=args.predictive,
         seed=args.seed,
+        tune=TuneSettings(g=args.g),
         reconstruct=ReconstructSettings(
             long_axis=args.long_axis, g=args.g, tolerance_deg=args.tolerance
         ),
     )
-    settings = dataclasses.replace(settings, tune=dataclasses.replace(settings.tune, g=args.g))
     say(f"reading {args.record}")
     record = record_from_args(args)
     bar = None if args.no_progress else _Bar()
-    current = {"block": None}
-
-    def progress(block: str, done: int, steps: int, tau: float) -> None:
-        if bar is None:
-            return
-        if current["block"] not in (None, block):
-            bar.end()
-        current["block"] = block
-        bar(block, done, steps, tau)
 
     def tell(message: str) -> None:
-        if bar is not None and current["block"] is not None:
+        if bar is not None:
             bar.end()
-            current["block"] = None
         say(message)
 
     began = time.perf_counter()
     report = posterior_report(
-        record, settings, params=params, params_source=args.params, say=tell, progress=progress
+        record, settings, params=params, params_source=args.params, say=tell, progress=bar
     )
-    if bar is not None and current["block"] is not None:
+    if bar is not None:
         bar.end()
     for warning in report.warnings:
         say(f"warning: {warning}")
