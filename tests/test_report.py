@@ -30,6 +30,14 @@ def launch():
 
 
 @pytest.fixture(scope="module")
+def launch_csv(launch, tmp_path_factory):
+    record, _ = launch
+    path = tmp_path_factory.mktemp("record") / "launch.csv"
+    write_record(path, record, significant_digits=12)
+    return path
+
+
+@pytest.fixture(scope="module")
 def params_file(launch, tmp_path_factory):
     record, _ = launch
     path = tmp_path_factory.mktemp("report") / "params.json"
@@ -120,10 +128,8 @@ def test_mixture_quantiles_by_bisection_match_root_finding():
             assert q[row, col] == pytest.approx(scipy.optimize.brentq(cdf, -20, 20), abs=1e-9)
 
 
-def test_cli_report_json_html_and_progress(launch, params_file, tmp_path, capsys):
-    record, _ = launch
-    csv = tmp_path / "launch.csv"
-    write_record(csv, record, significant_digits=12)
+def test_cli_report_json_html_and_progress(launch_csv, params_file, tmp_path, capsys):
+    csv = launch_csv
     path, result = params_file
     out = tmp_path / "out"
     code = main(
@@ -172,10 +178,8 @@ def test_cli_report_json_html_and_progress(launch, params_file, tmp_path, capsys
         (["--tolerance", "-1"], "--tolerance must be a positive angle"),
     ],
 )
-def test_cli_bad_input_is_one_sentence(launch, params_file, tmp_path, capsys, extra, message):
-    record, _ = launch
-    csv = tmp_path / "launch.csv"
-    write_record(csv, record, significant_digits=12)
+def test_cli_bad_input_is_one_sentence(launch_csv, params_file, tmp_path, capsys, extra, message):
+    csv = launch_csv
     path, _ = params_file
     code = main(["report", str(csv), "--params", str(path), "--out", str(tmp_path), *extra])
     err = capsys.readouterr().err
@@ -183,10 +187,8 @@ def test_cli_bad_input_is_one_sentence(launch, params_file, tmp_path, capsys, ex
     assert message in err and "Traceback" not in err
 
 
-def test_cli_bad_params_file(launch, tmp_path, capsys):
-    record, _ = launch
-    csv = tmp_path / "launch.csv"
-    write_record(csv, record, significant_digits=12)
+def test_cli_bad_params_file(launch_csv, tmp_path, capsys):
+    csv = launch_csv
     bad = tmp_path / "bad.json"
     bad.write_text('{"format": "something else"}')
     assert main(["report", str(csv), "--params", str(bad)]) == 2
@@ -228,10 +230,8 @@ def test_posterior_concentrates_on_the_truth_as_the_record_grows():
     assert max(errors) < 3.0
 
 
-def test_cli_warns_when_the_chain_is_too_short(launch, params_file, tmp_path, capsys):
-    record, _ = launch
-    csv = tmp_path / "launch.csv"
-    write_record(csv, record, significant_digits=12)
+def test_cli_warns_when_the_chain_is_too_short(launch_csv, params_file, tmp_path, capsys):
+    csv = launch_csv
     path, _ = params_file
     out = tmp_path / "out"
     argv = ["report", str(csv), "--params", str(path), "--walkers", "8", "--steps", "20"]
