@@ -9,17 +9,14 @@ Everything here works on the specific force along the pile's long axis, ``f_a = 
 * **release**: the end of the hanging rest, where ``f_a`` drops from about 1 g to about
   0.14 g (only buoyancy and the small drag hold the falling pile back);
 * **impact**: the tip entering the soil; ``f_a`` rises from at most 1 g (falling, drag and
-  buoyancy only) to 2 to 4 g.  The resistance of the soil grows linearly with the embedment
-  at first, so the excess of ``f_a`` over its trend before the impact is a ramp starting at
-  the impact;
+  buoyancy only) to 2 to 4 g, by a jump, a ramp, both or a smooth rise depending on the tip
+  and the seabed: :func:`jaxins.impact.impact_onset` locates it without assuming which;
 * **stop**: the start of the final rest, where the soil's deceleration ends abruptly;
 * **rest after**: from the stop to the end of the record.
 
 Each IMU sample is the mean over the interval that ends at its stamp, so a step (release,
 stop) leaves one sample between the two levels; the fraction of that interval spent on each
-side locates the step inside the interval.  The ramp of the impact is located by fitting the
-interval means of ``k·max(t - τ, 0)`` to the first samples of the rise.  Times are in s from
-the record's first stamp.
+side locates the step inside the interval.  Times are in s from the record's first stamp.
 
 A record with no release, no impact or no final rest gives NaN for those times and a sentence
 in :attr:`LaunchEvents.notes` saying why.  A record at rest throughout (a bench record) is
@@ -34,6 +31,7 @@ from dataclasses import dataclass
 import numpy as np
 from jaxtyping import ArrayLike, Bool, Float
 
+from jaxins import impact as impact_mod
 from jaxins import quaternion as quat
 from jaxins import rest as rest_mod
 
@@ -56,7 +54,10 @@ class LaunchEvents:
     Attributes:
         release_time: end of the hanging rest.
         impact_time: the tip reaching the seabed.
-        impact_time_sigma: its 1σ from the accelerometer noise (s).
+        impact_time_sigma: its 1σ (s), noise and the ignorance of the soil force's shape
+            (:func:`jaxins.impact.impact_onset`).
+        impact_model: the onset model that located it (:data:`jaxins.impact.ONSET_MODELS`),
+            None without an impact.
         stop_time: the start of the final rest.
         rest_before: ``(start, end)`` of the rest before release, or None.
         rest_after: ``(start, end)`` of the rest after the stop, or None.
@@ -73,6 +74,7 @@ class LaunchEvents:
     release_time: float
     impact_time: float
     impact_time_sigma: float
+    impact_model: str | None
     stop_time: float
     rest_before: tuple[float, float] | None
     rest_after: tuple[float, float] | None
@@ -179,45 +181,10 @@ def _step_location(
     return float(t[j - 1] + np.sum(phi * dt))
 
 
-def _ramp_fit(t: np.ndarray, y: np.ndarray, idx: np.ndarray, taus: np.ndarray) -> np.ndarray:
-    """Residual of the best ramp ``k max(t - τ, 0)`` (``k > 0``) for each ``τ`` in ``taus``."""
-    a, b = t[idx - 1], t[idx]
-    tau = taus[:, None]
-    width = b - a
-    shape = np.where(
-        tau >= b, 0.0, np.where(tau > a, (b - tau) ** 2 / (2 * width), 0.5 * (a + b) - tau)
-    )
-    k = np.sum(shape * y, axis=1) / np.maximum(np.sum(shape * shape, axis=1), 1e-300)
-    resid = np.sum((y - k[:, None] * shape) ** 2, axis=1)
-    return np.where(k > 0, resid, np.inf)
-
-
-def _ramp_onset(t: np.ndarray, y: np.ndarray, idx: np.ndarray) -> float:
-    """Onset ``τ`` of a ramp ``e(t) = k max(t - τ, 0)`` from its interval means ``y``.
-
-    Least squares over ``τ`` (a coarse then a fine grid across the intervals ``idx``), with
-    ``k`` solved in closed form for each ``τ``: the mean over ``(a, b]`` is 0 before the
-    onset, ``k (b - τ)² / (2 (b - a))`` across it and ``k ((a + b)/2 - τ)`` after it.
-    """
-    lo, hi = t[idx[0] - 1] - (t[idx[0]] - t[idx[0] - 1]), t[idx[1]]
-    taus = np.linspace(lo, hi, 401)
-    best = taus[np.argmin(_ramp_fit(t, y, idx, taus))]
-    step = taus[1] - taus[0]
-    taus = np.linspace(best - 2 * step, best + 2 * step, 401)
-    return float(taus[np.argmin(_ramp_fit(t, y, idx, taus))])
-
-
-def _onset_sigma(t: np.ndarray, y: np.ndarray, idx: np.ndarray, sigma: float) -> float:
-    """1σ of :func:`_ramp_onset` from white noise ``sigma`` on each mean (linearised)."""
-    tau = _ramp_onset(t, y, idx)
-    shifts = [_ramp_onset(t, y + sigma * np.eye(len(y))[i], idx) - tau for i in range(len(y))]
-    return float(np.sqrt(np.sum(np.square(shifts))))
-
-
 def _rise_start(
     t: np.ndarray, f: np.ndarray, k_up: int, first: int, n_base: int, threshold: float
-) -> tuple[int, np.ndarray] | None:
-    """First sample of the rise that leads to ``f[k_up]``, and the excess over the trend.
+) -> int | None:
+    """First sample of the rise that leads to ``f[k_up]``.
 
     Scanning forward from ``first``, each sample ``j`` is compared with the straight line
     fitted to the ``n_base`` samples ending two before it; the rise starts at the first ``j``
@@ -245,11 +212,7 @@ def _rise_start(
     idx = np.minimum(js[:, None] + ahead, f.shape[0] - 1)
     sustained = np.all(f[idx] - pred > threshold, axis=1)
     hits = np.flatnonzero(sustained)
-    j0 = int(js[hits[0]]) if hits.size else k_up
-    i = int(np.searchsorted(js, j0))
-    i = min(i, js.size - 1)
-    excess = f - (intercept[i] + slope[i] * x)
-    return j0, excess
+    return int(js[hits[0]]) if hits.size else k_up
 
 
 def _quiet(
@@ -362,6 +325,7 @@ def detect_events(
 
     # ---- impact
     impact = impact_sigma = math.nan
+    impact_model = None
     k_impact = -1
     peak = math.nan
     search_from = k_release + 2 if math.isfinite(release) else 0
@@ -380,10 +344,10 @@ def detect_events(
         if j0 is None:
             notes.append("The rise at the impact comes too soon after the release to locate it.")
         else:
-            j0, excess = j0
-            ramp = np.array([j0 - 1, j0, j0 + 1])
-            impact = _ramp_onset(rel, excess[ramp], ramp)
-            impact_sigma = _onset_sigma(rel, excess[ramp], ramp, sigma_f)
+            onset = impact_mod.impact_onset(
+                rel, f, j0, noise_sigma=sigma_f, earliest=search_from + 1
+            )
+            impact, impact_sigma, impact_model = onset.time, onset.sigma, onset.model
             k_impact = int(np.searchsorted(rel, impact))
 
     # a bench record: no release, no impact, at rest throughout
@@ -393,6 +357,7 @@ def detect_events(
             release_time=math.nan,
             impact_time=math.nan,
             impact_time_sigma=math.nan,
+            impact_model=None,
             stop_time=math.nan,
             rest_before=None,
             rest_after=(0.0, float(rel[-1])),
@@ -444,6 +409,7 @@ def detect_events(
         release_time=release,
         impact_time=impact,
         impact_time_sigma=impact_sigma,
+        impact_model=impact_model,
         stop_time=stop,
         rest_before=rest_before,
         rest_after=rest_after,

@@ -31,6 +31,7 @@ from jaxins import simulate as sim
 __all__ = [
     "COMPARED",
     "COVERAGE_2SIGMA",
+    "GROUPED",
     "TARGETS",
     "MonteCarloResult",
     "draw_launches",
@@ -57,6 +58,9 @@ COMPARED = {
     "impact_time_s": "impact_time",
     "stop_time_s": "stop_time",
 }
+
+#: quantities broken down by onset shape and by IMU rate
+GROUPED = ("penetration_m", "impact_speed_m_s", "final_inclination_deg", "final_depth_m")
 
 
 def error_statistics(
@@ -220,6 +224,8 @@ class MonteCarloResult:
         settings: the reconstruction settings.
         notes: per launch, the sentences of what could not be estimated.
         timing: seconds spent simulating, preparing and reconstructing.
+        onset: per launch, the simulated soil-force onset (:data:`jaxins.simulate.SOIL_ONSETS`).
+        rate_hz: per launch, the IMU rate.
     """
 
     draws: np.ndarray
@@ -230,6 +236,28 @@ class MonteCarloResult:
     settings: rc.ReconstructSettings
     notes: list[tuple[str, ...]] = field(default_factory=list)
     timing: dict[str, float] = field(default_factory=dict)
+    onset: np.ndarray = field(default_factory=lambda: np.array([], dtype=object))
+    rate_hz: np.ndarray = field(default_factory=lambda: np.array([]))
+
+    def grouped(self, by: str, keys: Sequence[str] = GROUPED) -> dict[str, dict[str, Any]]:
+        """:func:`error_statistics` of ``keys`` per value of ``by`` (``"onset"`` or
+        ``"rate_hz"``), each with ``within_2sigma_se``: the binomial standard error of a
+        95 % rate over that group's launches."""
+        labels = self.onset if by == "onset" else self.rate_hz
+        out: dict[str, dict[str, Any]] = {}
+        for label in sorted(set(labels.tolist()), key=str):
+            mask = labels == label
+            name = f"{label:g}" if by == "rate_hz" else str(label)
+            group = {}
+            for key in keys:
+                st = error_statistics(self.errors(key)[mask], self.sigma[key][mask])
+                n = int(
+                    np.sum(np.isfinite(self.errors(key)[mask]) & np.isfinite(self.sigma[key][mask]))
+                )
+                st["within_2sigma_se"] = math.sqrt(0.95 * 0.05 / n) if n else None
+                group[key] = st
+            out[name] = group
+        return out
 
     def errors(self, key: str) -> np.ndarray:
         """Estimate minus truth over launches (azimuth wrapped to ±180°)."""
@@ -279,6 +307,8 @@ def summarise(
         settings=settings,
         notes=notes,
         timing=dict(timing or {}),
+        onset=np.array([tr.config.get("soil_onset", "ramp") for _, _, tr in draws], dtype=object),
+        rate_hz=np.array([tr.imu_rate_hz for _, _, tr in draws], dtype=float),
     )
 
 
@@ -363,6 +393,8 @@ def report(result: MonteCarloResult) -> dict[str, Any]:
             "subtract_accel_bias": s.subtract_accel_bias,
             "gravity_in_motion": s.gravity_in_motion,
         },
+        "by_onset": result.grouped("onset"),
+        "by_rate_hz": result.grouped("rate_hz"),
         "not_estimated": sum(1 for notes in result.notes if notes),
         "timing_s": result.timing,
     }
@@ -411,7 +443,37 @@ def format_table(result: MonteCarloResult) -> str:
         )
     if n < TARGET_N:
         lines.append(f"  (only {n} launches: the targets are stated for N >= {TARGET_N})")
+    lines += _group_lines(result)
     return "\n".join(lines) + "\n"
+
+
+def _group_lines(result: MonteCarloResult) -> list[str]:
+    """Penetration and impact speed per onset shape and per IMU rate (2σ coverage ± its
+    binomial standard error)."""
+    lines = []
+    for by, title in (("onset", "soil-force onset"), ("rate_hz", "IMU rate (Hz)")):
+        groups = result.grouped(by)
+        if len(groups) < 2 and by == "rate_hz" and len(result.grouped("onset")) < 2:
+            continue
+        lines.append(
+            f"by {title}: n, mean e, p95 |e| and in-2σ (± binomial SE) of penetration (m) "
+            "and impact speed (m/s)"
+        )
+        for label, group in groups.items():
+            cells = []
+            for key in ("penetration_m", "impact_speed_m_s"):
+                st = group[key]
+                if st["mean"] is None:
+                    cells.append("-")
+                    continue
+                w2 = st.get("within_2sigma")
+                se = st.get("within_2sigma_se")
+                cover = "-" if w2 is None else f"{100 * w2:.0f} ± {100 * se:.0f} %"
+                cells.append(f"{st['mean']:+.3f} {st['p95_abs']:.3f} {cover}")
+            lines.append(
+                f"  {label:10s} n={group['penetration_m']['n']:3d}  " + "  |  ".join(cells)
+            )
+    return lines
 
 
 def write_launches(path: str, result: MonteCarloResult) -> None:

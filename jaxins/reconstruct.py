@@ -464,9 +464,10 @@ def summarize_core(
 
     ``inputs``: those :func:`reconstruct_core` ran on.  ``release``, ``impact``, ``stop``:
     event times, s from ``t[0]`` (NaN when unknown; what depends on them is then NaN);
-    ``impact_sigma`` the 1σ of the impact time from the accelerometer noise; it adds
+    ``impact_sigma`` the 1σ of the impact time (:func:`jaxins.impact.impact_onset`); it adds
     ``(ḋ σ_τ)²`` (``ḋ``: the sink rate at impact) to the variances of the depth at impact
-    and of the penetration.
+    and of the penetration, and the change of the speed over ``τ ± σ_τ`` to the impact
+    speed's.
     ``accel_sigma``: the accelerometer's per-sample σ (m/s²), for the σ of the peak
     deceleration.  Returns values in degrees, m, m/s, g and s, each
     with a ``<name>_sigma`` entry (NaN where there is none); ``final_position_m`` is the end
@@ -511,8 +512,17 @@ def summarize_core(
     P_v = (1 - w) * P[k - 1, 3:6, 3:6] + w * P[k, 3:6, 3:6]
     speed = jnp.linalg.norm(v)
     unit = v / jnp.where(speed > 0, speed, 1.0)
+
+    def speed_at(tau):
+        kk, ww = _interp(rel, tau)
+        return jnp.linalg.norm((1 - ww) * x[kk - 1, 3:6] + ww * x[kk, 3:6])
+
+    # the impact-time σ moves the speed by its rate across the impact (the soil decelerates
+    # the pile after it, the fall hardly changes the speed before it)
+    sigma_tau = jnp.sqrt(sigma_tau2)
+    speed_step = 0.5 * (speed_at(impact + sigma_tau) - speed_at(impact - sigma_tau))
     out["impact_speed_m_s"] = speed
-    out["impact_speed_m_s_sigma"] = jnp.sqrt(jnp.maximum(unit @ P_v @ unit, 0.0))
+    out["impact_speed_m_s_sigma"] = jnp.sqrt(jnp.maximum(unit @ P_v @ unit, 0.0) + speed_step**2)
 
     cov_end = P[-1, :3, :3] + P[0, :3, :3] - M[0, :3, :3] - M[0, :3, :3].T
     displacement = x[-1, :3] - x[0, :3]

@@ -17,7 +17,24 @@ attached); every position, velocity and depth in the truth is that of the IMU.  
    undrained strength ``s_u(z) = s_u0 + k z`` (z below the mudline), resistance
    ``R_f (N_c s_u(z_tip) A_tip + α P ∫ s_u dz) + ½ ρ_s C_ds A_tip s²`` with the strain-rate
    factor ``R_f = 1 + β log10(1 + s / (D γ̇_ref))`` (a simplified True's method), and the
-   buoyancy of the embedded volume in soil;
+   buoyancy of the embedded volume in soil.  The tip's bearing and soil drag build up at
+   contact by one of four documented **onsets** (``LaunchConfig.soil_onset``, a fraction
+   ``n(z)`` of the full tip area engaged at tip embedment ``z``):
+
+   * ``"step"``: ``n = 1`` from the first instant of contact, a blunt tip or a stiff mudline
+     crust (the whole bearing area and the inertial soil drag act at once, as in True's
+     method, True 1976, applied to a flat-ended body);
+   * ``"ramp"`` (the default): ``n = min(z / L, 1)``, the area engaged growing linearly over
+     ``L`` (by default the pile diameter), as when the strength grows from nearly nothing at
+     a soft mudline;
+   * ``"step_ramp"``: ``n = J + (1 - J) min(z / L, 1)``, a crust or blunt shoulder taking
+     ``J`` of it at contact and the rest over ``L``;
+   * ``"cone"``: ``n = min(z / L, 1)²``, the projected area of a conical tip of length ``L``
+     embedding (the force rises smoothly over the tip's length at the impact speed).
+
+   The contact instant falls anywhere inside an internal step: over the step that crosses
+   the mudline (and every other) ``n`` is averaged exactly along the step's straight path,
+   so the interval means see the onset at its true instant;
 4. rest at the final attitude once the resistance exceeds the submerged weight at zero speed.
 
 The attitude is kinematic: the long axis's horizontal projection ("tilt vector", whose norm is
@@ -60,6 +77,7 @@ from jaxins import quaternion as quat
 from jaxins.record import ImuRecord
 
 __all__ = [
+    "SOIL_ONSETS",
     "BenchConfig",
     "BenchTruth",
     "LaunchConfig",
@@ -75,6 +93,8 @@ __all__ = [
 ]
 
 G0 = 9.80665
+#: the soil-force onsets at contact (see the module docstring)
+SOIL_ONSETS = ("step", "ramp", "step_ramp", "cone")
 _DEG = math.pi / 180.0
 
 
@@ -134,6 +154,9 @@ class LaunchConfig:
     friction_perimeter_m: float | None = None  # default: pi D (fins add to it)
     soil_density: float = 1600.0
     soil_drag_coefficient: float = 0.5
+    soil_onset: str = "ramp"  # "step", "ramp", "step_ramp" or "cone" (module docstring)
+    soil_onset_length_m: float | None = None  # L of the onset; default: the pile diameter
+    soil_onset_jump: float = 0.5  # J of "step_ramp"
     strain_rate_factor: float = 0.1  # beta, per decade of strain rate
     reference_strain_rate: float = 1.0e-5  # 1/s, that of the laboratory strength
     # attitude
@@ -175,6 +198,16 @@ class LaunchConfig:
         _check(self.long_axis in quat.LONG_AXES, f"long_axis must be one of {quat.LONG_AXES}")
         _check(self.mass_kg > self.water_density * self.volume_m3, "the pile must sink in water")
         _check(0.0 <= self.wobble_ellipticity <= 1.0, "wobble_ellipticity must be in [0, 1]")
+        _check(
+            self.soil_onset in SOIL_ONSETS,
+            f"soil_onset must be one of {SOIL_ONSETS}, got {self.soil_onset!r}",
+        )
+        length = self.soil_onset_length_m
+        _check(
+            length is None or (math.isfinite(length) and length > 0),
+            f"soil_onset_length_m must be positive, got {length}",
+        )
+        _check(0.0 <= self.soil_onset_jump <= 1.0, "soil_onset_jump must be in [0, 1]")
         _check(self.release_time_s < self.duration_s, "release_time_s must be before the end")
         depth_head = self.water_depth_m - self.drop_height_m - self.length_m
         _check(depth_head > 0, "the pile must start under water (drop height too large)")
@@ -185,6 +218,18 @@ class LaunchConfig:
         return (
             self.tip_area_m2 if self.tip_area_m2 is not None else math.pi * self.diameter_m**2 / 4
         )
+
+    @property
+    def onset_shape(self) -> tuple[float, float, float]:
+        """``(J, L, p)`` of the onset ``n(z) = J + (1 - J) min(z / L, 1)^p`` (module docstring)."""
+        length = self.soil_onset_length_m or self.diameter_m
+        jump, power = {
+            "step": (1.0, 1.0),
+            "ramp": (0.0, 1.0),
+            "step_ramp": (self.soil_onset_jump, 1.0),
+            "cone": (0.0, 2.0),
+        }[self.soil_onset]
+        return jump, length, power
 
     @property
     def friction_perimeter(self) -> float:
@@ -514,6 +559,9 @@ def _launch_params(launch: LaunchConfig) -> dict[str, float]:
         "perimeter": c.friction_perimeter,
         "rho_s": c.soil_density,
         "cd_soil": c.soil_drag_coefficient,
+        "onset_jump": c.onset_shape[0],
+        "onset_length": c.onset_shape[1],
+        "onset_power": c.onset_shape[2],
         "beta": c.strain_rate_factor,
         "rate_ref": c.reference_strain_rate,
         "w_hang_x": hang * math.cos(c.hang_azimuth_deg * _DEG),
@@ -590,10 +638,30 @@ def _launch_truth(prm: dict[str, Array], *, n: int, substeps: int, rate: float, 
     g_n = jnp.stack([0.0 * g, 0.0 * g, -g])
     length = prm["length"]
 
+    def engaged_integral(z):
+        """``∫_0^z n(z') dz'`` of the onset (0 for ``z <= 0``)."""
+        z = jnp.maximum(z, 0.0)
+        big_l, p = prm["onset_length"], prm["onset_power"]
+        x = jnp.minimum(z / big_l, 1.0)
+        inside = big_l * x ** (p + 1.0) / (p + 1.0)
+        shaped = inside + jnp.maximum(z - big_l, 0.0)
+        return prm["onset_jump"] * z + (1.0 - prm["onset_jump"]) * shaped
+
     def soil_and_weight(s, z_tip, u_z):
         z = jnp.maximum(z_tip, 0.0)
         embedded = jnp.minimum(z, length)
-        nose = jnp.minimum(z / prm["diameter"], 1.0)  # the tip entering gradually
+        # the onset averaged over this step's path z_tip -> z_tip + h s u_z (exact at contact)
+        dz = h * s * u_z
+        moving = dz > 1e-12
+        z_end = z_tip + jnp.where(moving, dz, 0.0)
+        mean_n = (engaged_integral(z_end) - engaged_integral(z_tip)) / jnp.where(moving, dz, 1.0)
+        x0 = jnp.minimum(z / prm["onset_length"], 1.0)
+        n_here = jnp.where(
+            z_tip > 0,
+            prm["onset_jump"] + (1.0 - prm["onset_jump"]) * x0 ** prm["onset_power"],
+            0.0,
+        )
+        nose = jnp.where(moving, mean_n, n_here)
         su_tip = prm["su0"] + prm["su_k"] * z
         top = z - embedded
         su_integral = prm["su0"] * embedded + 0.5 * prm["su_k"] * (z * z - top * top)
@@ -948,6 +1016,7 @@ def sample_launch_config(
     *,
     base: LaunchConfig | None = None,
     max_final_tilt_deg: float = 4.0,
+    soil_onsets: tuple[str, ...] | None = None,
     **overrides: Any,
 ) -> LaunchConfig:
     """Draw a plausible launch for Monte Carlo over the literature's ranges.
@@ -959,6 +1028,11 @@ def sample_launch_config(
     ``[0, max_final_tilt_deg]`` at a uniform azimuth; spin up to ±90 °/s; wobble 0.1 to 1°.
     These give impacts of about 23 to 33 m/s, tip penetrations of 2 to 3.3 pile lengths and
     peak decelerations of 1.2 to 2.5 g.
+    With ``soil_onsets`` the onset of the soil's force (module docstring) is drawn uniformly
+    from those names: a ramp or a jump and ramp over 1 to 3 diameters (the depth over which
+    the tip's bearing factor reaches its deep value, Skempton 1951), the jump of a
+    ``step_ramp`` 0.2 to 0.8 of it, a cone 1 to 2.5 diameters long; without it the onset is
+    ``base``'s.
     Timing (duration, release time, substeps) comes from ``base``; ``overrides`` are applied
     last.
     """
@@ -994,6 +1068,15 @@ def sample_launch_config(
         wobble_phase_deg=r.uniform(0.0, 360.0),
         soil_tilt_length_m=r.uniform(2.0, 5.0),
     )
+    if soil_onsets is not None:  # drawn last: the draws above do not depend on it
+        onset = str(r.choice(list(soil_onsets)))
+        _check(onset in SOIL_ONSETS, f"soil_onsets must be among {SOIL_ONSETS}, got {onset!r}")
+        span = (1.0, 2.5) if onset == "cone" else (1.0, 3.0)
+        values.update(
+            soil_onset=onset,
+            soil_onset_length_m=diameter * r.uniform(*span),
+            soil_onset_jump=r.uniform(0.2, 0.8),
+        )
     values.update(overrides)
     return dataclasses.replace(base, **values)
 
@@ -1008,12 +1091,14 @@ def sample_sensor_config(
     accel_vrw_range_g_sqrt_hz: tuple[float, float] = (0.0004, 0.0008),
     scale_error_max: float = 0.0,
     misalignment_max_rad: float = 0.0,
+    imu_rates_hz: tuple[float, ...] | None = None,
     **overrides: Any,
 ) -> SensorConfig:
     """Draw a sensor for Monte Carlo: biases uniform in ``±max`` per axis, white-noise
     coefficients uniform in their ranges, and (off by default, since the filters take scale
-    factors as calibrated) scale-factor errors and misalignments uniform in ``±max``.  The rate,
-    ranges, quantisation and pressure gauge come from ``base``."""
+    factors as calibrated) scale-factor errors and misalignments uniform in ``±max``.  The rate
+    is drawn uniformly from ``imu_rates_hz`` when given; it, the ranges, quantisation and
+    pressure gauge otherwise come from ``base``."""
     r = _rng(rng)
     base = SensorConfig() if base is None else base
     off = 1.0 - np.eye(3)
@@ -1027,5 +1112,7 @@ def sample_sensor_config(
         gyro_misalignment_rad=r.uniform(-misalignment_max_rad, misalignment_max_rad, (3, 3)) * off,
         accel_misalignment_rad=r.uniform(-misalignment_max_rad, misalignment_max_rad, (3, 3)) * off,
     )
+    if imu_rates_hz is not None:  # drawn last: the draws above do not depend on it
+        values["imu_rate_hz"] = float(r.choice(list(imu_rates_hz)))
     values.update(overrides)
     return dataclasses.replace(base, **values)

@@ -36,12 +36,14 @@ def test_events_match_the_truth_on_several_seeds(launches):
         assert ev.notes == (), seed
         assert not ev.static and ev.saturated == 0
         # release: a step inside one sample interval, located by the fraction of it spent
-        # hanging; stop likewise; impact: the onset of the soil's ramp (truth on a 1 ms grid)
+        # hanging; stop likewise; impact: the onset of the soil's force
         assert abs(ev.release_time - truth.release_time) < 0.002, seed
         assert abs(ev.impact_time - truth.impact_time) < 0.005, seed
         assert abs(ev.stop_time - truth.stop_time) < 0.003, seed
         assert abs(ev.fall_time - truth.fall_time) < 0.006
-        assert 0 < ev.impact_time_sigma < 0.003
+        # the onset's σ (noise and shape) covers its error, and is below two samples
+        assert 0 < ev.impact_time_sigma < 2 * (truth.t[1] - truth.t[0])
+        assert abs(ev.impact_time - truth.impact_time) < 3 * ev.impact_time_sigma, seed
         assert ev.rest_before == (0.0, ev.release_time)
         assert ev.rest_after == (ev.stop_time, pytest.approx(truth.t[-1]))
         assert abs(ev.peak_specific_force / G - truth.peak_specific_force_g) < 0.05

@@ -1,0 +1,296 @@
+"""The instant of seabed impact from interval-mean accelerometer samples, without assuming the
+shape of the soil's force.
+
+At contact the soil's resistance adds an excess ``e(t)`` to the specific force along the
+pile's long axis (m/s²).  How ``e`` builds up depends on the tip and the seabed: a jump at
+contact (a blunt tip, a stiff mudline), a ramp (strength growing from a soft mudline), a jump
+and a ramp, or a smooth rise while a conical tip embeds.  Each IMU sample is the mean of
+``e`` over the interval that ends at its stamp, so the contact shows first as a partial
+value, and one interval's mean cannot tell a jump from a fast ramp that started earlier:
+what locates the onset inside that interval is the shape of ``e`` read from the samples
+after it.
+
+:func:`impact_onset` therefore fits, by least squares on the interval means over a window
+around the rise, each of four onset models, all on a free straight-line trend of the fall
+and a free slowly-varying tail ``k u + c u²`` (``u = t - τ``: the resistance keeps growing
+with the embedment, the water drag falls with the speed):
+
+* ``step``: ``J H(u)``;
+* ``ramp``: ``A min(u / T, 1)`` with its rise time ``T`` free;
+* ``step_ramp``: ``J H(u) + A min(u / T, 1)``;
+* ``smooth``: ``A min(u / T, 1)²`` (the area of a cone, zero slope at contact).
+
+``J, A >= 0``; the onset ``τ`` and ``T`` are profiled on grids (the rest is linear).  The
+models are compared by the Bayesian information criterion, so that a jump is not read as
+a ramp that the data cannot tell from it (a ramp of rise ``T`` much shorter than an
+interval leaves the same means as a jump ``T / 2`` later); the chosen model gives ``τ``.
+Its 1σ adds to the spread of ``τ`` over the profile likelihood of the chosen model (which
+holds the ignorance of ``T``) the spread of the onsets of the other models weighted by their
+information-criterion weights: what the data cannot tell apart.  Both use the noise σ
+scaled up by the misfit of the best model (``ĉ = χ² / dof`` when above 1), so that a force
+of a shape none of the models holds widens the σ instead of hiding behind it.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import NamedTuple
+
+import numpy as np
+from jaxtyping import ArrayLike, Float
+
+__all__ = ["ONSET_MODELS", "ImpactOnset", "impact_onset"]
+
+#: the onset models of :func:`impact_onset`, simplest first
+ONSET_MODELS = ("step", "ramp", "step_ramp", "smooth", "s_curve")
+
+
+class ImpactOnset(NamedTuple):
+    """What :func:`impact_onset` found (times in the clock of the ``t`` it was given, s).
+
+    Attributes:
+        time: the onset ``τ`` (the tip reaching the seabed).
+        sigma: its 1σ, s: the profile of the chosen model and the spread over the models.
+        model: the chosen onset model (one of :data:`ONSET_MODELS`).
+        rise_time: its ``T``, s (0 for ``step``).
+        misfit: ``ĉ``, the best model's χ² per degree of freedom (at least 1).
+        model_times: onset of each model (NaN where it could not be fitted).
+        model_weights: information-criterion weight of each model.
+    """
+
+    time: float
+    sigma: float
+    model: str
+    rise_time: float
+    misfit: float
+    model_times: dict[str, float]
+    model_weights: dict[str, float]
+
+
+def _shape_integral(u: np.ndarray, rise: float, model: str, power: float) -> np.ndarray:
+    """``∫_0^u s(v / T) dv`` of the shape ``s`` of ``model`` (``T`` = ``rise``; 0 for
+    ``u <= 0``; ``s`` is 1 past ``T``): ``x^power`` (ramps and smooth rises) or the
+    smoothstep ``3x² - 2x³`` (``s_curve``)."""
+    x = np.clip(u / rise, 0.0, 1.0)
+    after = np.maximum(u - rise, 0.0)
+    if model == "s_curve":
+        inside = x**3 - x**4 / 2.0
+    else:
+        inside = x ** (power + 1.0) / (power + 1.0)
+    return rise * inside + after
+
+
+def _means(
+    a: np.ndarray, b: np.ndarray, tau: np.ndarray, rise: float, model: str, power: float
+) -> np.ndarray:
+    """Interval means over ``(a, b]`` of the tail, jump and shape columns for each ``τ``.
+
+    Returns ``(len(tau), len(a), 3)``: the tail ``(u - T)_+``, the jump ``H(u)`` and the
+    shape (``u = t - τ``, ``T`` = ``rise``; zeros for the shape of ``step``).
+    """
+    width = (b - a)[None, :]
+    ua, ub = a[None, :] - tau[:, None], b[None, :] - tau[:, None]
+
+    def mean(g):
+        return (g(ub) - g(ua)) / width
+
+    cols = [
+        mean(lambda u: np.maximum(u - rise, 0.0) ** 2 / 2.0),
+        mean(lambda u: np.maximum(u, 0.0)),
+        np.zeros_like(ua)
+        if model == "step"
+        else mean(lambda u: _shape_integral(u, rise, model, power)),
+    ]
+    return np.stack(cols, axis=-1)
+
+
+def _fit(y: np.ndarray, trend: np.ndarray, cols: np.ndarray, use: list[int], signed: list[int]):
+    """Least squares of ``y`` on ``[trend, cols[..., use]]`` for each ``τ`` (batched).
+
+    ``signed``: positions in ``use`` whose coefficient must be >= 0 (else the RSS is inf).
+    Returns the RSS per ``τ``.
+    """
+    n_tau = cols.shape[0]
+    X = np.concatenate(
+        [np.broadcast_to(trend, (n_tau, *trend.shape)), cols[..., use]], axis=-1
+    )  # (n_tau, n, p)
+    xtx = np.einsum("kni,knj->kij", X, X)
+    xty = np.einsum("kni,n->ki", X, y)
+    scale = np.sqrt(np.maximum(np.einsum("kii->ki", xtx), 1e-300))
+    a = xtx / scale[:, :, None] / scale[:, None, :]
+    a = a + 1e-12 * np.eye(a.shape[-1])
+    beta = np.linalg.solve(a, (xty / scale)[..., None])[..., 0] / scale
+    resid = y[None, :] - np.einsum("kni,ki->kn", X, beta)
+    rss = np.sum(resid * resid, axis=1)
+    if signed:
+        ok = np.all(beta[:, [2 + s for s in signed]] >= 0.0, axis=1)
+        rss = np.where(ok, rss, np.inf)
+    return rss
+
+
+_MODEL_COLUMNS = {
+    # (columns of _means beyond the trend, positions among them that must be >= 0)
+    "step": ([0, 1], [1]),
+    "ramp": ([0, 2], [1]),
+    "step_ramp": ([0, 1, 2], [1, 2]),
+    "smooth": ([0, 2], [1]),
+    "s_curve": ([0, 2], [1]),
+}
+#: shape powers tried (equal prior weight): a ramp is linear, a smooth rise starts as a power
+_POWERS = {
+    "step": (1.0,),
+    "ramp": (1.0,),
+    "step_ramp": (1.0,),
+    "smooth": (1.5, 2.0, 3.0),
+    "s_curve": (1.0,),
+}
+# trend (2) + tail (1) + onset time + amplitudes + rise time
+_N_PARAMS = {
+    "step": 2 + 1 + 2,
+    "ramp": 2 + 1 + 3,
+    "step_ramp": 2 + 1 + 4,
+    "smooth": 2 + 1 + 3,
+    "s_curve": 2 + 1 + 3,
+}
+
+
+def impact_onset(
+    t: Float[ArrayLike, " n"],
+    f: Float[ArrayLike, " n"],
+    first_rise: int,
+    *,
+    noise_sigma: float,
+    search_back: float | None = None,
+    pre_window: float | None = None,
+    post_window: float | None = None,
+    earliest: int = 1,
+) -> ImpactOnset:
+    """Locate the impact onset before sample ``first_rise`` (see the module docstring).
+
+    Args:
+        t: sample stamps, s; sample ``i`` is the mean over ``(t[i-1], t[i]]``.
+        f: specific force along the long axis, m/s² (any constant offset).
+        first_rise: a sample whose interval lies after the onset began (the first of the
+            sustained rise); the onset is searched in ``(t[first_rise] - search_back,
+            t[first_rise]]``.
+        noise_sigma: per-sample white-noise σ of ``f``, m/s².
+        search_back: how far back of ``t[first_rise]`` the onset may be, s (default
+            ``max(4 dt, 0.04 s)``; ``dt`` the median sample interval).
+        pre_window: length of the trend window before the search range, s (default
+            ``max(8 dt, 0.1 s)``).
+        post_window: length of the window after ``t[first_rise]``, s (default
+            ``max(8 dt, 0.06 s)``).
+        earliest: the first sample the windows may use (e.g. a few after the release).
+
+    Returns:
+        An :class:`ImpactOnset`.
+    """
+    t = np.asarray(t, dtype=float)
+    f = np.asarray(f, dtype=float)
+    steps = np.diff(t)
+    dt = float(np.median(steps[steps > 0]))
+    search_back = max(4 * dt, 0.04) if search_back is None else search_back
+    pre_window = max(8 * dt, 0.1) if pre_window is None else pre_window
+    post_window = max(8 * dt, 0.06) if post_window is None else post_window
+    t_hi = t[first_rise]
+    t_lo = max(t_hi - search_back, t[max(earliest, 1) - 1])
+    j_lo = max(int(np.searchsorted(t, t_lo - pre_window)), max(earliest, 1))
+    j_hi = min(int(np.searchsorted(t, t_hi + post_window)), t.shape[0] - 1)
+    idx = np.arange(j_lo, j_hi + 1)
+    idx = idx[t[idx] > t[idx - 1]]  # a repeated stamp averages over no time
+    a, b, y = t[idx - 1], t[idx], f[idx]
+    mid = 0.5 * (a + b) - t_hi
+    trend = np.stack([np.ones_like(mid), mid / max(pre_window, dt)], axis=-1)
+    n = idx.shape[0]
+    sigma2 = max(noise_sigma, 1e-12) ** 2
+
+    # the onset grid: 1/100 of a sample over the search range; rise times log-spaced
+    taus = np.arange(t_lo, t_hi + 1e-12, dt / 100.0)
+    rises = np.geomspace(dt, max(0.3, 8 * dt), 20)
+    # per model and shape power: the RSS over the τ grid for each rise time tried
+    tables: dict[str, dict[float, dict[float, np.ndarray]]] = {}
+    for model in ONSET_MODELS:
+        use, signed = _MODEL_COLUMNS[model]
+        tables[model] = {}
+        for power in _POWERS[model]:
+            table: dict[float, np.ndarray] = {}
+            tables[model][power] = table
+
+            def scan(grid, table=table, use=use, signed=signed, model=model, power=power):
+                for rise in grid:
+                    table[float(rise)] = np.concatenate(
+                        [
+                            _fit(y, trend, _means(a, b, chunk, rise, model, power), use, signed)
+                            for chunk in np.array_split(taus, max(1, taus.size // 200))
+                        ]
+                    )
+
+            if model == "step":
+                scan([0.0])
+                continue
+            # a coarse grid of rise times, then two finer ones around the best
+            grid, ratio = rises, rises[1] / rises[0]
+            for _ in range(3):
+                scan(grid)
+                best = min(table, key=lambda r, table=table: float(np.min(table[r])))
+                if not np.isfinite(table[best]).any():
+                    break
+                grid = np.geomspace(max(best / ratio, dt), best * ratio, 9)
+                ratio = ratio ** (1.0 / 4.0)
+
+    # the misfit of the best model scales the noise (quasi-likelihood)
+    least = {
+        m: min(float(np.min(r)) for t in tables[m].values() for r in t.values())
+        for m in ONSET_MODELS
+    }
+    best_model = min(ONSET_MODELS, key=lambda m: least[m])
+    if not math.isfinite(least[best_model]):
+        raise ValueError("no onset model fits the rise at the impact")
+    dof = max(n - _N_PARAMS[best_model], 1)
+    misfit = max(1.0, least[best_model] / (sigma2 * dof))
+    s2 = sigma2 * misfit
+
+    # posterior of τ under each model: the likelihood integrated over log T (log-uniform
+    # prior between dt and the grid's top), an Occam factor n^(-1/2) per amplitude
+    log_range = math.log(rises[-1] / rises[0])
+    log_post: dict[str, np.ndarray] = {}
+    for model, by_power in tables.items():
+        density = np.zeros_like(taus)
+        for table in by_power.values():  # equal prior weight per power
+            rise_grid = np.array(sorted(table))
+            loglik = -0.5 * (np.stack([table[r] for r in rise_grid]) - least[best_model]) / s2
+            if model == "step":
+                density += np.exp(loglik[0])
+            else:
+                x = np.log(rise_grid)
+                density += np.trapezoid(np.exp(loglik), x, axis=0) / log_range
+        density /= len(by_power)
+        amplitudes = len(_MODEL_COLUMNS[model][1])
+        with np.errstate(divide="ignore"):
+            log_post[model] = np.log(density) - 0.5 * amplitudes * math.log(n)
+    peak = max(float(np.max(lp)) for lp in log_post.values())
+    post = {m: np.exp(lp - peak) for m, lp in log_post.items()}
+    evidence = {m: float(np.sum(p)) for m, p in post.items()}
+    total = sum(evidence.values())
+    weights = {m: e / total for m, e in evidence.items()}
+    mixture = sum(post.values())
+    k = int(np.argmax(mixture))
+    tau = float(taus[k])
+    sigma = float(np.sqrt(np.sum(mixture * (taus - tau) ** 2) / np.sum(mixture)))
+    chosen = max(ONSET_MODELS, key=lambda m: weights[m])
+    times = {
+        m: float(taus[int(np.argmax(p))]) if evidence[m] > 0 else math.nan for m, p in post.items()
+    }
+    rise, _ = min(
+        ((r, float(rss[k])) for t in tables[chosen].values() for r, rss in t.items()),
+        key=lambda item: item[1],
+    )
+    return ImpactOnset(
+        time=tau,
+        sigma=sigma,
+        model=chosen,
+        rise_time=rise,
+        misfit=misfit,
+        model_times=times,
+        model_weights=weights,
+    )
