@@ -66,6 +66,7 @@ from jaxins.record import ImuRecord
 __all__ = [
     "ATTITUDE_TUNABLE",
     "RESULT_KEYS",
+    "TIP_KEYS",
     "TRANSLATION_TUNABLE",
     "CoreInputs",
     "CoreResult",
@@ -81,6 +82,7 @@ __all__ = [
     "results_from_summary",
     "summarize_core",
     "summary_markdown",
+    "tip_and_seabed",
     "write_trajectory",
 ]
 
@@ -172,6 +174,12 @@ class ReconstructSettings:
             :data:`ATTITUDE_TUNABLE`, SI units).
         translation: overrides of :func:`jaxins.translation.translation_params` (names in
             :data:`TRANSLATION_TUNABLE`).
+        tip_offset_m: distance from the IMU to the pile's tip along the long axis, m; with
+            it the tip's penetration is reported too (see :func:`tip_and_seabed`).
+        seabed_depth_m: the water depth at the site (survey, ROV), m; with it (and the tip
+            offset) the tip's penetration is also the final tip depth minus the seabed's,
+            independent of the impact detection.
+        seabed_depth_sigma_m: its 1σ, m.
     """
 
     long_axis: str = "z"
@@ -185,10 +193,27 @@ class ReconstructSettings:
     accel_range: float | None = None
     attitude: Mapping[str, float] = field(default_factory=dict)
     translation: Mapping[str, float] = field(default_factory=dict)
+    tip_offset_m: float | None = None
+    seabed_depth_m: float | None = None
+    seabed_depth_sigma_m: float = 0.0
 
     def __post_init__(self) -> None:
         if self.long_axis not in quat.LONG_AXES:
             raise ValueError(f"long_axis must be one of {', '.join(quat.LONG_AXES)}")
+        tip, bed, bed_s = self.tip_offset_m, self.seabed_depth_m, self.seabed_depth_sigma_m
+        if tip is not None and not (math.isfinite(tip) and 0 <= tip <= 100):
+            raise ValueError(
+                f"the tip offset must be a distance from 0 to 100 m along the long axis, got {tip}"
+            )
+        if bed is not None and not (math.isfinite(bed) and bed > 0):
+            raise ValueError(f"the seabed depth must be a positive depth in m, got {bed}")
+        if not (math.isfinite(bed_s) and bed_s >= 0):
+            raise ValueError(f"the seabed depth's σ must be a number >= 0 m, got {bed_s}")
+        if bed is not None and tip is None:
+            raise ValueError(
+                "a seabed depth needs the tip offset (--tip-offset, m from the IMU to the tip "
+                "along the long axis): the penetration below the seabed is the tip's"
+            )
         if not (math.isfinite(self.tolerance_deg) and self.tolerance_deg > 0):
             raise ValueError(f"the tolerance must be a positive angle, got {self.tolerance_deg}")
         _check_overrides(self.attitude, ATTITUDE_TUNABLE, "attitude", "settings")
@@ -546,9 +571,13 @@ def summarize_core(
     out["peak_deceleration_g_sigma"] = jnp.sqrt(peak_var * accel_sigma**2 + var_b) / g
     out["fall_time_s"] = impact - release
     out["fall_time_s_sigma"] = jnp.asarray(jnp.nan, dtype=x.dtype)
-    for name, value in (("impact_time_s", impact), ("release_time_s", release)):
-        out[name] = value
-        out[name + "_sigma"] = jnp.asarray(jnp.nan, dtype=x.dtype)
+    out["impact_time_s"] = impact
+    out["impact_time_s_sigma"] = jnp.where(jnp.isfinite(impact), sigma_tau, jnp.nan)
+    out["release_time_s"] = release
+    out["release_time_s_sigma"] = jnp.asarray(jnp.nan, dtype=x.dtype)
+    incl_imp, incl_imp_s = _angle_sigma(lambda qq: quat.inclination(qq, long_axis), q[k], P_q[k])
+    out["impact_inclination_deg"] = incl_imp * _DEG
+    out["impact_inclination_deg_sigma"] = incl_imp_s * _DEG
     out["stop_time_s"] = stop
     out["stop_time_s_sigma"] = jnp.asarray(jnp.nan, dtype=x.dtype)
     # not a result: the attitude at the start, which defines the navigation x axis
@@ -807,9 +836,11 @@ class Reconstruction:
         return self.prepared.events
 
     def to_json(self) -> dict[str, Any]:
-        """The JSON result: exactly :data:`RESULT_KEYS` and ``sigma`` (same keys)."""
-        out: dict[str, Any] = {key: self.values[key] for key in RESULT_KEYS}
-        out["sigma"] = {key: self.sigma[key] for key in RESULT_KEYS}
+        """The JSON result: :data:`RESULT_KEYS` (and :data:`TIP_KEYS` with a tip offset) and
+        ``sigma`` (same keys)."""
+        keys = RESULT_KEYS + tuple(k for k in TIP_KEYS if k in self.values)
+        out: dict[str, Any] = {key: self.values[key] for key in keys}
+        out["sigma"] = {key: self.sigma[key] for key in keys}
         return out
 
     def details(self) -> dict[str, Any]:
@@ -948,7 +979,72 @@ def results_from_summary(
             "tilt azimuth is undefined."
         )
     del g
+    notes += tip_and_seabed(values, sigma, s, summary)
     return values, sigma, notes
+
+
+#: the keys :func:`tip_and_seabed` adds (with ``--tip-offset`` / ``--seabed-depth``)
+TIP_KEYS = ("tip_penetration_m", "seabed_penetration_m")
+
+
+def tip_and_seabed(
+    values: dict[str, Any],
+    sigma: dict[str, Any],
+    settings: ReconstructSettings,
+    summary: Mapping[str, np.ndarray],
+) -> list[str]:
+    """Add the tip's penetration to ``values``/``sigma`` (in place); returns notes.
+
+    The IMU is ``L`` = ``tip_offset_m`` above the tip along the long axis ``u`` (navigation
+    frame, up), so the tip's depth is the IMU's plus ``L u_z = L cos θ`` (θ: inclination).
+
+    * ``tip_penetration_m``, from the impact: the tip is at the seabed at the impact, so it
+      went down ``penetration_m + L (cos θ_end - cos θ_impact)``; σ that of ``penetration_m``.
+    * ``seabed_penetration_m``, from the seabed depth ``D``: final IMU depth + ``L cos θ_end``
+      − ``D``; σ from the final depth's, ``D``'s and the inclination's.  It does not use the
+      impact detection.  The two differ by ``D`` − (depth at impact + ``L cos θ_impact``);
+      where that is more than 3 times its σ (depth at impact and ``D``), a note says so.
+    """
+    tip, bed = settings.tip_offset_m, settings.seabed_depth_m
+    if tip is None:
+        return []
+    for key in TIP_KEYS:
+        values[key] = sigma[key] = None
+    notes = []
+    rad = math.pi / 180.0
+    incl_end, incl_end_s = values["final_inclination_deg"], sigma["final_inclination_deg"]
+    incl_imp = _finite(float(np.asarray(summary["impact_inclination_deg"])))
+    pen, pen_s = values["penetration_m"], sigma["penetration_m"]
+    if pen is not None and incl_end is not None and incl_imp is not None:
+        values["tip_penetration_m"] = pen + tip * (
+            math.cos(incl_end * rad) - math.cos(incl_imp * rad)
+        )
+        sigma["tip_penetration_m"] = pen_s
+    final, final_s = values["final_depth_m"], sigma["final_depth_m"]
+    if bed is None:
+        return notes
+    if final is None or incl_end is None:
+        notes.append(
+            "The penetration below the given seabed depth needs the final depth and "
+            "inclination, which could not be estimated."
+        )
+        return notes
+    bed_s = settings.seabed_depth_sigma_m
+    values["seabed_penetration_m"] = final + tip * math.cos(incl_end * rad) - bed
+    tilt_term = tip * math.sin(incl_end * rad) * (incl_end_s or 0.0) * rad
+    sigma["seabed_penetration_m"] = math.sqrt((final_s or 0.0) ** 2 + bed_s**2 + tilt_term**2)
+    imp, imp_s = values["impact_depth_m"], sigma["impact_depth_m"]
+    if imp is not None and incl_imp is not None:
+        gap = bed - (imp + tip * math.cos(incl_imp * rad))
+        gap_s = math.sqrt((imp_s or 0.0) ** 2 + bed_s**2)
+        if abs(gap) > 3 * gap_s:
+            notes.append(
+                f"The tip's penetration from the impact ({values['tip_penetration_m']:.2f} m) "
+                f"and below the given seabed depth ({values['seabed_penetration_m']:.2f} m) "
+                f"disagree by {gap:+.2f} m, more than 3 times their combined σ ({gap_s:.2f} m): "
+                "the seabed depth, the tip offset or the impact time is wrong."
+            )
+    return notes
 
 
 def reconstruct(
@@ -1109,13 +1205,24 @@ def summary_markdown(recon: Reconstruction) -> str:
         ("tilt azimuth (from nav x)", _fmt(v["tilt_azimuth_deg"], e["tilt_azimuth_deg"], "°", 1)),
         ("final depth", _fmt(v["final_depth_m"], e["final_depth_m"], "m", 2)),
         ("depth at impact", _fmt(v["impact_depth_m"], e["impact_depth_m"], "m", 2)),
-        ("penetration", _fmt(v["penetration_m"], e["penetration_m"], "m", 2)),
+        (
+            "penetration of the IMU, from the impact",
+            _fmt(v["penetration_m"], e["penetration_m"], "m", 2),
+        ),
+        *[
+            (name, _fmt(v[key], e[key], "m", 2))
+            for key, name in (
+                ("tip_penetration_m", "penetration of the tip, from the impact"),
+                ("seabed_penetration_m", "penetration of the tip below the seabed depth"),
+            )
+            if key in v
+        ],
         ("impact speed", _fmt(v["impact_speed_m_s"], e["impact_speed_m_s"], "m/s", 2)),
         ("peak deceleration", _fmt(v["peak_deceleration_g"], e["peak_deceleration_g"], "g", 2)),
         ("fall time", _fmt(v["fall_time_s"], None, "s")),
         ("end point − start (x, y, z)", _fmt(v["final_position_m"], e["final_position_m"], "m", 2)),
         ("release", _fmt(v["release_time_s"], None, "s")),
-        ("impact", _fmt(v["impact_time_s"], None, "s")),
+        ("impact", _fmt(v["impact_time_s"], e["impact_time_s"], "s", 4)),
         ("stop", _fmt(v["stop_time_s"], None, "s")),
     ]
     lines = [

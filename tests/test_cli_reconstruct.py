@@ -191,3 +191,58 @@ def test_bad_params_file_exits_two(tmp_path, capsys):
     assert "unknown attitude parameter 'bogus'" in err
     code, _, err = run(capsys, path, "--depth-sigma", "-1")
     assert code == 2 and "must be a number >= 0" in err
+
+
+def test_seabed_depth_agrees_with_the_impact_based_penetration(tmp_path, capsys):
+    """``--seabed-depth`` with ``--tip-offset`` (the IMU is at the head, one pile length
+    above the tip): the tip's penetration below the seabed and from the impact agree within
+    their σ, each holds the truth, and no disagreement note is written."""
+    for seed in (5, 6):
+        record, truth = launch(seed)
+        path = tmp_path / f"launch{seed}.csv"
+        write_record(path, record)
+        length, water = truth.config["length_m"], truth.water_depth_m
+        code, out, err = run(
+            capsys, path, "--json", "--no-figures", "--out", tmp_path / "o",
+            "--tip-offset", length, "--seabed-depth", f"{water}±0.5",
+        )  # fmt: skip
+        assert code == 0, err
+        result = json.loads(out)
+        event, seabed = result["tip_penetration_m"], result["seabed_penetration_m"]
+        s_event, s_seabed = (
+            result["sigma"]["tip_penetration_m"],
+            result["sigma"]["seabed_penetration_m"],
+        )
+        assert abs(event - seabed) < 3 * np.hypot(s_event, s_seabed), (seed, event, seabed)
+        assert abs(event - truth.tip_penetration_m) < 3 * s_event
+        assert abs(seabed - truth.tip_penetration_m) < 3 * s_seabed
+        assert "disagree" not in err
+    # a seabed depth 5 m off (σ 0.5 m) is flagged
+    code, out, err = run(
+        capsys, path, "--json", "--no-figures", "--out", tmp_path / "o",
+        "--tip-offset", length, "--seabed-depth", f"{water - 5}+-0.5",
+    )  # fmt: skip
+    assert code == 0 and "note:" in err and "disagree" in err
+
+
+@pytest.mark.parametrize(
+    ("extra", "message"),
+    [
+        (["--seabed-depth", "1500"], "needs --tip-offset"),
+        (["--seabed-depth", "deep", "--tip-offset", "15"], "like 1500 or 1500±2"),
+        (["--seabed-depth", "-3", "--tip-offset", "15"], "positive depth"),
+        (["--seabed-depth", "1500±-1", "--tip-offset", "15"], "1σ of --seabed-depth"),
+        (["--seabed-depth", "1500±nan", "--tip-offset", "15"], "1σ of --seabed-depth"),
+        (["--seabed-depth", "1500±1±2", "--tip-offset", "15"], "like 1500 or 1500±2"),
+        (["--tip-offset", "-2"], "--tip-offset must be a distance"),
+        (["--tip-offset", "inf"], "--tip-offset must be a distance"),
+    ],
+)
+def test_bad_seabed_and_tip_options_exit_two(tmp_path, capsys, extra, message):
+    record, _ = launch(5)
+    path = tmp_path / "launch.csv"
+    write_record(path, record)
+    code, out, err = run(capsys, path, "--json", *extra)
+    assert code == 2 and out == ""
+    lines = [line for line in err.splitlines() if "error:" in line]
+    assert len(lines) == 1 and message in lines[0] and "Traceback" not in err

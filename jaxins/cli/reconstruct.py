@@ -19,7 +19,7 @@ import sys
 from jaxins._json import json_ready
 from jaxins.cli._options import add_long_axis_option, add_record_options, record_from_args
 
-__all__ = ["register", "run", "settings_from_args"]
+__all__ = ["parse_seabed_depth", "register", "run", "settings_from_args"]
 
 # (option, block, parameter name, help)
 _TUNING = (
@@ -93,7 +93,42 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     )
     for option, _block, name, text in _TUNING:
         model.add_argument(option, type=float, dest=name, default=None, help=text)
+    site = parser.add_argument_group("site and pile")
+    site.add_argument(
+        "--tip-offset",
+        type=float,
+        metavar="M",
+        help="distance from the IMU to the pile's tip along the long axis, m: the tip's "
+        "penetration is then reported too",
+    )
+    site.add_argument(
+        "--seabed-depth",
+        metavar="D[±S]",
+        help="water depth at the site (survey, ROV), m, with an optional 1σ (1500±2 or "
+        "1500+-2): the tip's penetration is then also the final tip depth minus D, "
+        "independent of the impact detection (needs --tip-offset)",
+    )
     parser.set_defaults(func=run)
+
+
+def parse_seabed_depth(text: str) -> tuple[float, float]:
+    """``"D"``, ``"D±S"`` or ``"D+-S"`` (m) as ``(D, S)``; ``S`` is 0 when not given."""
+    parts = text.replace("+-", "±").split("±")
+    try:
+        if len(parts) > 2:
+            raise ValueError
+        depth = float(parts[0])
+        sd = float(parts[1]) if len(parts) == 2 else 0.0
+    except ValueError:
+        raise ValueError(
+            f"--seabed-depth must be a depth in m with an optional 1σ, like 1500 or 1500±2, "
+            f"got {text!r}"
+        ) from None
+    if not (math.isfinite(depth) and depth > 0):
+        raise ValueError(f"--seabed-depth must be a positive depth in m, got {text!r}")
+    if not (math.isfinite(sd) and sd >= 0):
+        raise ValueError(f"the 1σ of --seabed-depth must be a number >= 0 m, got {text!r}")
+    return depth, sd
 
 
 def settings_from_args(args: argparse.Namespace):
@@ -117,7 +152,21 @@ def settings_from_args(args: argparse.Namespace):
             translation[name] = value
     if args.accel_range is not None and not (args.accel_range > 0):
         raise ValueError(f"--accel-range must be positive, got {args.accel_range}")
+    tip = getattr(args, "tip_offset", None)
+    if tip is not None and not (math.isfinite(tip) and 0 <= tip <= 100):
+        raise ValueError(f"--tip-offset must be a distance from 0 to 100 m, got {tip}")
+    seabed, seabed_sd = None, 0.0
+    if getattr(args, "seabed_depth", None) is not None:
+        seabed, seabed_sd = parse_seabed_depth(args.seabed_depth)
+        if tip is None:
+            raise ValueError(
+                "--seabed-depth needs --tip-offset (m from the IMU to the tip along the long "
+                "axis): the penetration below the seabed is the tip's"
+            )
     return ReconstructSettings(
+        tip_offset_m=tip,
+        seabed_depth_m=seabed,
+        seabed_depth_sigma_m=seabed_sd,
         long_axis=args.long_axis,
         g=args.g,
         smoothed=not args.filtered,
@@ -159,9 +208,9 @@ def run(args: argparse.Namespace) -> int:
         from jaxins.reconstruct_plots import save_figures
 
         save_figures(recon, args.out, fmt=args.figure_format)
+    for note in recon.notes:
+        say(f"note: {note}")
     if args.json:
-        for note in recon.notes:
-            say(f"note: {note}")
         print(json.dumps(json_ready(recon.to_json()), allow_nan=False))
     else:
         print(text, end="")
