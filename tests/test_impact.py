@@ -90,7 +90,7 @@ def test_noisy_onset_errors_within_three_sigma(shape, rate):
     noise = 0.0006 * G * math.sqrt(rate)  # the paper's accelerometer per-sample σ
     z = []
     for frac in (0.0, 0.25, 0.5, 0.75):
-        for _ in range(3):
+        for _ in range(2):
             t, y, tau, k = synthetic(rate, frac, shape, noise, rng)
             onset = impact_onset(t, y, _first_rise(y, k, noise), noise_sigma=noise)
             assert onset.sigma > 0

@@ -99,3 +99,31 @@ def test_montecarlo_command(tmp_path, capsys):
     assert len(rows) == 3 and rows[0].startswith("draw,final_inclination_deg_true")
     assert (out_dir / "errors.png").read_bytes()[:4] == b"\x89PNG"
     assert main(["montecarlo", "0"]) == 2
+
+
+def test_montecarlo_by_onset_and_rate(tmp_path, capsys):
+    """Four launches over two onsets and two rates: the groups count the draws, and each
+    group's statistics equal those of its launches computed directly."""
+    out_dir = tmp_path / "mc"
+    code = main(
+        [
+            "montecarlo", "4", "--seed", "3", "--batch-size", "2", "--duration", "20",
+            "--release", "4", "--out", str(out_dir), "--json", "--no-figures",
+            "--onsets", "step,cone", "--rates", "50,200",
+        ]
+    )  # fmt: skip
+    out, _ = capsys.readouterr()
+    assert code == 0
+    report = json.loads(out)
+    by_onset, by_rate = report["by_onset"], report["by_rate_hz"]
+    assert set(by_onset) <= {"step", "cone"} and set(by_rate) <= {"50", "200"}
+    assert sum(g["penetration_m"]["n"] for g in by_onset.values()) == 4
+    assert sum(g["penetration_m"]["n"] for g in by_rate.values()) == 4
+    for group in by_onset.values():
+        n = group["penetration_m"]["n"]
+        assert group["penetration_m"]["within_2sigma_se"] == pytest.approx(
+            (0.95 * 0.05 / n) ** 0.5
+        )
+    for bad in (["--onsets", "spike"], ["--rates", "fast"], ["--rates", "0"]):
+        assert main(["montecarlo", "2", *bad]) == 2
+        assert "error:" in capsys.readouterr().err

@@ -53,7 +53,38 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     draws.add_argument(
         "--max-final-tilt", type=float, default=4.0, metavar="DEG", help="final tilt range"
     )
+    draws.add_argument(
+        "--onsets",
+        default=",".join(("step", "ramp", "step_ramp", "cone")),
+        metavar="LIST",
+        help="soil-force onsets to draw from, comma-separated, of step, ramp, step_ramp, cone "
+        "(default: all four)",
+    )
+    draws.add_argument(
+        "--rates",
+        default="100",
+        metavar="HZ[,HZ...]",
+        help="IMU rates to draw from, Hz, comma-separated (default 100)",
+    )
     parser.set_defaults(func=run)
+
+
+def _onsets_and_rates(args: argparse.Namespace) -> tuple[tuple[str, ...], tuple[float, ...]]:
+    from jaxins.simulate import SOIL_ONSETS
+
+    onsets = tuple(name.strip() for name in args.onsets.split(",") if name.strip())
+    unknown = [name for name in onsets if name not in SOIL_ONSETS]
+    if not onsets or unknown:
+        raise ValueError(
+            f"--onsets must name some of {', '.join(SOIL_ONSETS)}, got {args.onsets!r}"
+        )
+    try:
+        rates = tuple(float(r) for r in args.rates.split(","))
+    except ValueError:
+        raise ValueError(f"--rates must be rates in Hz, like 50,100, got {args.rates!r}") from None
+    if not all(math.isfinite(r) and 10 <= r <= 10_000 for r in rates):
+        raise ValueError(f"--rates must be rates from 10 to 10000 Hz, got {args.rates!r}")
+    return onsets, rates
 
 
 def run(args: argparse.Namespace) -> int:
@@ -70,6 +101,8 @@ def run(args: argparse.Namespace) -> int:
         if not (math.isfinite(value) and value >= 0):
             raise ValueError(f"--{name.replace('_', '-')} must be >= 0, got {value}")
 
+    onsets, rates = _onsets_and_rates(args)
+
     def say(message: str) -> None:
         print(f"jaxins montecarlo: {message}", file=sys.stderr, flush=True)
 
@@ -84,10 +117,15 @@ def run(args: argparse.Namespace) -> int:
         seed=args.seed,
         settings=settings,
         batch_size=args.batch_size,
-        launch_options={"base": base, "max_final_tilt_deg": args.max_final_tilt},
+        launch_options={
+            "base": base,
+            "max_final_tilt_deg": args.max_final_tilt,
+            "soil_onsets": onsets,
+        },
         sensor_options={
             "accel_bias_max_mg": args.accel_bias_max,
             "gyro_bias_max_deg_s": args.gyro_bias_max,
+            "imu_rates_hz": rates,
         },
         progress=say,
     )
