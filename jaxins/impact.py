@@ -11,24 +11,26 @@ what locates the onset inside that interval is the shape of ``e`` read from the 
 after it.
 
 :func:`impact_onset` therefore fits, by least squares on the interval means over a window
-around the rise, each of four onset models, all on a free straight-line trend of the fall
-and a free slowly-varying tail ``k u + c u²`` (``u = t - τ``: the resistance keeps growing
-with the embedment, the water drag falls with the speed):
+around the rise, five onset models, all on a free straight-line trend of the fall and a free
+tail ``k (u - T)_+`` once the rise is over (``u = t - τ``: the resistance keeps growing with
+the embedment, the water drag falls with the speed):
 
 * ``step``: ``J H(u)``;
-* ``ramp``: ``A min(u / T, 1)`` with its rise time ``T`` free;
+* ``ramp``: ``A min(u / T, 1)``;
 * ``step_ramp``: ``J H(u) + A min(u / T, 1)``;
-* ``smooth``: ``A min(u / T, 1)²`` (the area of a cone, zero slope at contact).
+* ``smooth``: ``A min(u / T, 1)^p``, ``p`` = 1.5, 2 or 3 (a cone's area rises as ``p = 2``);
+* ``s_curve``: ``A`` times the smoothstep ``3x² - 2x³`` of ``x = min(u / T, 1)``.
 
-``J, A >= 0``; the onset ``τ`` and ``T`` are profiled on grids (the rest is linear).  The
-models are compared by the Bayesian information criterion, so that a jump is not read as
-a ramp that the data cannot tell from it (a ramp of rise ``T`` much shorter than an
-interval leaves the same means as a jump ``T / 2`` later); the chosen model gives ``τ``.
-Its 1σ adds to the spread of ``τ`` over the profile likelihood of the chosen model (which
-holds the ignorance of ``T``) the spread of the onsets of the other models weighted by their
-information-criterion weights: what the data cannot tell apart.  Both use the noise σ
-scaled up by the misfit of the best model (``ĉ = χ² / dof`` when above 1), so that a force
-of a shape none of the models holds widens the σ instead of hiding behind it.
+``J, A >= 0``.  The onset ``τ`` (on a grid of 1/100 sample) and the rise time ``T`` (a grid,
+refined twice) are nonlinear; the rest is linear.  ``T`` has a log-uniform prior from one
+sample interval up: a rise faster than one interval leaves the same means as a jump half its
+length later, and is reported as that jump.  The models have equal prior odds and an Occam
+factor ``n^(-1/2)`` per amplitude.  The onset is the mode of the posterior over ``τ`` (the
+likelihood integrated over ``T`` and ``p``, summed over the models), its 1σ the spread of that
+posterior around the mode: what the data cannot tell apart about the shape as well as the
+noise.  The likelihood uses the noise σ scaled up by the best model's misfit (``ĉ = χ² / dof``
+when above 1), so that a force of a shape none of the models holds widens the σ instead of
+hiding behind it.
 """
 
 from __future__ import annotations
@@ -50,12 +52,13 @@ class ImpactOnset(NamedTuple):
 
     Attributes:
         time: the onset ``τ`` (the tip reaching the seabed).
-        sigma: its 1σ, s: the profile of the chosen model and the spread over the models.
-        model: the chosen onset model (one of :data:`ONSET_MODELS`).
-        rise_time: its ``T``, s (0 for ``step``).
+        sigma: its 1σ, s: the spread of the posterior over the models and rise times.
+        model: the onset model of largest posterior weight (one of :data:`ONSET_MODELS`).
+        rise_time: its best ``T`` at the onset, s (0 for ``step``).
         misfit: ``ĉ``, the best model's χ² per degree of freedom (at least 1).
-        model_times: onset of each model (NaN where it could not be fitted).
-        model_weights: information-criterion weight of each model.
+        model_times: the posterior mode of the onset under each model (NaN where it could
+            not be fitted).
+        model_weights: posterior weight of each model.
     """
 
     time: float
