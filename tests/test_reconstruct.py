@@ -95,7 +95,9 @@ def test_json_has_exactly_the_listed_keys(runs):
     assert set(out) == listed | {"sigma"}
     assert set(out["sigma"]) == listed
     assert len(out["final_position_m"]) == 3 and len(out["sigma"]["final_position_m"]) == 3
-    assert out["sigma"]["impact_time_s"] is None  # no filter sigma for event times
+    # the impact time's σ is the onset estimator's; the other event times have none
+    assert 0 < out["sigma"]["impact_time_s"] < 0.02
+    assert out["sigma"]["release_time_s"] is None and out["sigma"]["stop_time_s"] is None
     details = json.loads(json.dumps(r.details(), allow_nan=False))
     assert details["values"]["peak_deceleration_g"] == pytest.approx(
         r.values["peak_deceleration_g"]
