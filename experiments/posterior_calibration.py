@@ -5,7 +5,9 @@ Run from the repository root (about a minute per launch on the 2-core machine)::
     PYTHONPATH=. python experiments/posterior_calibration.py [--n 30] [--seed 0]
 
 Each launch is drawn by :func:`jaxins.montecarlo.draw_launches` (random pile, soil, final tilt,
-spin and sensor errors; 30 s records at 50 Hz with the release at 8 s, to keep the run short)
+spin and sensor errors, the soil force's onset uniform over ``--onsets``, default all four of
+:data:`jaxins.simulate.SOIL_ONSETS`; 30 s records at 50 Hz with the release at 8 s, to keep the
+run short)
 and goes through :func:`tuning.report.posterior_report` with 32 walkers, chains of 30
 autocorrelation times (``--tau``) and 64 predictive samples.  For the final inclination, the
 final depth and the penetration it counts how often the truth lies inside the 68 % and 95 %
@@ -102,19 +104,26 @@ def main() -> None:
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--tau", type=float, default=30.0, help="chain length in τ (default 30)")
     parser.add_argument("--predictive", type=int, default=64)
+    parser.add_argument(
+        "--onsets", default=",".join(sim.SOIL_ONSETS), help="soil-force onsets to draw from"
+    )
     args = parser.parse_args()
+    onsets = tuple(args.onsets.split(","))
     OUT.mkdir(parents=True, exist_ok=True)
     rows_path = OUT / "posterior_calibration.jsonl"
     done = {}
     if rows_path.exists():
         for line in rows_path.read_text().splitlines():
             row = json.loads(line)
-            if row.get("seed") == args.seed:
+            if row.get("seed") == args.seed and row.get("onsets") == list(onsets):
                 done[row["draw"]] = row
     launches = mc.draw_launches(
         args.n,
         seed=args.seed,
-        launch_options={"base": sim.LaunchConfig(duration_s=30.0, release_time_s=8.0)},
+        launch_options={
+            "base": sim.LaunchConfig(duration_s=30.0, release_time_s=8.0),
+            "soil_onsets": onsets,
+        },
         sensor_options={"imu_rate_hz": 50.0},
     )
     settings = ReportSettings(
@@ -125,7 +134,13 @@ def main() -> None:
         if draw in done:
             rows.append(done[draw])
             continue
-        row = {"draw": draw, "seed": args.seed, **run_one(record, truth, settings)}
+        row = {
+            "draw": draw,
+            "seed": args.seed,
+            "onsets": list(onsets),
+            "onset": truth.config["soil_onset"],
+            **run_one(record, truth, settings),
+        }
         with rows_path.open("a") as handle:
             handle.write(json.dumps(row) + "\n")
         rows.append(row)

@@ -181,9 +181,7 @@ def _step_location(
     return float(t[j - 1] + np.sum(phi * dt))
 
 
-def _rise_start(
-    t: np.ndarray, f: np.ndarray, k_up: int, first: int, n_base: int, threshold: float
-) -> int | None:
+def _rise_start(f: np.ndarray, k_up: int, first: int, n_base: int, threshold: float) -> int | None:
     """First sample of the rise that leads to ``f[k_up]``.
 
     Scanning forward from ``first``, each sample ``j`` is compared with the straight line
@@ -339,7 +337,7 @@ def detect_events(
     else:
         k_up = int(above[0])
         j0 = _rise_start(
-            rel, f, k_up, search_from + 1, max(round(0.2 / dt), 5), max(5 * sigma_f, 0.01 * g)
+            f, k_up, search_from + 1, max(round(0.2 / dt), 5), max(5 * sigma_f, 0.01 * g)
         )
         if j0 is None:
             notes.append("The rise at the impact comes too soon after the release to locate it.")
