@@ -21,9 +21,9 @@ the embedment, the water drag falls with the speed):
 * ``smooth``: ``A min(u / T, 1)^p``, ``p`` = 1.5, 2 or 3 (a cone's area rises as ``p = 2``);
 * ``s_curve``: ``A`` times the smoothstep ``3x² - 2x³`` of ``x = min(u / T, 1)``.
 
-``J, A >= 0``.  The onset ``τ`` (on a grid of 1/100 sample) and the rise time ``T`` (a grid,
-refined twice) are nonlinear; the rest is linear.  ``T`` has a log-uniform prior from one
-sample interval up: a rise faster than one interval leaves the same means as a jump half its
+``J, A >= 0``.  The onset ``τ`` (a grid of 1/100 sample, 400 points at most) and the rise
+time ``T`` (a grid, refined twice) are nonlinear; the rest is linear.  ``T`` has a
+log-uniform prior from one sample interval up: a rise faster than one interval leaves the same means as a jump half its
 length later, and is reported as that jump.  The models have equal prior odds and an Occam
 factor ``n^(-1/2)`` per amplitude.  The onset is the mode of the posterior over ``τ`` (the
 likelihood integrated over ``T`` and ``p``, summed over the models), its 1σ the spread of that
@@ -207,8 +207,9 @@ def impact_onset(
     n = idx.shape[0]
     sigma2 = max(noise_sigma, 1e-12) ** 2
 
-    # the onset grid: 1/100 of a sample over the search range; rise times log-spaced
-    taus = np.arange(t_lo, t_hi + 1e-12, dt / 100.0)
+    # the onset grid: 1/100 of a sample (at most 400 points) over the search range; rise
+    # times log-spaced
+    taus = np.arange(t_lo, t_hi + 1e-12, max(dt / 100.0, (t_hi - t_lo) / 400.0))
     rises = np.geomspace(dt, max(0.3, 8 * dt), 20)
     # per model and shape power: the RSS over the τ grid for each rise time tried
     tables: dict[str, dict[float, dict[float, np.ndarray]]] = {}
