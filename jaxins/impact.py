@@ -23,15 +23,14 @@ the embedment, the water drag falls with the speed):
 
 ``J, A >= 0``.  The onset ``τ`` (a grid of 1/100 sample, 400 points at most) and the rise
 time ``T`` (a grid, refined twice) are nonlinear; the rest is linear.  ``T`` has a
-log-uniform prior from one sample interval up: a rise faster than one interval leaves the same means as a jump half its
-length later, and is reported as that jump.  The models have equal prior odds and an Occam
-factor ``n^(-1/2)`` per amplitude.  The onset is the mode of the posterior over ``τ`` (the
-likelihood integrated over ``T`` and ``p``, summed over the models), its 1σ the spread of that
-posterior around the mode: what the data cannot tell apart about the shape as well as the
-noise.  The likelihood uses the noise σ scaled up by the best model's misfit (``ĉ = χ² / dof``
-when above 1), so that a force of a shape none of the models holds widens the σ instead of
-hiding behind it.
-"""
+log-uniform prior from one sample interval up: a rise faster than one interval leaves the
+same means as a jump half its length later, and is reported as that jump.  The models have
+equal prior odds and an Occam factor ``n^(-1/2)`` per amplitude.  The onset is the mode of
+the posterior over ``τ`` (the likelihood integrated over ``T`` and ``p``, summed over the
+models), its 1σ the spread of that posterior around the mode: what the data cannot tell
+apart about the shape as well as the noise.  The likelihood uses the noise σ scaled up by
+the best model's misfit (``ĉ = χ² / dof`` when above 1), so that a force of a shape none of
+the models holds widens the σ instead of hiding behind it. """
 
 from __future__ import annotations
 
