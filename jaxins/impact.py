@@ -30,7 +30,7 @@ the posterior over ``τ`` (the likelihood integrated over ``T`` and ``p``, summe
 models), its 1σ the spread of that posterior around the mode: what the data cannot tell
 apart about the shape as well as the noise.  The likelihood uses the noise σ scaled up by
 the best model's misfit (``ĉ = χ² / dof`` when above 1), so that a force of a shape none of
-the models holds widens the σ instead of hiding behind it. """
+the models holds widens the σ instead of hiding behind it."""
 
 from __future__ import annotations
 

@@ -121,9 +121,7 @@ def test_montecarlo_by_onset_and_rate(tmp_path, capsys):
     assert sum(g["penetration_m"]["n"] for g in by_rate.values()) == 4
     for group in by_onset.values():
         n = group["penetration_m"]["n"]
-        assert group["penetration_m"]["within_2sigma_se"] == pytest.approx(
-            (0.95 * 0.05 / n) ** 0.5
-        )
+        assert group["penetration_m"]["within_2sigma_se"] == pytest.approx((0.95 * 0.05 / n) ** 0.5)
     for bad in (["--onsets", "spike"], ["--rates", "fast"], ["--rates", "0"]):
         assert main(["montecarlo", "2", *bad]) == 2
         assert "error:" in capsys.readouterr().err
