@@ -523,7 +523,16 @@ def summarize_core(
     var_imp = ((1 - w) * sd[k - 1] + w * sd[k]) ** 2
     cov_imp_final = (1 - w) * M[k - 1, 2, 2] + w * M[k, 2, 2]
     var_pen = P[-1, 2, 2] + var_imp - 2.0 * cov_imp_final
-    v = (1 - w) * x[k - 1, 3:6] + w * x[k, 3:6]
+    def velocity_before(tau):
+        """Body velocity at ``tau`` extrapolated from the two samples before it: a sample
+        interval that holds the contact already carries part of the soil's deceleration,
+        which interpolating across it would read as a lower speed at the impact."""
+        kk = jnp.clip(jnp.searchsorted(rel, tau), 2, rel.shape[0] - 1)
+        span = rel[kk - 1] - rel[kk - 2]
+        rate = (x[kk - 1, 3:6] - x[kk - 2, 3:6]) / jnp.where(span > 0, span, 1.0)
+        return x[kk - 1, 3:6] + rate * (tau - rel[kk - 1])
+
+    v = velocity_before(impact)
     sink = -(quat.rotate(q[k], v)[2])
     sigma_tau2 = jnp.where(jnp.isfinite(impact_sigma), impact_sigma**2, 0.0)
     var_timing = (sink**2) * sigma_tau2
@@ -538,14 +547,16 @@ def summarize_core(
     speed = jnp.linalg.norm(v)
     unit = v / jnp.where(speed > 0, speed, 1.0)
 
-    def speed_at(tau):
+    def speed_after(tau):
         kk, ww = _interp(rel, tau)
         return jnp.linalg.norm((1 - ww) * x[kk - 1, 3:6] + ww * x[kk, 3:6])
 
     # the impact-time σ moves the speed by its rate across the impact (the soil decelerates
     # the pile after it, the fall hardly changes the speed before it)
     sigma_tau = jnp.sqrt(sigma_tau2)
-    speed_step = 0.5 * (speed_at(impact + sigma_tau) - speed_at(impact - sigma_tau))
+    speed_step = 0.5 * (
+        speed_after(impact + sigma_tau) - jnp.linalg.norm(velocity_before(impact - sigma_tau))
+    )
     out["impact_speed_m_s"] = speed
     out["impact_speed_m_s_sigma"] = jnp.sqrt(jnp.maximum(unit @ P_v @ unit, 0.0) + speed_step**2)
 
