@@ -523,6 +523,7 @@ def summarize_core(
     var_imp = ((1 - w) * sd[k - 1] + w * sd[k]) ** 2
     cov_imp_final = (1 - w) * M[k - 1, 2, 2] + w * M[k, 2, 2]
     var_pen = P[-1, 2, 2] + var_imp - 2.0 * cov_imp_final
+
     def velocity_before(tau):
         """Body velocity at ``tau`` extrapolated from the two samples before it: a sample
         interval that holds the contact already carries part of the soil's deceleration,
