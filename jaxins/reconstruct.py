@@ -201,18 +201,19 @@ class ReconstructSettings:
         if self.long_axis not in quat.LONG_AXES:
             raise ValueError(f"long_axis must be one of {', '.join(quat.LONG_AXES)}")
         tip, bed, bed_s = self.tip_offset_m, self.seabed_depth_m, self.seabed_depth_sigma_m
+        # named as the command line names them, where these values come from
         if tip is not None and not (math.isfinite(tip) and 0 <= tip <= 100):
             raise ValueError(
-                f"the tip offset must be a distance from 0 to 100 m along the long axis, got {tip}"
+                f"--tip-offset must be a distance from 0 to 100 m along the long axis, got {tip}"
             )
         if bed is not None and not (math.isfinite(bed) and bed > 0):
-            raise ValueError(f"the seabed depth must be a positive depth in m, got {bed}")
+            raise ValueError(f"--seabed-depth must be a positive depth in m, got {bed}")
         if not (math.isfinite(bed_s) and bed_s >= 0):
-            raise ValueError(f"the seabed depth's σ must be a number >= 0 m, got {bed_s}")
+            raise ValueError(f"the 1σ of --seabed-depth must be a number >= 0 m, got {bed_s}")
         if bed is not None and tip is None:
             raise ValueError(
-                "a seabed depth needs the tip offset (--tip-offset, m from the IMU to the tip "
-                "along the long axis): the penetration below the seabed is the tip's"
+                "--seabed-depth needs --tip-offset (m from the IMU to the tip along the long "
+                "axis): the penetration below the seabed is the tip's"
             )
         if not (math.isfinite(self.tolerance_deg) and self.tolerance_deg > 0):
             raise ValueError(f"the tolerance must be a positive angle, got {self.tolerance_deg}")

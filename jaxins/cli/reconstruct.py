@@ -112,23 +112,19 @@ def register(subparsers: argparse._SubParsersAction) -> None:
 
 
 def parse_seabed_depth(text: str) -> tuple[float, float]:
-    """``"D"``, ``"D±S"`` or ``"D+-S"`` (m) as ``(D, S)``; ``S`` is 0 when not given."""
+    """``"D"``, ``"D±S"`` or ``"D+-S"`` (m) as ``(D, S)``; ``S`` is 0 when not given.  Only
+    the form is checked here; :class:`jaxins.reconstruct.ReconstructSettings` checks the
+    values."""
     parts = text.replace("+-", "±").split("±")
     try:
         if len(parts) > 2:
             raise ValueError
-        depth = float(parts[0])
-        sd = float(parts[1]) if len(parts) == 2 else 0.0
+        return float(parts[0]), float(parts[1]) if len(parts) == 2 else 0.0
     except ValueError:
         raise ValueError(
             f"--seabed-depth must be a depth in m with an optional 1σ, like 1500 or 1500±2, "
             f"got {text!r}"
         ) from None
-    if not (math.isfinite(depth) and depth > 0):
-        raise ValueError(f"--seabed-depth must be a positive depth in m, got {text!r}")
-    if not (math.isfinite(sd) and sd >= 0):
-        raise ValueError(f"the 1σ of --seabed-depth must be a number >= 0 m, got {text!r}")
-    return depth, sd
 
 
 def settings_from_args(args: argparse.Namespace):
@@ -152,19 +148,11 @@ def settings_from_args(args: argparse.Namespace):
             translation[name] = value
     if args.accel_range is not None and not (args.accel_range > 0):
         raise ValueError(f"--accel-range must be positive, got {args.accel_range}")
-    tip = getattr(args, "tip_offset", None)
-    if tip is not None and not (math.isfinite(tip) and 0 <= tip <= 100):
-        raise ValueError(f"--tip-offset must be a distance from 0 to 100 m, got {tip}")
     seabed, seabed_sd = None, 0.0
-    if getattr(args, "seabed_depth", None) is not None:
+    if args.seabed_depth is not None:
         seabed, seabed_sd = parse_seabed_depth(args.seabed_depth)
-        if tip is None:
-            raise ValueError(
-                "--seabed-depth needs --tip-offset (m from the IMU to the tip along the long "
-                "axis): the penetration below the seabed is the tip's"
-            )
     return ReconstructSettings(
-        tip_offset_m=tip,
+        tip_offset_m=args.tip_offset,
         seabed_depth_m=seabed,
         seabed_depth_sigma_m=seabed_sd,
         long_axis=args.long_axis,
