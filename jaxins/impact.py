@@ -82,24 +82,38 @@ def _shape_integral(u: np.ndarray, rise: float, model: str, power: float) -> np.
     return rise * inside + after
 
 
-def _means(
-    a: np.ndarray, b: np.ndarray, tau: np.ndarray, rise: float, model: str, power: float
-) -> np.ndarray:
-    """Interval means over ``(a, b]`` of the tail, jump and shape columns for each ``τ``.
+class _Intervals(NamedTuple):
+    """The window's intervals ``(a, b]`` seen from each onset of a chunk of the ``τ`` grid:
+    ``ua = a - τ``, ``ub = b - τ`` (``(n_tau, n)``), their widths, and the means of the jump
+    column ``H(u)``, which no rise time changes."""
 
-    Returns ``(len(tau), len(a), 3)``: the tail ``(u - T)_+``, the jump ``H(u)`` and the
-    shape (``u = t - τ``, ``T`` = ``rise``; zeros for the shape of ``step``).
-    """
+    ua: np.ndarray
+    ub: np.ndarray
+    width: np.ndarray
+    jump: np.ndarray
+
+
+def _intervals(a: np.ndarray, b: np.ndarray, tau: np.ndarray) -> _Intervals:
     width = (b - a)[None, :]
     ua, ub = a[None, :] - tau[:, None], b[None, :] - tau[:, None]
+    jump = (np.maximum(ub, 0.0) - np.maximum(ua, 0.0)) / width
+    return _Intervals(ua, ub, width, jump)
+
+
+def _means(iv: _Intervals, rise: float, model: str, power: float) -> np.ndarray:
+    """Interval means of the tail, jump and shape columns for each ``τ`` of ``iv``.
+
+    Returns ``(n_tau, n, 3)``: the tail ``(u - T)_+``, the jump ``H(u)`` and the shape
+    (``u = t - τ``, ``T`` = ``rise``; zeros for the shape of ``step``).
+    """
 
     def mean(g):
-        return (g(ub) - g(ua)) / width
+        return (g(iv.ub) - g(iv.ua)) / iv.width
 
     cols = [
         mean(lambda u: np.maximum(u - rise, 0.0) ** 2 / 2.0),
-        mean(lambda u: np.maximum(u, 0.0)),
-        np.zeros_like(ua)
+        iv.jump,
+        np.zeros_like(iv.ua)
         if model == "step"
         else mean(lambda u: _shape_integral(u, rise, model, power)),
     ]
@@ -146,14 +160,12 @@ _POWERS = {
     "smooth": (1.5, 2.0, 3.0),
     "s_curve": (1.0,),
 }
-# trend (2) + tail (1) + onset time + amplitudes + rise time
-_N_PARAMS = {
-    "step": 2 + 1 + 2,
-    "ramp": 2 + 1 + 3,
-    "step_ramp": 2 + 1 + 4,
-    "smooth": 2 + 1 + 3,
-    "s_curve": 2 + 1 + 3,
-}
+
+
+def _n_params(model: str) -> int:
+    """Fitted parameters of ``model``: trend (2), tail (1), onset time, its amplitudes and,
+    but for ``step``, the rise time."""
+    return 2 + 1 + 1 + len(_MODEL_COLUMNS[model][1]) + (model != "step")
 
 
 def impact_onset(
@@ -210,6 +222,7 @@ def impact_onset(
     # times log-spaced
     taus = np.arange(t_lo, t_hi + 1e-12, max(dt / 100.0, (t_hi - t_lo) / 400.0))
     rises = np.geomspace(dt, max(0.3, 8 * dt), 20)
+    chunks = [_intervals(a, b, c) for c in np.array_split(taus, max(1, taus.size // 200))]
     # per model and shape power: the RSS over the τ grid for each rise time tried
     tables: dict[str, dict[float, dict[float, np.ndarray]]] = {}
     for model in ONSET_MODELS:
@@ -223,8 +236,8 @@ def impact_onset(
                 for rise in grid:
                     table[float(rise)] = np.concatenate(
                         [
-                            _fit(y, trend, _means(a, b, chunk, rise, model, power), use, signed)
-                            for chunk in np.array_split(taus, max(1, taus.size // 200))
+                            _fit(y, trend, _means(iv, rise, model, power), use, signed)
+                            for iv in chunks
                         ]
                     )
 
@@ -243,13 +256,13 @@ def impact_onset(
 
     # the misfit of the best model scales the noise (quasi-likelihood)
     least = {
-        m: min(float(np.min(r)) for t in tables[m].values() for r in t.values())
+        m: min(float(np.min(rss)) for by_rise in tables[m].values() for rss in by_rise.values())
         for m in ONSET_MODELS
     }
     best_model = min(ONSET_MODELS, key=lambda m: least[m])
     if not math.isfinite(least[best_model]):
         raise ValueError("no onset model fits the rise at the impact")
-    dof = max(n - _N_PARAMS[best_model], 1)
+    dof = max(n - _n_params(best_model), 1)
     misfit = max(1.0, least[best_model] / (sigma2 * dof))
     s2 = sigma2 * misfit
 
@@ -285,7 +298,7 @@ def impact_onset(
         m: float(taus[int(np.argmax(p))]) if evidence[m] > 0 else math.nan for m, p in post.items()
     }
     rise, _ = min(
-        ((r, float(rss[k])) for t in tables[chosen].values() for r, rss in t.items()),
+        ((r, float(rss[k])) for by_rise in tables[chosen].values() for r, rss in by_rise.items()),
         key=lambda item: item[1],
     )
     return ImpactOnset(
