@@ -250,10 +250,9 @@ class MonteCarloResult:
             name = f"{label:g}" if by == "rate_hz" else str(label)
             group = {}
             for key in keys:
-                st = error_statistics(self.errors(key)[mask], self.sigma[key][mask])
-                n = int(
-                    np.sum(np.isfinite(self.errors(key)[mask]) & np.isfinite(self.sigma[key][mask]))
-                )
+                e, s = self.errors(key)[mask], self.sigma[key][mask]
+                st = error_statistics(e, s)
+                n = int(np.sum(np.isfinite(e) & np.isfinite(s)))
                 st["within_2sigma_se"] = math.sqrt(0.95 * 0.05 / n) if n else None
                 group[key] = st
             out[name] = group
@@ -451,10 +450,12 @@ def _group_lines(result: MonteCarloResult) -> list[str]:
     """Penetration and impact speed per onset shape and per IMU rate (2σ coverage ± its
     binomial standard error)."""
     lines = []
-    for by, title in (("onset", "soil-force onset"), ("rate_hz", "IMU rate (Hz)")):
-        groups = result.grouped(by)
-        if len(groups) < 2 and by == "rate_hz" and len(result.grouped("onset")) < 2:
-            continue
+    by_group = {by: result.grouped(by) for by in ("onset", "rate_hz")}
+    if all(len(groups) < 2 for groups in by_group.values()):
+        del by_group["rate_hz"]  # one onset at one rate: the rate's line would repeat it
+    titles = {"onset": "soil-force onset", "rate_hz": "IMU rate (Hz)"}
+    for by, groups in by_group.items():
+        title = titles[by]
         lines.append(
             f"by {title}: n, mean e, p95 |e| and in-2σ (± binomial SE) of penetration (m) "
             "and impact speed (m/s)"

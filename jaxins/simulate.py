@@ -1069,8 +1069,9 @@ def sample_launch_config(
         soil_tilt_length_m=r.uniform(2.0, 5.0),
     )
     if soil_onsets is not None:  # drawn last: the draws above do not depend on it
+        unknown = [name for name in soil_onsets if name not in SOIL_ONSETS]
+        _check(not unknown, f"soil_onsets must be among {SOIL_ONSETS}, got {unknown!r}")
         onset = str(r.choice(list(soil_onsets)))
-        _check(onset in SOIL_ONSETS, f"soil_onsets must be among {SOIL_ONSETS}, got {onset!r}")
         span = (1.0, 2.5) if onset == "cone" else (1.0, 3.0)
         values.update(
             soil_onset=onset,
