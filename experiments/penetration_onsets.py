@@ -2,13 +2,17 @@
 
     PYTHONPATH=. python experiments/penetration_onsets.py            # 208 launches
     PYTHONPATH=. python experiments/penetration_onsets.py --n 40 --out DIR
+    PYTHONPATH=. python experiments/penetration_onsets.py --accel-vrw 0.001,0.002 \
+        --accel-bias-max 10                                          # a noisier sensor
 
 Draws launches with the onset of the soil's force uniform over
 :data:`jaxins.simulate.SOIL_ONSETS` (step, ramp, step_ramp, cone) and the IMU rate uniform
 over 50, 100, 200 and 250 Hz, accelerometer bias up to 5 mg per axis
 (:func:`jaxins.montecarlo.run_montecarlo`), and prints per onset and per rate the mean and
 95th percentile of the penetration error and the fraction within the reported 2σ with its
-binomial standard error, the same for the impact speed, final inclination and final depth.
+binomial standard error, the same for the impact speed, final inclination and final depth,
+and the RMS of the z-scores ``error / σ`` of the penetration and the impact speed (1 when
+the σ is honest).  ``--accel-vrw`` and ``--accel-bias-max`` choose the sensor family.
 Writes ``penetration_onsets.json`` and ``launches.csv`` to ``--out``
 (default ``experiments/out/penetration_onsets``).
 """
@@ -26,6 +30,8 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
+import numpy as np  # noqa: E402
+
 from jaxins import montecarlo as mc  # noqa: E402
 from jaxins import simulate as sim  # noqa: E402
 from jaxins._json import json_ready  # noqa: E402
@@ -41,18 +47,32 @@ def _cell(st: dict) -> str:
     return f"{st['mean']:+.3f} | {st['p95_abs']:.3f} | {cover}"
 
 
+def _z_rms(result: mc.MonteCarloResult, key: str, mask: np.ndarray) -> float:
+    z = result.errors(key)[mask] / result.sigma[key][mask]
+    return float(np.sqrt(np.mean(z[np.isfinite(z)] ** 2)))
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--n", type=int, default=208, help="launches")
     parser.add_argument("--seed", type=int, default=12)
     parser.add_argument("--out", default=str(ROOT / "experiments" / "out" / "penetration_onsets"))
+    parser.add_argument(
+        "--accel-vrw", default="0.0004,0.0008", metavar="LO,HI", help="accelerometer noise, g/√Hz"
+    )
+    parser.add_argument("--accel-bias-max", type=float, default=5.0, metavar="MG")
     args = parser.parse_args(argv)
+    vrw = tuple(float(v) for v in args.accel_vrw.split(","))
     clock = time.perf_counter()
     result = mc.run_montecarlo(
         args.n,
         seed=args.seed,
         launch_options={"soil_onsets": sim.SOIL_ONSETS},
-        sensor_options={"imu_rates_hz": RATES, "accel_bias_max_mg": 5.0},
+        sensor_options={
+            "imu_rates_hz": RATES,
+            "accel_bias_max_mg": args.accel_bias_max,
+            "accel_vrw_range_g_sqrt_hz": vrw,
+        },
         progress=lambda m: print(m, file=sys.stderr, flush=True),
     )
     seconds = time.perf_counter() - clock
@@ -62,6 +82,8 @@ def main(argv: list[str] | None = None) -> int:
         "n": args.n,
         "seed": args.seed,
         "seconds": seconds,
+        "accel_vrw_g_sqrt_hz": list(vrw),
+        "accel_bias_max_mg": args.accel_bias_max,
         "statistics": result.statistics,
         "by_onset": result.grouped("onset"),
         "by_rate_hz": result.grouped("rate_hz"),
@@ -76,6 +98,15 @@ def main(argv: list[str] | None = None) -> int:
         for label, group in result.grouped(by).items():
             n = group["penetration_m"]["n"]
             print(f"| {label} | {n} | " + " | ".join(_cell(group[k]) for k in keys) + " |")
+    print("z RMS (error / σ) of penetration | impact speed:")
+    for labels in (result.onset, result.rate_hz):
+        for label in sorted(set(labels.tolist()), key=str):
+            mask = labels == label
+            zs = [_z_rms(result, k, mask) for k in ("penetration_m", "impact_speed_m_s")]
+            print(f"  {label}: {zs[0]:.2f} | {zs[1]:.2f}")
+    everything = np.ones(args.n, dtype=bool)
+    zs = [_z_rms(result, k, everything) for k in ("penetration_m", "impact_speed_m_s")]
+    print(f"  all: {zs[0]:.2f} | {zs[1]:.2f}")
     overall = {k: result.statistics[k] for k in keys}
     se = math.sqrt(0.95 * 0.05 / args.n)
     print(
