@@ -102,8 +102,8 @@ def test_montecarlo_command(tmp_path, capsys):
 
 
 def test_montecarlo_by_onset_and_rate(tmp_path, capsys):
-    """Four launches over two onsets and two rates: the groups count the draws, and each
-    group's statistics equal those of its launches computed directly."""
+    """Four launches over two onsets and two rates: the groups partition the draws, each
+    carries the binomial standard error of its size, and bad --onsets/--rates exit 2."""
     out_dir = tmp_path / "mc"
     code = main(
         [
