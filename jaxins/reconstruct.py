@@ -56,11 +56,13 @@ from jax import lax
 from jaxtyping import Array, Bool, Float
 
 from jaxins import attitude as att
-from jaxins import cascade, ekf
+from jaxins import cascade, consistency, ekf
 from jaxins import events as events_mod
+from jaxins import outliers as outliers_mod
 from jaxins import quaternion as quat
 from jaxins import translation as tr
 from jaxins._json import read_json_document
+from jaxins.parameter_properties import check_parameter
 from jaxins.record import ImuRecord
 
 __all__ = [
@@ -180,6 +182,9 @@ class ReconstructSettings:
             offset) the tip's penetration is also the final tip depth minus the seabed's,
             independent of the impact detection.
         seabed_depth_sigma_m: its 1σ, m.
+        accept_inconsistent: run a record whose channels contradict each other
+            (:func:`jaxins.consistency.check_launch`) instead of refusing it; the failed
+            checks become notes and the result is marked not trustworthy.
     """
 
     long_axis: str = "z"
@@ -196,6 +201,7 @@ class ReconstructSettings:
     tip_offset_m: float | None = None
     seabed_depth_m: float | None = None
     seabed_depth_sigma_m: float = 0.0
+    accept_inconsistent: bool = False
 
     def __post_init__(self) -> None:
         if self.long_axis not in quat.LONG_AXES:
@@ -217,20 +223,33 @@ class ReconstructSettings:
             )
         if not (math.isfinite(self.tolerance_deg) and self.tolerance_deg > 0):
             raise ValueError(f"the tolerance must be a positive angle, got {self.tolerance_deg}")
-        _check_overrides(self.attitude, ATTITUDE_TUNABLE, "attitude", "settings")
-        _check_overrides(self.translation, TRANSLATION_TUNABLE, "translation", "settings")
+        self.parameter_notes()  # raises for a value that cannot be right
+
+    def parameter_notes(self) -> list[str]:
+        """One sentence per override outside its plausible range
+        (:data:`jaxins.parameter_properties.PROPERTIES`)."""
+        notes = _check_overrides(self.attitude, ATTITUDE_TUNABLE, "attitude", "the settings")
+        notes += _check_overrides(
+            self.translation, TRANSLATION_TUNABLE, "translation", "the settings"
+        )
+        return notes
 
 
-def _check_overrides(values: Mapping[str, Any], known: tuple[str, ...], block: str, where: str):
+def _check_overrides(
+    values: Mapping[str, Any], known: tuple[str, ...], block: str, where: str
+) -> list[str]:
+    """Check overrides with :func:`jaxins.parameter_properties.check_parameter`; the notes
+    on implausible values."""
+    notes = []
     for name, value in values.items():
         if name not in known:
             raise ValueError(
                 f"unknown {block} parameter {name!r} in {where}; known: {', '.join(known)}"
             )
-        if isinstance(value, bool) or not isinstance(value, int | float):
-            raise ValueError(f"{block} parameter {name!r} in {where} must be a number")
-        if math.isnan(value) or value < 0:
-            raise ValueError(f"{block} parameter {name!r} in {where} must be >= 0, got {value}")
+        note = check_parameter(name, value, where=f"{block} parameter {name} in {where}")
+        if note:
+            notes.append(note)
+    return notes
 
 
 def read_params_file(path: str | os.PathLike[str]) -> tuple[dict[str, float], dict[str, float]]:
@@ -617,6 +636,9 @@ class Prepared:
             ``gyro_sigma`` (per sample), ``depth_sigma``, ``rate_hz`` and where each came
             from (``*_source``: ``"record"``, ``"given"`` or ``"default"``).
         has_depth: the record has depth samples.
+        outliers: the isolated outliers excluded (:mod:`jaxins.outliers`).
+        consistency: the physical consistency checks that ran
+            (:func:`jaxins.consistency.check_launch`).
     """
 
     record: ImuRecord
@@ -627,6 +649,14 @@ class Prepared:
     inputs: CoreInputs
     noise: dict[str, Any]
     has_depth: bool
+    outliers: outliers_mod.Outliers
+    consistency: tuple[consistency.Finding, ...]
+
+    @property
+    def problems(self) -> tuple[str, ...]:
+        """Why the result cannot be trusted: the consistency checks that failed (run with
+        ``accept_inconsistent``)."""
+        return tuple(f.message for f in self.consistency if not f.passed)
 
     def summary_args(self) -> tuple:
         """The event and noise arguments of :func:`summarize_core` for this record."""
@@ -707,6 +737,8 @@ def prepare(record: ImuRecord, settings: ReconstructSettings | None = None) -> P
     s = ReconstructSettings() if settings is None else settings
     if record.n < 10:
         raise ValueError(f"the record has {record.n} samples, too few to reconstruct")
+    outliers = outliers_mod.screen(record)
+    record = outliers_mod.exclude(record, outliers)
     t = np.asarray(record.t, dtype=float)
     gyro = np.asarray(record.gyro, dtype=float)
     accel = np.asarray(record.accel, dtype=float)
@@ -716,6 +748,7 @@ def prepare(record: ImuRecord, settings: ReconstructSettings | None = None) -> P
     ev = events_mod.detect_events(
         t, gyro, accel, long_axis=s.long_axis, g=s.g, accel_range=s.accel_range
     )
+    findings = consistency.require_consistent(record, ev, g=s.g, accept=s.accept_inconsistent)
     rest = ev.rest_mask(t)
     motion = ev.motion_mask(t)
     rate = record.sample_rate
@@ -793,6 +826,7 @@ def prepare(record: ImuRecord, settings: ReconstructSettings | None = None) -> P
     )
 
     allowed = np.ones(n, dtype=bool) if s.gravity_in_motion else ~motion
+    allowed &= ~outliers.imu_samples
     gravity = np.where(allowed[:, None], accel, np.nan)
     inputs = CoreInputs(
         t=jnp.asarray(t),
@@ -812,6 +846,8 @@ def prepare(record: ImuRecord, settings: ReconstructSettings | None = None) -> P
         inputs=inputs,
         noise=noise,
         has_depth=has_depth,
+        outliers=outliers,
+        consistency=findings,
     )
 
 
@@ -829,8 +865,9 @@ class Reconstruction:
         sigma: their 1σ (None where unknown).
         notes: one sentence for each thing that could not be estimated, and why.
         verdict: the final inclination against the tolerance: ``"within"`` (estimate plus
-            2σ inside it), ``"outside"`` (estimate minus 2σ beyond it), ``"marginal"``, or
-            ``"unknown"``.
+            2σ inside it), ``"outside"`` (estimate minus 2σ beyond it), ``"marginal"``,
+            ``"unknown"``, or ``"untrustworthy"`` when a consistency check failed and the
+            record was run anyway (:attr:`Prepared.problems`).
         prepared: the inputs (events, parameters, noise levels).
         core: the arrays of :func:`reconstruct_core` (NumPy).
         timing: seconds spent: ``events``, ``compile``, ``run``.
@@ -865,6 +902,16 @@ class Reconstruction:
             "sigma": self.sigma,
             "mode": "smoothed" if self.prepared.settings.smoothed else "filtered",
             "verdict": self.verdict,
+            "trustworthy": not self.prepared.problems,
+            "consistency": [f._asdict() for f in self.prepared.consistency],
+            "outliers": {
+                name: rows.tolist()
+                for name, rows in (
+                    *self.prepared.outliers.imu.items(),
+                    ("depth", self.prepared.outliers.depth),
+                )
+                if rows.size
+            },
             "tolerance_deg": self.prepared.settings.tolerance_deg,
             "long_axis": self.prepared.settings.long_axis,
             "rest_before_s": list(ev.rest_before) if ev.rest_before else None,
@@ -892,6 +939,27 @@ class Reconstruction:
         P_q = jnp.asarray(self.core.attitude_P[:, :4, :4])
         long_axis = self.prepared.settings.long_axis
         return np.asarray(attitude_track(q, P_q, long_axis=long_axis)[3]) * _DEG
+
+
+def _check_finite(core: CoreResult, t: np.ndarray) -> None:
+    """Refuse a filter output with non-finite states or covariances (one sentence)."""
+    bad = np.zeros(t.size, dtype=bool)
+    for field_ in ("attitude_x", "attitude_P", "translation_x", "translation_P"):
+        values = getattr(core, field_)
+        bad |= ~np.isfinite(values.reshape(values.shape[0], -1)).all(axis=1)
+    if not bad.any():
+        return
+    k = int(np.argmax(bad))
+    x64 = bool(jax.config.read("jax_enable_x64"))
+    hint = (
+        "report the record to the jaxins developers"
+        if x64
+        else "JAX runs in float32 here (JAXINS_X64=0, or JAX imported with x64 off): run in float64"
+    )
+    raise ValueError(
+        f"the filters' states became non-finite at t = {t[k] - t[0]:.4g} s (sample {k + 1} of "
+        f"{t.size}), so no result can be given; {hint}"
+    )
 
 
 def _finite(x: float) -> float | None:
@@ -934,6 +1002,10 @@ def results_from_summary(
         else:
             values[key], sigma[key] = _finite(float(v)), _finite(float(e))
     notes = list(ev.notes)
+    if prep.outliers.note:
+        notes.append(prep.outliers.note)
+    notes += s.parameter_notes()
+    notes += [f"NOT TRUSTWORTHY: {problem}" for problem in prep.problems]
     rest_after = ev.rest_after is not None
     rest_before = ev.rest_before is not None or ev.static
     impact = math.isfinite(ev.impact_time)
@@ -1112,10 +1184,13 @@ def reconstruct(
     core = jax.tree.map(np.asarray, jax.block_until_ready(core))
     summary = {k: np.asarray(v) for k, v in summary.items()}
     timing["run"] = time.perf_counter() - clock
+    _check_finite(core, np.asarray(prep.inputs.t))
     values, sigma, notes = results_from_summary(prep, summary)
     verdict = _verdict(
         values["final_inclination_deg"], sigma["final_inclination_deg"], s.tolerance_deg
     )
+    if prep.problems:
+        verdict = "untrustworthy"
     return Reconstruction(
         values=values,
         sigma=sigma,
@@ -1212,6 +1287,9 @@ def summary_markdown(recon: Reconstruction) -> str:
         "outside": f"OUTSIDE the {s.tolerance_deg:g}° verticality tolerance (estimate − 2σ)",
         "marginal": f"MARGINAL: the {s.tolerance_deg:g}° tolerance lies within ±2σ",
         "unknown": "UNKNOWN: the final inclination could not be estimated",
+        "untrustworthy": "NOT TRUSTWORTHY: the record's channels contradict each other ("
+        + "; ".join(p.rstrip(".") for p in recon.prepared.problems)
+        + ")",
     }[recon.verdict]
     rows = [
         ("final inclination", _fmt(v["final_inclination_deg"], e["final_inclination_deg"], "°")),

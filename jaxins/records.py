@@ -3,25 +3,34 @@
 Canonical CSV: a header row, then one row per IMU sample, columns
 ``t,gx,gy,gz,ax,ay,az`` (s, rad/s, m/s^2, body axes) required, ``depth`` (m, positive down)
 or ``pressure`` (Pa absolute) optional, ``temp`` (°C) optional.  An empty or NaN depth cell
-means no depth sample at that time.  ``.npz`` files use the same names.
+means no depth sample at that time.  ``.npz`` files use the same names (numeric arrays, not
+booleans).
 
-:func:`read_record` converts raw units, applies a calibration and validates the record;
-anything it cannot use raises :class:`jaxins.RecordError` with one sentence naming the row
-and column.  Rows are never dropped.  Repeated time stamps (``dt = 0``) are kept as samples
-with a zero step: integrating over a zero step changes nothing, while the measurement updates
-of such a sample (tilt from gravity, depth) still happen.  Gaps and irregular sampling are
-carried as per-step ``dt``; gaps longer than ``gap_factor`` nominal steps are reported in
-:attr:`ImuRecord.warnings`.  :func:`describe` returns the facts the ``jaxins summary``
-command prints.
+:func:`read_record` reads CSV written with ``\n`` or ``\r\n`` line ends, an optional UTF-8
+byte-order mark, spaces around cells and RFC 4180 double quotes (``"t","gx",...`` and
+``"1.25"``; a quoted number may not hold a comma).  A name ending in ``.gz`` (``rec.csv.gz``)
+is gzip-compressed CSV; rows are counted in the decompressed text.  Time stamps may be in s,
+ms, us or ns (``time_units``); the raw units of the other channels are options too.  The
+reader converts raw units, applies a calibration and validates the record; anything it cannot
+use raises :class:`jaxins.RecordError` with one sentence naming the row and column (file rows
+count from 1, the header row and blank rows above it included).  Rows are never dropped.
+Repeated time stamps (``dt = 0``) are kept as samples with a zero step: integrating over a
+zero step changes nothing, while the measurement updates of such a sample (tilt from gravity,
+depth) still happen.  Gaps and irregular sampling are carried as per-step ``dt``; gaps longer
+than ``gap_factor`` nominal steps are reported in :attr:`ImuRecord.warnings`.
+:func:`describe` returns the facts the ``jaxins summary`` command prints.
 """
 
 from __future__ import annotations
 
 import csv
+import gzip
 import io
 import json
 import math
 import os
+import stat
+import zlib
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass
 from pathlib import Path
@@ -41,6 +50,7 @@ __all__ = [
     "GYRO_UNITS",
     "PRESSURE_UNITS",
     "REQUIRED_COLUMNS",
+    "TIME_UNITS",
     "Calibration",
     "describe",
     "read_record",
@@ -55,12 +65,27 @@ GYRO_UNITS = {"rad/s": 1.0, "deg/s": math.pi / 180.0}
 ACCEL_UNITS = ("m/s^2", "g")
 #: factor from each raw pressure unit to Pa
 PRESSURE_UNITS = {"Pa": 1.0, "kPa": 1e3, "dbar": 1e4, "bar": 1e5}
+#: factor from each raw time unit to s
+TIME_UNITS = {"s": 1.0, "ms": 1e-3, "us": 1e-6, "ns": 1e-9}
+_TIME_UNIT_NAMES = {"s": "seconds", "ms": "milliseconds", "us": "microseconds", "ns": "nanoseconds"}
 
 # Plausibility limits for the unit checks (see read_record).
 _GYRO_MAX_RAD_S = 40.0  # beyond the 2000 °/s (34.9 rad/s) full scale of MEMS gyros
 _GYRO_STATIC_MEDIAN_RAD_S = 3.0  # median |ω| of a record whose |f| stays near g
 _ACCEL_REST_IN_G = (0.8, 1.25)  # a rest magnitude in this range (m/s^2) is 1 g read as m/s^2
 _ACCEL_REST_G_IN_MS2 = (6.0, 14.0)  # a rest magnitude of ~9.8 "g" is m/s^2 read as g
+# The gyro range check must not blame the units for a few corrupt cells (one 1e308 cell is
+# an outlier, left to the outlier screen downstream): the units are judged wrong only when
+# at least this many samples, and this fraction of them, exceed _GYRO_MAX_RAD_S.
+_GYRO_UNIT_MIN_SAMPLES = 3
+_GYRO_UNIT_MIN_FRACTION = 1e-3
+# Nominal (median) time step limits, s.  MEMS IMUs sample at tens of Hz to tens of kHz: a
+# median step of 1 s or more (1 Hz or less) is a record stamped in ms, us or ns read as s,
+# and one below 10 us (above 100 kHz) is a record stamped in s read as ms or finer.
+_STEP_MAX_S = 1.0  # refused from this step up (1 Hz and below: ms stamps of a 1 kHz IMU)
+_STEP_MIN_S = 1e-5  # refused below this step (above 100 kHz)
+# Rates of most IMUs, Hz; a unit giving one of these is named first when a step is refused.
+_TYPICAL_RATES_HZ = (10.0, 1e4)
 
 
 def write_record(
@@ -128,6 +153,7 @@ class Calibration:
 
     def __post_init__(self) -> None:
         for name in ("gyro_scale", "gyro_offset", "accel_scale", "accel_offset"):
+            _refuse_bool(getattr(self, name), f"calibration {name}")
             value = np.broadcast_to(np.asarray(getattr(self, name), dtype=float), (3,))
             if not np.all(np.isfinite(value)):
                 raise RecordError(f"calibration {name} must be finite, got {value.tolist()}.")
@@ -146,6 +172,7 @@ class Calibration:
         source = "calibration"
         if isinstance(spec, str | os.PathLike):
             source = f"calibration file {os.fspath(spec)}"
+            _refuse_non_regular(Path(spec), source, "a JSON file")
             try:
                 spec = json.loads(Path(spec).read_text(encoding="utf-8"))
             except OSError as error:
@@ -187,7 +214,51 @@ class Calibration:
         )
 
 
+def _has_bool(value: Any) -> bool:
+    """Whether ``value`` is or holds a boolean (JSON true/false, which NumPy reads as 1/0)."""
+    if isinstance(value, bool | np.bool_):
+        return True
+    if isinstance(value, np.ndarray):
+        return value.dtype.kind == "b" or (
+            value.dtype == object and any(_has_bool(v) for v in value.ravel())
+        )
+    if isinstance(value, list | tuple):
+        return any(_has_bool(v) for v in value)
+    return False
+
+
+def _refuse_bool(value: Any, what: str) -> None:
+    if _has_bool(value):
+        raise RecordError(
+            f"{what} must be a number or three numbers, got {value!r}; true and false are not "
+            "numbers."
+        )
+
+
+def _refuse_non_regular(path: Path, source: str, wanted: str) -> None:
+    """Refuse a FIFO, device or socket up front: reading one would block or never end."""
+    try:
+        mode = os.stat(path).st_mode
+    except OSError as error:
+        raise RecordError(f"cannot read {source}: {error.strerror or error}.") from None
+    if stat.S_ISREG(mode):
+        return
+    kinds = (
+        (stat.S_ISDIR, "a folder"),
+        (stat.S_ISFIFO, "a FIFO"),
+        (stat.S_ISCHR, "a character device"),
+        (stat.S_ISBLK, "a block device"),
+        (stat.S_ISSOCK, "a socket"),
+    )
+    kind = next((name for test, name in kinds if test(mode)), "not a file")
+    raise RecordError(
+        f"{source} is not a regular file (it is {kind}), so it cannot be read; give the path "
+        f"of {wanted}."
+    )
+
+
 def _three(value: Any, what: str) -> tuple[float, float, float]:
+    _refuse_bool(value, what)
     try:
         arr = np.asarray(value, dtype=float)
     except (TypeError, ValueError):
@@ -214,6 +285,7 @@ class _Table:
 def read_record(
     path: str | os.PathLike[str],
     *,
+    time_units: str = "s",
     gyro_units: str = "rad/s",
     accel_units: str = "m/s^2",
     pressure_units: str = "Pa",
@@ -227,8 +299,10 @@ def read_record(
     """Read, convert and validate an IMU record (CSV with a header row, or ``.npz``).
 
     Args:
-        path: the file; ``.npz`` is read as NumPy arrays named like the CSV columns, any
-            other name as CSV.
+        path: a regular file; ``.npz`` is read as NumPy arrays named like the CSV columns,
+            ``.gz`` (e.g. ``rec.csv.gz``) as gzip-compressed CSV, any other name as CSV.
+            CSV cells may be double-quoted (RFC 4180), as may the header names.
+        time_units: raw unit of the ``t`` column: ``"s"``, ``"ms"``, ``"us"`` or ``"ns"``.
         gyro_units: raw gyro unit, ``"rad/s"`` or ``"deg/s"``.
         accel_units: raw accelerometer unit, ``"m/s^2"`` or ``"g"`` (times ``g``).
         pressure_units: raw unit of a ``pressure`` column: ``"Pa"``, ``"kPa"``, ``"dbar"``
@@ -248,14 +322,21 @@ def read_record(
         NaN (no measurement).  Every row of the file is a sample of the record.
 
     Raises:
-        RecordError: one sentence, for a missing or unreadable file, an empty file, a
-            missing column (listing the columns found), a non-numeric cell (file row counting
-            the header as row 1, and column), an empty/NaN/inf cell in ``t`` or an IMU
-            column, time going backwards, fewer than 2 samples, or units that cannot be
-            right: a rest accelerometer magnitude near 1 (suggests ``accel_units="g"``), a
-            gyro above 40 rad/s or a median |gyro| above 3 rad/s while |f| stays near g
-            (suggests ``gyro_units="deg/s"``).
+        RecordError: one sentence, for a missing or unreadable file, a path that is not a
+            regular file (FIFO, device, socket), a corrupt gzip file, an empty file, a
+            missing column (listing the columns found), a non-numeric cell or a quoted cell
+            holding a comma (file row counting the header as row 1, and column), a boolean
+            ``.npz`` array, an empty/NaN/inf cell in ``t`` or an IMU column, time going
+            backwards, fewer than 2 samples, a value that overflows when converted, or units
+            that cannot be right: a nominal sample rate of 1 Hz or less or above 100 kHz
+            (suggests a ``time_units`` that gives an IMU rate), a rest accelerometer
+            magnitude near 1 (suggests ``accel_units="g"``), a gyro above 40 rad/s in at
+            least 3 samples and 0.1 % of them, or a median |gyro| above 3 rad/s while |f|
+            stays near g (suggests ``gyro_units="deg/s"``).  A few isolated absurd gyro
+            samples are not taken as a unit problem; they are kept.
     """
+    if time_units not in TIME_UNITS:
+        raise RecordError(f"time units must be one of {', '.join(TIME_UNITS)}, not {time_units!r}.")
     if gyro_units not in GYRO_UNITS:
         raise RecordError(f"gyro units must be one of {', '.join(GYRO_UNITS)}, not {gyro_units!r}.")
     if accel_units not in ACCEL_UNITS:
@@ -287,9 +368,11 @@ def read_record(
         raise RecordError(f"record file {p} not found.")
     if p.is_dir():
         raise RecordError(f"{p} is a folder, not a record file.")
+    _refuse_non_regular(p, f"record {p}", "a CSV, .csv.gz or .npz file")
     table = _read_npz(p, mapping) if p.suffix.lower() == ".npz" else _read_csv(p, mapping)
     return _build(
         table,
+        time_units=time_units,
         gyro_units=gyro_units,
         accel_units=accel_units,
         pressure_units=pressure_units,
@@ -323,12 +406,18 @@ def _resolve(
     return index, labels
 
 
+_QUOTE, _COMMA, _NEWLINE = ord('"'), ord(","), ord("\n")
+_GZIP_MAGIC = b"\x1f\x8b"
+
+
 def _read_csv(path: Path, mapping: Mapping[str, str]) -> _Table:
     source = f"record {path}"
     try:
         raw = path.read_bytes()
     except OSError as error:
         raise RecordError(f"cannot read {source}: {error.strerror or error}.") from None
+    if path.name.lower().endswith(".gz"):
+        raw = _gunzip(raw, source)
     if raw.startswith(b"\xef\xbb\xbf"):
         raw = raw[3:]
     if not raw or raw.isspace():
@@ -352,7 +441,7 @@ def _read_csv(path: Path, mapping: Mapping[str, str]) -> _Table:
         raise RecordError(
             f"{source} is not a text CSV file (its first row is not UTF-8 text)."
         ) from None
-    names = [n.strip() for n in next(csv.reader([header_text]))]
+    names = [n.strip() for n in next(csv.reader([header_text], skipinitialspace=True))]
     if _all_numbers(names):
         raise RecordError(
             f"{source} has no header row (its first row holds numbers); the first row must "
@@ -369,12 +458,65 @@ def _read_csv(path: Path, mapping: Mapping[str, str]) -> _Table:
     if not body:
         raise RecordError(f"{source} has a header row but no data rows; at least 2 are needed.")
 
-    # structure: every row has as many cells as the header (vectorised over bytes)
+    def where(i: int) -> str:
+        return f"row {i + first}"
+
+    wanted = list(index)
+    cols = [index[c] for c in wanted]
+    col_labels = [labels[c] for c in wanted]
+    required = [c in REQUIRED_COLUMNS for c in wanted]
+    if b'"' in body:
+        unquoted = _strip_quotes(body, cols, col_labels, source, first)
+        if unquoted is None:  # quoting the vectorised path does not follow: the csv module
+            data = _read_rows(body, len(names), cols, col_labels, required, source, first)
+            columns = {c: np.ascontiguousarray(data[:, j]) for j, c in enumerate(wanted)}
+            return _Table(columns, labels, where, source)
+        body = unquoted
+    _check_cell_counts(body, len(names), source, first)
+
+    # empty (or blank) cells of the optional columns are missing measurements: NaN
+    converters = {j: _float_or_nan for j, needed in zip(cols, required, strict=True) if not needed}
+    try:
+        data = np.loadtxt(
+            io.BytesIO(body),
+            delimiter=",",
+            comments=None,
+            usecols=cols,
+            converters=converters,
+            ndmin=2,
+            dtype=np.float64,
+        )
+    except ValueError:
+        _locate_non_numeric(body, cols, col_labels, required, converters, source, first)
+        raise RecordError(
+            f"{source}: some cells of the columns {', '.join(col_labels)} could not be read as "
+            "numbers."
+        ) from None
+    columns = {c: np.ascontiguousarray(data[:, j]) for j, c in enumerate(wanted)}
+    return _Table(columns, labels, where, source)
+
+
+def _gunzip(raw: bytes, source: str) -> bytes:
+    """The decompressed bytes of a ``.gz`` file (an empty file stays empty)."""
+    if not raw:
+        return raw
+    if not raw.startswith(_GZIP_MAGIC):
+        raise RecordError(f"{source} is not gzip-compressed, though its name ends in .gz.")
+    try:
+        return gzip.decompress(raw)
+    except (OSError, EOFError, zlib.error):
+        raise RecordError(
+            f"{source} is a truncated or corrupt gzip file, so it cannot be decompressed."
+        ) from None
+
+
+def _check_cell_counts(body: bytes, ncells: int, source: str, first: int) -> None:
+    """Every row has as many cells as the header (vectorised over bytes, no quoting)."""
     buf = np.frombuffer(body, dtype=np.uint8)
-    newlines = np.flatnonzero(buf == ord("\n"))
-    commas = np.flatnonzero(buf == ord(","))
+    newlines = np.flatnonzero(buf == _NEWLINE)
+    commas = np.flatnonzero(buf == _COMMA)
     cells = np.bincount(np.searchsorted(newlines, commas), minlength=newlines.size + 1) + 1
-    ragged = np.flatnonzero(cells != len(names))
+    ragged = np.flatnonzero(cells != ncells)
     if ragged.size:
         i = int(ragged[0])
         start = 0 if i == 0 else int(newlines[i - 1]) + 1
@@ -383,33 +525,130 @@ def _read_csv(path: Path, mapping: Mapping[str, str]) -> _Table:
             raise RecordError(f"{source}: row {i + first} is blank; remove blank rows.")
         raise RecordError(
             f"{source}: row {i + first} has {int(cells[i])} cells but the header names "
-            f"{len(names)} columns."
+            f"{ncells} columns."
         )
 
-    wanted = list(index)
-    cols = [index[c] for c in wanted]
-    # empty (or blank) cells of the optional columns are missing measurements: NaN
-    optional = [j for j, c in zip(cols, wanted, strict=True) if c not in REQUIRED_COLUMNS]
-    try:
-        data = np.loadtxt(
-            io.BytesIO(body),
-            delimiter=",",
-            comments=None,
-            usecols=cols,
-            converters={j: _float_or_nan for j in optional},
-            ndmin=2,
-            dtype=np.float64,
-        )
-    except ValueError as error:
-        required = [c in REQUIRED_COLUMNS for c in wanted]
-        _locate_non_numeric(body, cols, [labels[c] for c in wanted], required, source, first)
-        raise RecordError(f"{source} could not be parsed as numbers ({error}).") from None
-    return _Table(
-        columns={c: np.ascontiguousarray(data[:, j]) for j, c in enumerate(wanted)},
-        labels=labels,
-        where=lambda i: f"row {i + first}",
-        source=source,
+
+def _neighbour(buf: np.ndarray, positions: np.ndarray, step: int) -> np.ndarray:
+    """The nearest byte that is not a space or tab before (``step`` -1) or after (+1) each
+    position; a newline beyond either end of ``buf``."""
+    out = np.full(positions.size, _NEWLINE, dtype=np.uint8)
+    pos = positions + step
+    active = np.flatnonzero((pos >= 0) & (pos < buf.size))
+    while active.size:
+        byte = buf[pos[active]]
+        blank = (byte == ord(" ")) | (byte == ord("\t"))
+        out[active[~blank]] = byte[~blank]
+        active = active[blank]
+        pos[active] += step
+        active = active[(pos[active] >= 0) & (pos[active] < buf.size)]
+    return out
+
+
+def _strip_quotes(
+    body: bytes, cols: list[int], labels: list[str], source: str, first: int
+) -> bytes | None:
+    """``body`` without the double quotes around whole cells (vectorised over bytes).
+
+    Handles the usual RFC 4180 output, where each quoted cell is one ``"..."`` pair between
+    delimiters; returns None for anything else (quotes inside cells, escaped ``""``, cells
+    over several lines), which the csv module then reads.  A quoted cell of a column that is
+    read (``cols``) must not hold a comma; commas inside quoted cells of other columns are
+    blanked out.
+    """
+    buf = np.frombuffer(body, dtype=np.uint8)
+    newlines = np.flatnonzero(buf == _NEWLINE)
+    quotes = np.flatnonzero(buf == _QUOTE)
+    per_row = np.diff(np.concatenate([[0], np.searchsorted(quotes, newlines), [quotes.size]]))
+    if np.any(per_row % 2):
+        return None  # a row with an odd number of quotes
+    delimiters = np.array([_COMMA, _NEWLINE], dtype=np.uint8)
+    opened = np.isin(_neighbour(buf, quotes[0::2], -1), delimiters)
+    closed = np.isin(_neighbour(buf, quotes[1::2], 1), delimiters)
+    if not (opened.all() and closed.all()):
+        return None  # a quote that does not open or close a whole cell
+    commas = np.flatnonzero(buf == _COMMA)
+    inside = np.searchsorted(quotes, commas) % 2 == 1
+    out = buf
+    if inside.any():
+        inner, outer = commas[inside], commas[~inside]
+        line = np.searchsorted(newlines, inner)
+        line_start = np.concatenate([[0], newlines + 1])[line]
+        column = np.searchsorted(outer, inner) - np.searchsorted(outer, line_start)
+        read = np.flatnonzero(np.isin(column, cols))
+        if read.size:
+            k = int(read[0])
+            opening = int(np.searchsorted(quotes, inner[k])) - 1
+            cell = body[quotes[opening] : quotes[opening + 1] + 1].decode("utf-8", "replace")
+            label = labels[cols.index(int(column[k]))]
+            raise RecordError(_comma_message(f"{source}: row {int(line[k]) + first}", label, cell))
+        out = buf.copy()
+        out[inner] = ord(";")  # a comma inside a quoted cell of a column that is not read
+    return out[out != _QUOTE].tobytes()
+
+
+def _comma_message(where: str, label: str, cell: str) -> str:
+    return (
+        f"{where}, column {label} holds the quoted cell {cell}, which has a comma in it; "
+        'write numbers with a decimal point and no thousands separator (1.5, not "1,5").'
     )
+
+
+def _read_rows(
+    body: bytes,
+    ncells: int,
+    cols: list[int],
+    labels: list[str],
+    required: list[bool],
+    source: str,
+    first: int,
+) -> np.ndarray:
+    """Parse ``body`` row by row with the csv module (the slow path, for quoting that
+    :func:`_strip_quotes` does not handle); file rows name the first line of each record."""
+    text = body.decode("utf-8", "replace")
+    lines = text.split("\n")
+    reader = csv.reader(io.StringIO(text, newline=""), skipinitialspace=True)
+    rows: list[list[float]] = []
+    start = 0  # lines read before the current record
+    try:
+        for cells in reader:
+            row, spanned, text_row = start + first, reader.line_num - start, lines[start]
+            start = reader.line_num
+            if not cells or (len(cells) == 1 and not cells[0].strip()):
+                raise RecordError(f"{source}: row {row} is blank; remove blank rows.")
+            if len(cells) != ncells:
+                hint = ""
+                if spanned > 1:
+                    hint = '; a double quote (") on it opens a cell that does not close on that row'
+                elif '"' in text_row:
+                    hint = '; check its double quotes (")'
+                raise RecordError(
+                    f"{source}: row {row} has {len(cells)} cells but the header names {ncells} "
+                    f"columns{hint}."
+                )
+            values = []
+            for j, label, needed in zip(cols, labels, required, strict=True):
+                cell = cells[j].strip(" \t")
+                if "," in cell:
+                    raise RecordError(_comma_message(f"{source}: row {row}", label, f'"{cell}"'))
+                if not cell and needed:
+                    raise RecordError(
+                        f"{source}: row {row}, column {label} is empty; time and IMU columns "
+                        "need a finite number in every row."
+                    )
+                try:
+                    values.append(_float_or_nan(cell))
+                except ValueError:
+                    raise RecordError(
+                        f"{source}: row {row}, column {label} holds {cell!r}, which is not a "
+                        "number."
+                    ) from None
+            rows.append(values)
+    except csv.Error as error:
+        raise RecordError(
+            f"{source}: row {reader.line_num + first - 1} is not valid CSV ({error})."
+        ) from None
+    return np.array(rows, dtype=np.float64).reshape(len(rows), len(cols))
 
 
 def _all_numbers(cells: list[str]) -> bool:
@@ -421,8 +660,15 @@ def _all_numbers(cells: list[str]) -> bool:
 
 
 def _float_or_nan(cell: str | bytes) -> float:
-    """A cell of an optional column: empty or blank means no measurement (NaN)."""
-    return float(cell) if cell.strip() else math.nan
+    """A cell of an optional column: empty or blank means no measurement (NaN).  Only plain
+    ASCII numbers count, as for NumPy (``float`` would also take ``1_000`` or Arabic digits)."""
+    if isinstance(cell, bytes):
+        cell = cell.decode("latin-1")
+    if not cell.strip():
+        return math.nan
+    if not cell.isascii() or "_" in cell:
+        raise ValueError(cell)
+    return float(cell)
 
 
 def _locate_non_numeric(
@@ -430,31 +676,63 @@ def _locate_non_numeric(
     cols: list[int],
     labels: list[str],
     required: list[bool],
+    converters: Mapping[int, Callable[[str], float]],
     source: str,
     first: int,
 ) -> None:
     """Raise for the first cell NumPy could not parse (only run after a parse failure).
 
+    NumPy is the judge, so a cell it refuses is always found: blocks of rows of growing size
+    are parsed again until one fails, the failing block is halved down to one row, and that
+    row's columns are parsed one by one.  The work is about twice the rows up to the bad one.
     ``first`` is the file row (1-based) of the first line of ``body``.
     """
-    for r, line in enumerate(body.decode("utf-8", errors="replace").split("\n")):
-        cells = line.split(",")
-        for j, label, needed in zip(cols, labels, required, strict=True):
-            cell = cells[j].strip()
-            if not cell:
-                if not needed:
-                    continue
-                raise RecordError(
-                    f"{source}: row {r + first}, column {label} is empty; time and IMU "
-                    "columns need a finite number in every row."
-                )
-            try:
-                float(cell)
-            except ValueError:
-                raise RecordError(
-                    f"{source}: row {r + first}, column {label} holds {cell!r}, which is not a "
-                    "number."
-                ) from None
+    buf = np.frombuffer(body, dtype=np.uint8)
+    newlines = np.flatnonzero(buf == _NEWLINE)
+    starts = np.concatenate([[0], newlines + 1])
+    ends = np.append(newlines, len(body))
+    n = starts.size
+
+    def fails(lo: int, hi: int, usecols: list[int]) -> bool:
+        try:
+            np.loadtxt(
+                io.BytesIO(body[starts[lo] : ends[hi - 1]]),
+                delimiter=",",
+                comments=None,
+                usecols=usecols,
+                converters={j: f for j, f in converters.items() if j in usecols},
+                ndmin=2,
+                dtype=np.float64,
+            )
+        except ValueError:
+            return True
+        return False
+
+    lo, size = 0, 256
+    while lo < n and not fails(lo, min(n, lo + size), cols):
+        lo, size = lo + size, 2 * size
+    if lo >= n:
+        return
+    hi = min(n, lo + size)
+    while hi - lo > 1:
+        mid = (lo + hi) // 2
+        if fails(lo, mid, cols):
+            hi = mid
+        else:
+            lo = mid
+    cells = body[starts[lo] : ends[lo]].decode("utf-8", "replace").split(",")
+    for j, label, needed in zip(cols, labels, required, strict=True):
+        if not fails(lo, lo + 1, [j]):
+            continue
+        cell = cells[j].strip(" \t")
+        if not cell and needed:
+            raise RecordError(
+                f"{source}: row {lo + first}, column {label} is empty; time and IMU columns "
+                "need a finite number in every row."
+            )
+        raise RecordError(
+            f"{source}: row {lo + first}, column {label} holds {cell!r}, which is not a number."
+        )
 
 
 def _read_npz(path: Path, mapping: Mapping[str, str]) -> _Table:
@@ -482,7 +760,12 @@ def _read_npz(path: Path, mapping: Mapping[str, str]) -> _Table:
                 f"{source}: array {labels[canon]} has shape {arr.shape}; one value per sample "
                 "(a 1-D array) is needed."
             )
-        if arr.dtype.kind not in "biuf":
+        if arr.dtype.kind == "b":
+            raise RecordError(
+                f"{source}: array {labels[canon]} holds booleans (True/False), not numbers; "
+                "store the channel as integers or floats."
+            )
+        if arr.dtype.kind not in "iuf":
             raise RecordError(
                 f"{source}: array {labels[canon]} holds {arr.dtype} values, not numbers."
             )
@@ -500,6 +783,7 @@ def _read_npz(path: Path, mapping: Mapping[str, str]) -> _Table:
 def _build(
     table: _Table,
     *,
+    time_units: str,
     gyro_units: str,
     accel_units: str,
     pressure_units: str,
@@ -527,6 +811,8 @@ def _build(
             "columns need a finite number in every row."
         )
 
+    if time_units != "s":
+        t = t * TIME_UNITS[time_units]
     steps = np.diff(t)
     backwards = np.flatnonzero(steps < 0)
     if backwards.size:
@@ -539,12 +825,32 @@ def _build(
     if positive.size == 0:
         raise RecordError(f"{source}: all {n} samples have the same time stamp {t[0]:.9g} s.")
     nominal = float(np.median(positive))
+    _check_time_step(nominal, time_units, source)
 
-    gyro = imu[:, 1:4] * GYRO_UNITS[gyro_units]
-    accel = imu[:, 4:7] * (g if accel_units == "g" else 1.0)
-    if calibration is not None:
-        gyro, accel = calibration.apply(gyro, accel)
-    _check_units(gyro, accel, gyro_units, accel_units, g, nominal, where, labels, source)
+    # absurd cells (1e308) may overflow below; they are reported as errors, never as warnings
+    with np.errstate(over="ignore", invalid="ignore"):
+        gyro = imu[:, 1:4] * GYRO_UNITS[gyro_units]
+        accel = imu[:, 4:7] * (g if accel_units == "g" else 1.0)
+        if calibration is not None:
+            gyro, accel = calibration.apply(gyro, accel)
+        # the cells are finite; only a factor above 1 or a calibration can overflow them
+        scaled = (
+            (1, gyro, "rad/s", GYRO_UNITS[gyro_units] > 1),
+            (4, accel, "m/s^2", accel_units == "g"),
+        )
+        for offset, values, unit, scaled_up in scaled:
+            if not (scaled_up or calibration is not None):
+                continue
+            finite = np.isfinite(values)
+            if not finite.all():
+                row, col = np.unravel_index(int(np.argmin(finite.ravel())), finite.shape)
+                canon = REQUIRED_COLUMNS[offset + col]
+                raise RecordError(
+                    f"{source}: {where(int(row))}, column {labels[canon]} reads "
+                    f"{imu[row, offset + col]:.4g}, which overflows when converted to {unit}"
+                    f"{' and calibrated' if calibration is not None else ''}."
+                )
+        _check_units(gyro, accel, gyro_units, accel_units, g, nominal, where, labels, source)
 
     warnings: list[str] = []
     depth = None
@@ -565,7 +871,14 @@ def _build(
                     "is ignored."
                 )
         else:
-            depth = (values * PRESSURE_UNITS[pressure_units] - p_atm) / (rho * g)
+            with np.errstate(over="ignore", invalid="ignore"):
+                depth = (values * PRESSURE_UNITS[pressure_units] - p_atm) / (rho * g)
+            bad = np.flatnonzero(np.isinf(depth))
+            if bad.size:
+                raise RecordError(
+                    f"{source}: {where(int(bad[0]))}, column {labels[use]} reads "
+                    f"{values[bad[0]]:.4g}, which overflows when converted to Pa."
+                )
         if not np.isfinite(depth).any():
             warnings.append(f"the {use} column has no measurements (every cell is empty).")
     temp = cols["temp"].copy() if "temp" in cols else None
@@ -597,15 +910,62 @@ def _build(
     )
 
 
+def _check_time_step(nominal: float, time_units: str, source: str) -> None:
+    """Reject a nominal step (s) no IMU has, naming the time unit that would give one."""
+    if _STEP_MIN_S <= nominal < _STEP_MAX_S:
+        return
+    slow = nominal >= _STEP_MAX_S
+    raw = nominal / TIME_UNITS[time_units]
+    # the other units, nearest first: finer ones for a step too long, coarser for too short
+    others = [u for u, f in TIME_UNITS.items() if (f < TIME_UNITS[time_units]) == slow]
+    rates = {u: 1.0 / (raw * TIME_UNITS[u]) for u in (others if slow else others[::-1])}
+    typical = [u for u, r in rates.items() if _TYPICAL_RATES_HZ[0] <= r <= _TYPICAL_RATES_HZ[1]]
+    plausible = [u for u, r in rates.items() if _STEP_MIN_S <= 1.0 / r < _STEP_MAX_S]
+    units = typical or plausible[:1]
+    if units:
+        looks = " or ".join(f"{_TIME_UNIT_NAMES[u]} ({_rate_text(rates[u])})" for u in units)
+        fix = (
+            f"they look to be in {looks}: read the file with time_units="
+            + " or ".join(f"'{u}'" for u in units)
+            + f" (command line: --time-units {' or '.join(units)})."
+        )
+    else:
+        fix = (
+            "give the unit of the t column with time_units (command line: --time-units), one "
+            f"of {', '.join(TIME_UNITS)}."
+        )
+    limit = "at or below" if slow else "above"
+    bound = _rate_text(1.0 / (_STEP_MAX_S if slow else _STEP_MIN_S))
+    raise RecordError(
+        f"{source}: the time stamps give a nominal sample rate of {_rate_text(1.0 / nominal)}, "
+        f"a step of {nominal:.4g} s, {limit} {bound}, which no IMU has; {fix}"
+    )
+
+
+def _rate_text(rate: float) -> str:
+    """``"100 Hz"``, ``"0.1 Hz"``, ``"2.5 kHz"``: a rate for a message (3 digits)."""
+    for unit, scale in (("MHz", 1e6), ("kHz", 1e3)):
+        if rate >= 0.9995 * scale:
+            return f"{rate / scale:.3g} {unit}"
+    return f"{rate:.3g} Hz"
+
+
 def _quietest_window(values: np.ndarray, nominal_dt: float) -> slice:
-    """The ~0.5 s window (at least 5 samples) of ``values`` with the smallest spread."""
+    """The ~0.5 s window (at least 5 samples) of ``values`` with the smallest spread; windows
+    holding an inf (an overflowed absurd cell) are never picked unless all do."""
     n = values.shape[0]
     w = int(np.clip(round(0.5 / nominal_dt), 5, 10_000)) if nominal_dt > 0 else 5
     w = min(w, n)
     m = n // w
-    spread = values[: m * w].reshape(m, w).std(axis=1)
-    k = int(np.argmin(spread))
+    with np.errstate(over="ignore", invalid="ignore"):
+        spread = values[: m * w].reshape(m, w).std(axis=1)
+    k = int(np.argmin(np.where(np.isfinite(spread), spread, np.inf)))
     return slice(k * w, (k + 1) * w)
+
+
+def _norms(v: np.ndarray) -> np.ndarray:
+    """Row norms of an (n, 3) array (faster than ``np.linalg.norm(v, axis=1)``)."""
+    return np.sqrt(np.einsum("ij,ij->i", v, v))
 
 
 def _check_units(
@@ -619,8 +979,13 @@ def _check_units(
     labels: Mapping[str, str],
     source: str,
 ) -> None:
-    """Reject accelerometer and gyro values that only make sense in other units."""
-    a_norm = np.linalg.norm(accel, axis=1)
+    """Reject accelerometer and gyro values that only make sense in other units.
+
+    The checks use robust statistics (the quietest window, medians, a count of samples over
+    the gyro limit), so a few absurd cells are not mistaken for wrong units.  Call it under
+    ``np.errstate(over="ignore")``: norms of absurd cells overflow to inf.
+    """
+    a_norm = _norms(accel)
     rest = float(a_norm[_quietest_window(a_norm, nominal_dt)].mean())
     if accel_units == "m/s^2" and _ACCEL_REST_IN_G[0] <= rest <= _ACCEL_REST_IN_G[1]:
         raise RecordError(
@@ -639,15 +1004,21 @@ def _check_units(
     hint = "so the file looks to be in deg/s: read it with gyro_units='deg/s' (command line: "
     hint += "--gyro-units deg/s)."
     peak = np.abs(gyro)
-    if peak.max() > _GYRO_MAX_RAD_S:
-        row, col = np.unravel_index(int(np.argmax(peak)), peak.shape)
+    needed = max(_GYRO_UNIT_MIN_SAMPLES, math.ceil(_GYRO_UNIT_MIN_FRACTION * gyro.shape[0]))
+    over = (
+        np.flatnonzero((peak > _GYRO_MAX_RAD_S).any(axis=1)) if peak.max() > _GYRO_MAX_RAD_S else []
+    )
+    if len(over) >= needed:
+        row = int(over[0])
+        col = int(np.argmax(peak[row]))
         label = labels["gx gy gz".split()[col]]
         raise RecordError(
-            f"{source}: {where(int(row))}, column {label} reads {gyro[row, col]:.4g} rad/s, "
-            f"beyond the range of any MEMS gyro ({_GYRO_MAX_RAD_S:g} rad/s), {hint}"
+            f"{source}: {len(over)} samples of the gyro read above {_GYRO_MAX_RAD_S:g} rad/s, "
+            f"beyond the range of any MEMS gyro (the first at {where(row)}, column {label}: "
+            f"{gyro[row, col]:.4g} rad/s), {hint}"
         )
     static = np.median(np.abs(a_norm - g)) < 0.05 * g
-    median_rate = float(np.median(np.linalg.norm(gyro, axis=1)))
+    median_rate = float(np.median(_norms(gyro)))
     if static and median_rate > _GYRO_STATIC_MEDIAN_RAD_S:
         raise RecordError(
             f"{source}: the median gyro magnitude is {median_rate:.3g} rad/s while the "
@@ -677,12 +1048,13 @@ def _stats(x: np.ndarray) -> dict[str, float | None]:
     finite = x[np.isfinite(x)]
     if finite.size == 0:
         return {"mean": None, "std": None, "min": None, "max": None}
-    return {
-        "mean": float(finite.mean()),
-        "std": float(finite.std()),
-        "min": float(finite.min()),
-        "max": float(finite.max()),
-    }
+    with np.errstate(over="ignore", invalid="ignore"):  # an absurd sample (1e308) gives inf
+        return {
+            "mean": float(finite.mean()),
+            "std": float(finite.std()),
+            "min": float(finite.min()),
+            "max": float(finite.max()),
+        }
 
 
 def describe(

@@ -190,7 +190,7 @@ def test_bad_params_file_exits_two(tmp_path, capsys):
     assert code == 2 and out == ""
     assert "unknown attitude parameter 'bogus'" in err
     code, _, err = run(capsys, path, "--depth-sigma", "-1")
-    assert code == 2 and "must be a number >= 0" in err
+    assert code == 2 and "--depth-sigma (depth-gauge σ per sample) must be a positive number" in err
 
 
 def test_seabed_depth_agrees_with_the_impact_based_penetration(tmp_path, capsys):

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import gzip
 import json
 import os
 import subprocess
@@ -124,6 +125,33 @@ def test_bad_input_exits_2_with_one_sentence(tmp_path, capsys, content, extra, m
     assert code == 2 and out == ""
     assert err.startswith("jaxins summary: error: ") and message in err
     assert err.count("\n") == 1 and "Traceback" not in err
+
+
+def test_time_units_option_and_gzip(tmp_path, make_record, capsys):
+    rec = make_record(n=300, rate=100.0, depth_every=None)
+    path = tmp_path / "ms.csv"
+    write_record(path, ImuRecord(t=rec.t * 1e3, gyro=rec.gyro, accel=rec.accel))
+    code, out, err = run_summary(capsys, path, "--json")
+    assert code == 2 and out == "" and err.count("\n") == 1
+    assert "0.1 Hz, a step of 10 s" in err and "--time-units ms" in err
+    code, out, err = run_summary(capsys, path, "--json", "--time-units", "ms")
+    assert code == 0, err
+    info = json.loads(out)
+    assert info["sample_rate_hz"] == pytest.approx(100.0)
+    assert info["duration_s"] == pytest.approx(2.99)
+    packed = tmp_path / "ms.csv.gz"
+    packed.write_bytes(gzip.compress(path.read_bytes()))
+    code, out, err = run_summary(capsys, packed, "--json", "--time-units", "ms")
+    assert code == 0, err
+    assert json.loads(out)["samples"] == 300
+
+
+def test_fifo_exits_2_without_hanging(tmp_path, capsys):
+    if not hasattr(os, "mkfifo"):
+        pytest.skip("no os.mkfifo")
+    os.mkfifo(tmp_path / "pipe.csv")
+    code, out, err = run_summary(capsys, tmp_path / "pipe.csv")
+    assert code == 2 and out == "" and "is not a regular file (it is a FIFO)" in err
 
 
 def test_missing_file_exits_2(tmp_path, capsys):

@@ -2,14 +2,20 @@
 
 from __future__ import annotations
 
+import csv
+import gzip
 import json
 import math
+import os
+import socket
+import warnings
 
 import numpy as np
 import pytest
 from conftest import XIO_WALK
 
 from jaxins import quaternion as Q
+from jaxins import records
 from jaxins._errors import RecordError
 from jaxins.record import ImuRecord
 from jaxins.records import Calibration, describe, read_record, write_record
@@ -197,6 +203,11 @@ def test_calibration_dict_dataclass_and_json(tmp_path):
         ({"mag": {}}, "unknown key 'mag'"),
         ({"accel": {"offset": ["x", 0, 0]}}, "three numbers"),
         ([1, 2], "JSON object"),
+        ({"gyro": {"scale": True}}, "got True; true and false are not numbers"),
+        ({"accel": {"scale": [1, True, 1]}}, "got [1, True, 1]; true and false are not numbers"),
+        ({"gyro_offset": [0, 0, False]}, "true and false are not numbers"),
+        ({"gyro": {"offset": "Infinity"}}, "gyro_offset must be finite, got [inf, inf, inf]"),
+        ({"accel": {"scale": ["NaN", 1, 1]}}, "accel_scale must be finite"),
     ],
 )
 def test_bad_calibration(tmp_path, spec, match):
@@ -210,6 +221,10 @@ def test_bad_calibration_files(tmp_path):
     bad = tmp_path / "bad.json"
     bad.write_text("{not json")
     raises("is not valid JSON", path, calibration=bad)
+    bad.write_text('{"gyro": {"scale": [1, true, 1]}}')
+    raises("gyro_scale must be a number or three numbers, got [1, True, 1]", path, calibration=bad)
+    with pytest.raises(RecordError, match="true and false are not numbers"):
+        Calibration(accel_scale=(1.0, True, 1.0))
 
 
 # ---------------------------------------------------------------- bad input
@@ -345,13 +360,68 @@ def test_accelerometer_check_uses_the_quietest_window(tmp_path, make_record):
 def test_gyro_in_deg_s_read_as_rad_s(tmp_path, make_record):
     rec = make_record(n=300)
     gyro = rec.gyro.copy()
-    gyro[123, 1] = np.radians(45.0)  # one 45 rad/s... written in deg/s: 45
+    gyro[123:143, 1] = np.radians(45.0)  # a 0.2 s turn at 45 °/s, written in deg/s: 45
     path = tmp_path / "d.csv"
     write_record(path, ImuRecord(t=rec.t, gyro=np.degrees(gyro), accel=rec.accel))
-    msg = raises("row 125, column gy reads 45 rad/s, beyond the range", path)
-    assert "--gyro-units deg/s" in msg
+    msg = raises("20 samples of the gyro read above 40 rad/s, beyond the range", path)
+    assert "(the first at row 125, column gy: 45 rad/s)" in msg
+    assert "--gyro-units deg/s" in msg and "gyro_units='deg/s'" in msg
     back = read_record(path, gyro_units="deg/s")
     np.testing.assert_allclose(back.gyro, gyro, rtol=1e-8)
+    # a whole column in deg/s: a pile spinning at 300 °/s about its long axis
+    gyro = rec.gyro.copy()
+    gyro[:, 2] = np.radians(300.0)
+    write_record(path, ImuRecord(t=rec.t, gyro=np.degrees(gyro), accel=rec.accel))
+    raises("300 samples of the gyro read above 40 rad/s", path)
+    np.testing.assert_allclose(read_record(path, gyro_units="deg/s").gyro, gyro, rtol=1e-8)
+
+
+@pytest.mark.parametrize(
+    ("n", "over", "refused"), [(300, 2, False), (300, 3, True), (5000, 4, False), (5000, 5, True)]
+)
+def test_gyro_unit_check_needs_3_samples_and_0_1_percent_over_the_limit(
+    tmp_path, make_record, n, over, refused
+):
+    rec = make_record(n=n, depth_every=None)
+    gyro = rec.gyro.copy()
+    gyro[np.linspace(10, n - 10, over).astype(int), 0] = 45.0  # isolated samples
+    path = tmp_path / "o.csv"
+    write_record(path, ImuRecord(t=rec.t, gyro=gyro, accel=rec.accel))
+    if refused:
+        raises(f"{over} samples of the gyro read above 40 rad/s", path)
+    else:
+        back = read_record(path)
+        assert (back.gyro[:, 0] == 45.0).sum() == over and back.warnings == ()
+
+
+def test_an_absurd_cell_is_kept_not_blamed_on_units_and_warns_nothing(tmp_path, make_record):
+    rec = make_record(n=400, depth_every=None)
+    gyro, accel = rec.gyro.copy(), rec.accel.copy()
+    gyro[150, 1] = 1e308  # one corrupt cell, left to the outlier screen downstream
+    accel[250, 0] = -1e308
+    path = tmp_path / "a.csv"
+    write_record(path, ImuRecord(t=rec.t, gyro=gyro, accel=accel))
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")  # no overflow RuntimeWarning from norms or squares
+        back = read_record(path)
+        info = describe(back)
+    assert back.gyro[150, 1] == 1e308 and back.accel[250, 0] == -1e308
+    np.testing.assert_allclose(back.gyro[:150], rec.gyro[:150], rtol=1e-8)
+    assert back.warnings == () and info["channels"]["gy"]["max"] == 1e308
+    # a conversion that overflows is an error, not an inf in the record
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        raises(
+            "row 252, column ax reads -1e+308, which overflows when converted to m/s^2",
+            path,
+            accel_units="g",
+        )
+        raises(
+            "row 152, column gy reads 1e+308, which overflows when converted to rad/s and "
+            "calibrated",
+            path,
+            calibration={"gyro": {"scale": 0.5}},
+        )
 
 
 def test_static_record_with_deg_s_bias(tmp_path, make_record):
@@ -374,6 +444,7 @@ def test_static_record_with_deg_s_bias(tmp_path, make_record):
         ({"g": 0.0}, "g must be a positive number"),
         ({"p_atm": math.nan}, "p_atm must be a finite number"),
         ({"gap_factor": 1.0}, "gap_factor must be a number above 1"),
+        ({"time_units": "min"}, "time units must be one of s, ms, us, ns"),
     ],
 )
 def test_bad_options(tmp_path, kwargs, match):
@@ -395,10 +466,213 @@ def test_bad_npz_arrays(tmp_path):
     raises("shape (4, 2)", tmp_path / "s.npz")
     np.savez(tmp_path / "u.npz", **{**base, "gz": np.array(["a", "b", "c", "d"])})
     raises("not numbers", tmp_path / "u.npz")
+    # booleans are not numeric channels (NumPy would read them as 0 and 1)
+    flags = np.array([True, False, True, False])
+    np.savez(tmp_path / "b.npz", **{**base, "gx": flags})
+    raises("array gx holds booleans (True/False), not numbers", tmp_path / "b.npz")
+    np.savez(tmp_path / "bd.npz", **base, depth=flags)
+    raises("array depth holds booleans", tmp_path / "bd.npz")
+    ints = {**base, "t": base["t"] / 100, "gx": np.array([0, 1, 0, 1], dtype=np.int16)}
+    np.savez(tmp_path / "i.npz", **ints)
+    assert read_record(tmp_path / "i.npz").gyro[:, 0].tolist() == [0.0, 1.0, 0.0, 1.0]
     bad_t = {**base, "t": np.array([0.0, 0.01, np.nan, 0.03])}
     np.savez(tmp_path / "n.npz", **bad_t)
     raises("sample 2 (counting from 0), column t is empty or NaN", tmp_path / "n.npz")
     assert msg
+
+
+# ---------------------------------------------------------------- formats: gzip, quotes
+
+
+def test_gzip_csv_is_read_like_the_plain_file(tmp_path, make_record):
+    rec = make_record(n=120, depth_every=3, temp=True)
+    plain = tmp_path / "rec.csv"
+    write_record(plain, rec)
+    packed = tmp_path / "rec.csv.gz"
+    packed.write_bytes(gzip.compress(plain.read_bytes()))
+    back, ref = read_record(packed), read_record(plain)
+    for name in ("t", "gyro", "accel", "depth", "temp"):
+        np.testing.assert_array_equal(getattr(back, name), getattr(ref, name))
+    assert back.source == str(packed) and back.warnings == ()
+    assert read_record(tmp_path / "rec.csv.gz").n == 120
+    # rows are counted in the decompressed text, blank rows above the header included
+    lines = plain.read_text().splitlines()
+    lines[49] = lines[49].replace(lines[49].split(",")[3], "oops", 1)  # row 50, column gz
+    packed.write_bytes(gzip.compress(("\n" + "\n".join(lines) + "\n").encode()))
+    raises("row 51, column gz holds 'oops', which is not a number", packed)
+    # any .gz name is gzip'd CSV
+    other = tmp_path / "rec.gz"
+    other.write_bytes(gzip.compress(plain.read_bytes()))
+    assert read_record(other).n == 120
+
+
+def test_corrupt_gzip_files(tmp_path, make_record):
+    plain = tmp_path / "rec.csv"
+    write_record(plain, make_record(n=2000))
+    data = gzip.compress(plain.read_bytes())
+    cut = tmp_path / "cut.csv.gz"
+    cut.write_bytes(data[: len(data) // 2])
+    raises("is a truncated or corrupt gzip file, so it cannot be decompressed", cut)
+    flipped = bytearray(data)
+    flipped[len(data) // 2] ^= 0xFF
+    bad = tmp_path / "bad.csv.gz"
+    bad.write_bytes(bytes(flipped))
+    raises("truncated or corrupt gzip file", bad)
+    named = tmp_path / "named.csv.gz"
+    named.write_bytes(plain.read_bytes())
+    raises("is not gzip-compressed, though its name ends in .gz", named)
+    for content in (b"", gzip.compress(b""), gzip.compress(b"\n \n")):
+        empty = tmp_path / "empty.csv.gz"
+        empty.write_bytes(content)
+        raises("is empty", empty)
+
+
+def _quote_all(text: str, pad: str = "") -> str:
+    """Every cell of ``text`` (header included) in double quotes, with ``pad`` around."""
+    rows = csv.reader(text.splitlines())
+    return "\n".join(",".join(f'{pad}"{c}"{pad}' for c in row) for row in rows) + "\n"
+
+
+def test_quoted_numbers_and_header_names(tmp_path, make_record, monkeypatch):
+    rec = make_record(n=60, depth_every=2)
+    plain = tmp_path / "p.csv"
+    write_record(plain, rec)
+    ref = read_record(plain)
+    quoted = tmp_path / "q.csv"
+    for pad in ("", " "):
+        quoted.write_text(_quote_all(plain.read_text(), pad))
+        assert quoted.read_text().startswith(f'{pad}"t"{pad},{pad}"gx"{pad},')
+        back = read_record(quoted)
+        for name in ("t", "gyro", "accel", "depth"):
+            np.testing.assert_array_equal(getattr(back, name), getattr(ref, name))
+        assert np.isnan(back.depth[1::2]).all()  # "" in depth is no measurement
+    # a quoted text column may hold commas and escaped quotes (the csv module reads those)
+    lines = plain.read_text().splitlines()
+    notes = ['"a, b"', '"say ""hi"", then go"']
+    for note in notes:
+        text = [lines[0] + ",note"] + [f"{line},{note}" for line in lines[1:]]
+        quoted.write_text("\n".join(text) + "\n")
+        back = read_record(quoted)
+        np.testing.assert_array_equal(back.gyro, ref.gyro)
+        np.testing.assert_array_equal(back.depth, ref.depth)
+    # well-formed quoting stays on the vectorised path (no row-by-row csv module)
+    monkeypatch.setattr(records, "_read_rows", lambda *a, **k: pytest.fail("slow path"))
+    quoted.write_text(_quote_all(plain.read_text(), " "))
+    assert read_record(quoted).n == 60
+    text = [lines[0] + ",note"] + [f"{line},{notes[0]}" for line in lines[1:]]
+    quoted.write_text("\n".join(text) + "\n")
+    assert read_record(quoted).n == 60
+
+
+@pytest.mark.parametrize("note", ["", ',"x ""y"""'], ids=["vectorised", "csv module"])
+def test_quoted_cell_with_a_comma_names_row_and_column(tmp_path, note):
+    rows = [r + note for r in rest_rows(6)]
+    header = HEADER + (",note" if note else "")
+    rows[3] = rows[3].replace(",-0.02,", ',"-0,02",', 1)  # file row 5, column gy
+    msg = raises(
+        'row 5, column gy holds the quoted cell "-0,02", which has a comma',
+        write_csv(tmp_path / "c.csv", header, rows),
+    )
+    assert 'not "1,5"' in msg
+    # a quote that does not wrap a whole cell: the cell is not a number
+    rows = [r + note for r in rest_rows(6)]
+    rows[2] = rows[2].replace(",-0.02,", ',"-0"02",', 1)
+    raises("row 4, column gy holds", write_csv(tmp_path / "i.csv", header, rows))
+    rows = [r + note for r in rest_rows(6)]
+    rows[2] = rows[2].replace(",-0.02,", ',"-0.02,', 1)  # never closed
+    raises("row 4 has", write_csv(tmp_path / "o.csv", header, rows))
+
+
+def test_numpy_messages_never_reach_the_user(tmp_path):
+    # cells Python's float() takes and NumPy refuses: the old fallback showed NumPy's
+    # 0-based "row 200, column 2"
+    rows = rest_rows(300)
+    cells = rows[200].split(",")
+    cells[1] = "1_0"
+    rows[200] = ",".join(cells)  # file row 202 (the header is row 1), column gx
+    msg = raises(
+        "row 202, column gx holds '1_0', which is not a number",
+        write_csv(tmp_path / "u.csv", HEADER, rows),
+    )
+    for numpy_text in ("row 200", "column 2", "float64", "could not convert"):
+        assert numpy_text not in msg
+    rows = [f"{r},1.5" for r in rest_rows(3000)]
+    rows[2500] = rows[2500][:-3] + "\u0661"  # an Arabic-Indic digit one, in the depth column
+    raises(
+        "row 2502, column depth holds '\u0661'",
+        write_csv(tmp_path / "a.csv", HEADER + ",depth", rows),
+    )
+    rows = rest_rows(50)
+    rows[40] += "\u00a0"  # a no-break space after az
+    raises("row 42, column az holds '9.80665\\xa0'", write_csv(tmp_path / "s.csv", HEADER, rows))
+
+
+# ---------------------------------------------------------------- paths that are not files
+
+
+def test_fifo_and_socket_are_refused_up_front(tmp_path, monkeypatch):
+    if not hasattr(os, "mkfifo"):
+        pytest.skip("no os.mkfifo")
+    for name in ("pipe.csv", "pipe.npz", "pipe.csv.gz"):
+        os.mkfifo(tmp_path / name)
+        raises("is not a regular file (it is a FIFO), so it cannot be read", tmp_path / name)
+    good = write_csv(tmp_path / "good.csv", HEADER, rest_rows(3))
+    raises("calibration file", good, calibration=tmp_path / "pipe.csv")
+    if not hasattr(socket, "AF_UNIX"):
+        return
+    monkeypatch.chdir(tmp_path)  # a short socket path
+    with socket.socket(socket.AF_UNIX) as sock:
+        sock.bind("s.csv")
+        raises("is not a regular file (it is a socket)", tmp_path / "s.csv")
+
+
+@pytest.mark.parametrize("device", ["/dev/zero", "/dev/null"])
+def test_character_devices_are_refused(device):
+    if not os.path.exists(device):
+        pytest.skip(f"{device} is absent")
+    raises(f"record {device} is not a regular file (it is a character device)", device)
+
+
+# ---------------------------------------------------------------- time units
+
+
+@pytest.mark.parametrize(
+    ("unit", "factor", "rate", "name"),
+    [
+        ("ms", 1e3, 100.0, "milliseconds (100 Hz)"),
+        ("us", 1e6, 200.0, "microseconds (200 Hz)"),
+        ("ns", 1e9, 1000.0, "nanoseconds (1 kHz)"),
+    ],
+)
+def test_time_units(tmp_path, make_record, unit, factor, rate, name):
+    rec = make_record(n=200, rate=rate, depth_every=None)
+    path = tmp_path / "u.csv"
+    write_record(path, ImuRecord(t=rec.t * factor, gyro=rec.gyro, accel=rec.accel))
+    back = read_record(path, time_units=unit)
+    np.testing.assert_allclose(back.t, rec.t, rtol=1e-12, atol=1e-15)
+    assert back.sample_rate == pytest.approx(rate) and back.warnings == ()
+    msg = raises(f"at or below 1 Hz, which no IMU has; they look to be in {name}", path)
+    assert f"time_units='{unit}' (command line: --time-units {unit})" in msg
+
+
+def test_time_stamps_that_cannot_be_seconds(tmp_path, make_record):
+    rec = make_record(n=100, depth_every=None)
+    path = tmp_path / "t.csv"
+    write_record(path, ImuRecord(t=rec.t * 1e3, gyro=rec.gyro, accel=rec.accel))
+    raises("nominal sample rate of 0.1 Hz, a step of 10 s, at or below 1 Hz", path)
+    # integer milliseconds of a 1 kHz IMU: a step of exactly 1 "s"
+    write_record(path, ImuRecord(t=np.arange(100.0), gyro=rec.gyro, accel=rec.accel))
+    msg = raises("1 Hz, a step of 1 s", path)
+    assert "milliseconds (1 kHz)" in msg and "--time-units ms" in msg
+    assert read_record(path, time_units="ms").sample_rate == pytest.approx(1000.0)
+    # seconds read as us: far above any IMU rate
+    write_record(path, rec)
+    msg = raises("100 MHz, a step of 1e-08 s, above 100 kHz", path, time_units="us")
+    assert "they look to be in seconds (100 Hz)" in msg and "--time-units s" in msg
+    # 1 MHz stamps in seconds: no unit makes that an IMU rate
+    write_record(path, ImuRecord(t=rec.t * 1e-4, gyro=rec.gyro, accel=rec.accel))
+    msg = raises("nominal sample rate of 1 MHz, a step of 1e-06 s, above 100 kHz", path)
+    assert "--time-units" in msg and "time_units" in msg and "look to be" not in msg
 
 
 # ---------------------------------------------------------------- warnings

@@ -34,6 +34,7 @@ import numpy as np
 
 import jaxins
 from jaxins._json import json_ready, read_json_document
+from jaxins.parameter_properties import check_parameter
 
 __all__ = [
     "FILE_NAMES",
@@ -182,16 +183,19 @@ def read_params_file(path: str | os.PathLike[str]) -> ParamsFile:
 def _numbers(
     values: Any, known: tuple[str, ...], where: str, *, positive: bool = True
 ) -> dict[str, float]:
+    """The values of one block; ``positive``: noise levels, checked as physical quantities
+    (:func:`jaxins.parameter_properties.check_parameter`), else standard errors (>= 0)."""
     if not isinstance(values, dict):
         raise ValueError(f"{where} must be an object of parameter values")
     out = {}
     for name, value in values.items():
         if name not in known:
             raise ValueError(f"{where}: unknown parameter {name!r}; known: {', '.join(known)}")
-        if isinstance(value, bool) or not isinstance(value, int | float):
+        if positive:
+            check_parameter(name, value, where=f"{where}: {name}")
+        elif isinstance(value, bool) or not isinstance(value, int | float):
             raise ValueError(f"{where}: {name} must be a number")
-        if not (math.isfinite(value) and (value > 0 if positive else value >= 0)):
-            what = "a positive" if positive else "a non-negative"
-            raise ValueError(f"{where}: {name} must be {what} finite number, got {value}")
+        elif not (math.isfinite(value) and value >= 0):
+            raise ValueError(f"{where}: {name} must be a non-negative finite number, got {value}")
         out[name] = float(value)
     return out

@@ -16,6 +16,7 @@ from jaxins.records import (
     CANONICAL_COLUMNS,
     GYRO_UNITS,
     PRESSURE_UNITS,
+    TIME_UNITS,
     read_record,
 )
 
@@ -27,9 +28,17 @@ def add_record_options(parser: argparse.ArgumentParser, *, positional: bool = Tr
     options to ``parser``."""
     if positional:
         parser.add_argument(
-            "record", metavar="RECORD", help="IMU record: CSV with a header row, or .npz"
+            "record",
+            metavar="RECORD",
+            help="IMU record: CSV with a header row (gzip-compressed if it ends in .gz), or .npz",
         )
     group = parser.add_argument_group("reading the record")
+    group.add_argument(
+        "--time-units",
+        choices=tuple(TIME_UNITS),
+        default="s",
+        help="unit of the time column t (default s)",
+    )
     group.add_argument(
         "--gyro-units", choices=tuple(GYRO_UNITS), default="rad/s", help="raw gyro unit"
     )
@@ -104,6 +113,7 @@ def record_from_args(args: argparse.Namespace) -> ImuRecord:
     """Read ``args.record`` with the options added by :func:`add_record_options`."""
     return read_record(
         args.record,
+        time_units=args.time_units,
         gyro_units=args.gyro_units,
         accel_units=args.accel_units,
         pressure_units=args.pressure_units,

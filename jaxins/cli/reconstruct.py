@@ -12,11 +12,11 @@ from __future__ import annotations
 
 import argparse
 import json
-import math
 import os
 import sys
 
 from jaxins._json import json_ready
+from jaxins.cli._checks import add_consistency_option
 from jaxins.cli._options import add_long_axis_option, add_record_options, record_from_args
 
 __all__ = ["parse_seabed_depth", "register", "run", "settings_from_args"]
@@ -60,6 +60,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         "and write trajectory.csv, figures and a summary to --out.",
     )
     add_record_options(parser)
+    add_consistency_option(parser)
     add_long_axis_option(parser)
     out = parser.add_argument_group("output")
     out.add_argument("--out", default="jaxins-out", metavar="DIR", help="output folder")
@@ -130,6 +131,7 @@ def parse_seabed_depth(text: str) -> tuple[float, float]:
 def settings_from_args(args: argparse.Namespace):
     """:class:`jaxins.reconstruct.ReconstructSettings` from the parsed options (the tuned
     file first, then the options given on the command line)."""
+    from jaxins.parameter_properties import check_parameter
     from jaxins.reconstruct import ReconstructSettings, read_params_file
 
     attitude: dict[str, float] = {}
@@ -140,8 +142,7 @@ def settings_from_args(args: argparse.Namespace):
         value = getattr(args, name)
         if value is None:
             continue
-        if not math.isfinite(value) or value < 0:
-            raise ValueError(f"--{name.replace('_', '-')} must be a number >= 0, got {value}")
+        check_parameter(name, value, where=f"--{name.replace('_', '-')}")
         (attitude if block == "attitude" else translation)[name] = value
         # the same quantity in the other block
         if name in ("accel_bias_walk", "nis_gate"):
@@ -152,6 +153,7 @@ def settings_from_args(args: argparse.Namespace):
     if args.seabed_depth is not None:
         seabed, seabed_sd = parse_seabed_depth(args.seabed_depth)
     return ReconstructSettings(
+        accept_inconsistent=args.accept_inconsistent,
         tip_offset_m=args.tip_offset,
         seabed_depth_m=seabed,
         seabed_depth_sigma_m=seabed_sd,

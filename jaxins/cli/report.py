@@ -18,6 +18,7 @@ import sys
 import time
 
 from jaxins._json import json_ready
+from jaxins.cli._checks import add_consistency_option, screened_record
 from jaxins.cli._options import add_long_axis_option, add_record_options, record_from_args
 
 __all__ = ["register", "run"]
@@ -32,6 +33,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         "self-contained HTML report and report.json to --out.",
     )
     add_record_options(parser)
+    add_consistency_option(parser)
     add_long_axis_option(parser)
     parser.add_argument(
         "--params", metavar="FILE", help="tuned parameters (jaxins-params/1) as the start"
@@ -123,11 +125,14 @@ def run(args: argparse.Namespace) -> int:
         seed=args.seed,
         tune=TuneSettings(g=args.g),
         reconstruct=ReconstructSettings(
-            long_axis=args.long_axis, g=args.g, tolerance_deg=args.tolerance
+            long_axis=args.long_axis,
+            g=args.g,
+            tolerance_deg=args.tolerance,
+            accept_inconsistent=args.accept_inconsistent,
         ),
     )
     say(f"reading {args.record}")
-    record = record_from_args(args)
+    record = screened_record(record_from_args(args), args, say)
     bar = None if args.no_progress else _Bar()
 
     def tell(message: str) -> None:

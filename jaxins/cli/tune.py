@@ -21,7 +21,9 @@ import sys
 from typing import Any
 
 from jaxins._json import json_ready
+from jaxins.cli._checks import add_consistency_option, screened_record
 from jaxins.cli._options import add_record_options, record_from_args
+from jaxins.parameter_properties import PROPERTIES, check_parameter
 
 __all__ = ["register", "run"]
 
@@ -35,6 +37,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         description=__doc__.splitlines()[0] + " " + __doc__.splitlines()[1],
     )
     add_record_options(parser)
+    add_consistency_option(parser)
     group = parser.add_argument_group("tuning")
     group.add_argument(
         "--block",
@@ -137,6 +140,8 @@ def _assignments(items: list[str], option: str) -> dict[str, dict[str, float]]:
             number = float(value)
         except ValueError:
             raise ValueError(f"{option} {item!r}: {value!r} is not a number") from None
+        if option == "--set" and name in PROPERTIES:
+            check_parameter(name, number, where=f"--set {key.strip()}")
         out.setdefault(block, {})[name] = number
     return out
 
@@ -273,7 +278,9 @@ def _print_text(record, result, out: str | None) -> None:
 
 def run(args: argparse.Namespace) -> int:
     settings = _settings(args)
-    record = record_from_args(args)
+    record = screened_record(
+        record_from_args(args), args, lambda m: print(f"jaxins tune: {m}", file=sys.stderr)
+    )
     from tuning.optimize import tune
     from tuning.params_file import write_params_file
 

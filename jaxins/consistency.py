@@ -1,0 +1,254 @@
+"""Physical consistency of a launch record: do its channels describe one and the same motion?
+
+A unit or sign mistake (a gyro in °/s read as rad/s, a depth column negated or in feet, a
+pressure in kPa read as Pa, time stamps in ms) leaves every channel plausible on its own, and
+the filters then give a confident wrong answer.  Magnitudes alone cannot catch these (a calm
+launch in °/s peaks under any rad/s limit), but the channels measure one motion twice, and
+the two must agree:
+
+* **gyro against gravity** (:data:`GRAVITY`): the attitude propagated by the gyros alone
+  from the rest before release to the rest after the stop, started from the accelerometer's
+  gravity direction there, must predict the gravity direction the accelerometer reads at
+  the end.  The budget is the gyro bias (the rests' mean, whose two values differ by the
+  bias drift), the gyro noise, and the tilt an unknown accelerometer bias shows at each
+  rest.
+* **accelerometer against the depth gauge** (:data:`DEPTH`): the vertical displacement
+  integrated from the specific force (with that attitude) over the same interval must
+  match the gauge's change of depth.  The budget is an accelerometer bias over the
+  interval, the attitude error, and the gauge's noise.  The ratio of the two names the
+  likely cause: −1 a negated column, 3.28 feet, 1e-3 … 1e-5 a pressure in kPa/dbar/bar
+  read as Pa.
+* **a possible fall** (:data:`SPEED`): the speed integrated through the fall must stay below
+  what any body reaches in water (:data:`MAX_FALL_SPEED_M_S`); time stamps in ms give
+  thousands of m/s.
+
+:func:`check_launch` returns one :class:`Finding` per check that could run; a failed one
+carries a sentence naming the likely cause and the option that fixes it.
+:func:`jaxins.reconstruct.reconstruct` refuses a record with a failed check
+(:class:`InconsistentRecordError`, exit 2 from the command line) unless told to accept it,
+and then marks its result untrustworthy.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import NamedTuple
+
+import jax.numpy as jnp
+import numpy as np
+
+from jaxins import attitude as att
+from jaxins import quaternion as quat
+from jaxins._errors import RecordError
+from jaxins.events import LaunchEvents
+from jaxins.record import ImuRecord
+from jaxins.strapdown import strapdown
+
+__all__ = [
+    "DEPTH",
+    "GRAVITY",
+    "MAX_FALL_SPEED_M_S",
+    "SPEED",
+    "Finding",
+    "InconsistentRecordError",
+    "check_launch",
+    "require_consistent",
+]
+
+GRAVITY = "gyro against gravity"
+DEPTH = "accelerometer against depth gauge"
+SPEED = "fall speed"
+
+#: no pile falls through water faster than this (terminal speeds are 20–35 m/s); with
+#: time stamps in ms the integrated speed is a thousand times the real one
+MAX_FALL_SPEED_M_S = 100.0
+#: an accelerometer bias the check must allow for (m/s², 1σ): 5 mg, the MEMS datasheet
+#: range that the attitude block's prior also uses
+ACCEL_BIAS_SIGMA = 0.005 * 9.80665
+#: a check fails beyond this many σ of its budget ...
+K_SIGMA = 5.0
+#: ... and never below these floors: a 5° gravity direction, 15 % of the fall's depth change
+MIN_ANGLE_DEG = 5.0
+MIN_DEPTH_FRACTION = 0.15
+
+# ratios gauge/inertial that name a cause, with the sentence and the fix
+_DEPTH_CAUSES = (
+    (-1.0, "the depth column has the wrong sign (it must be positive down)", "negate it"),
+    (1 / 0.3048, "the depth column looks to be in feet", "convert it to m"),
+    (0.3048, "the depth column looks to be in m while the rest says feet", "check its unit"),
+    (1e-3, "a pressure column looks to be in kPa", "read it with --pressure-units kPa"),
+    (1e-4, "a pressure column looks to be in dbar", "read it with --pressure-units dbar"),
+    (1e-5, "a pressure column looks to be in bar", "read it with --pressure-units bar"),
+    (1e3, "the depth looks to be in mm, or a pressure in Pa read as kPa", "check its unit"),
+    (1e2, "the depth looks to be in cm", "convert it to m"),
+)
+
+
+class InconsistentRecordError(RecordError):
+    """The record's channels contradict each other (see :func:`check_launch`)."""
+
+
+class Finding(NamedTuple):
+    """The outcome of one check.
+
+    Attributes:
+        check: :data:`GRAVITY`, :data:`DEPTH` or :data:`SPEED`.
+        passed: the channels agree within the budget.
+        measured: the disagreement (deg, m, or m/s for the speed).
+        allowed: the largest disagreement the budget allows, same unit.
+        message: one sentence; for a failed check, the likely cause and the fix.
+    """
+
+    check: str
+    passed: bool
+    measured: float
+    allowed: float
+    message: str
+
+
+def _rows(rel: np.ndarray, span: tuple[float, float]) -> np.ndarray:
+    return (rel >= span[0]) & (rel <= span[1])
+
+
+def check_launch(record: ImuRecord, events: LaunchEvents, *, g: float) -> tuple[Finding, ...]:
+    """Check that the gyro, the accelerometer and the depth gauge describe one launch.
+
+    Args:
+        record: the record (SI units, body axes).
+        events: its events; the checks need both rests (none runs without them).
+        g: gravity, m/s².
+
+    Returns:
+        One :class:`Finding` per check that could run: :data:`GRAVITY` and :data:`SPEED`
+        with both rests, :data:`DEPTH` also needs gauge samples in both rests.
+    """
+    if events.rest_before is None or events.rest_after is None:
+        return ()
+    t = np.asarray(record.t, dtype=float)
+    rel = t - t[0]
+    before, after = _rows(rel, events.rest_before), _rows(rel, events.rest_after)
+    if before.sum() < 2 or after.sum() < 2:
+        return ()
+    k0, k1 = int(np.flatnonzero(before)[-1]), int(np.flatnonzero(after)[0])
+    gyro, accel = np.asarray(record.gyro), np.asarray(record.accel)
+    f0 = accel[before].mean(axis=0)
+    bias0, bias1 = gyro[before].mean(axis=0), gyro[after].mean(axis=0)
+    span = slice(k0, k1 + 1)
+    with np.errstate(all="ignore"):
+        path = strapdown(
+            t[span],
+            gyro[span],
+            accel[span],
+            q0=att.level_quaternion(f0),
+            # the rest's |f| as gravity removes a vertical accelerometer bias
+            g=float(np.linalg.norm(f0)),
+            gyro_bias=0.5 * (bias0 + bias1),
+        )
+    duration = float(t[k1] - t[k0])
+    n_rest = int(min(before.sum(), after.sum()))
+    findings = [_gravity(path, accel[after].mean(axis=0), bias0, bias1, events, duration, n_rest)]
+    findings.append(_speed(path, duration))
+    if record.depth is not None:
+        depth = np.asarray(record.depth, dtype=float)
+        have = np.isfinite(depth)
+        if (before & have).any() and (after & have).any():
+            gauge = float(depth[after & have].mean() - depth[before & have].mean())
+            findings.append(_depth(path, gauge, duration, g))
+    return tuple(findings)
+
+
+def require_consistent(
+    record: ImuRecord, events: LaunchEvents, *, g: float, accept: bool = False
+) -> tuple[Finding, ...]:
+    """:func:`check_launch`, raising :class:`InconsistentRecordError` (one sentence naming
+    each failed check's likely cause and fix) unless ``accept``."""
+    findings = check_launch(record, events, g=g)
+    failed = [f.message.rstrip(".") for f in findings if not f.passed]
+    if failed and not accept:
+        raise InconsistentRecordError(
+            "The record's channels contradict each other: "
+            + "; and ".join(failed)
+            + " (--accept-inconsistent runs it anyway, with the result marked not trustworthy)."
+        )
+    return findings
+
+
+def _gravity(path, f1, bias0, bias1, events: LaunchEvents, duration: float, n_rest: int) -> Finding:
+    up_pred = np.asarray(quat.rotate_inverse(path.q[-1], jnp.array([0.0, 0.0, 1.0])))
+    up_meas = f1 / np.linalg.norm(f1)
+    angle = math.degrees(math.acos(float(np.clip(up_pred @ up_meas, -1.0, 1.0))))
+    # the bias used is the rests' mean: half their difference is its error (at least the
+    # noise of a mean), times the time between; the gyro noise as an angle random walk;
+    # an accelerometer bias tilts the gravity direction at each rest
+    bias_error = max(
+        0.5 * float(np.linalg.norm(bias1 - bias0)), events.gyro_noise / math.sqrt(n_rest)
+    )
+    dt = duration / max(path.q.shape[0] - 1, 1)
+    walk = events.gyro_noise * math.sqrt(duration * dt)
+    sigma = math.degrees(
+        math.hypot(bias_error * duration, walk, math.sqrt(2.0) * ACCEL_BIAS_SIGMA / 9.80665)
+    )
+    allowed = max(MIN_ANGLE_DEG, K_SIGMA * sigma)
+    passed = bool(angle <= allowed)
+    if passed:
+        message = (
+            f"the gyros carry the gravity direction from the rest before release to the rest "
+            f"after the stop within {angle:.2g}° of the accelerometer's (allowed {allowed:.2g}°)."
+        )
+    else:
+        message = (
+            f"the gyros, integrated from the rest before release to the rest after the stop, "
+            f"predict a gravity direction {angle:.3g}° from the one the accelerometer reads "
+            f"there (the sensors' errors allow {allowed:.2g}°), so the gyro record cannot be "
+            "rad/s in the body axes of the accelerometer: if it is in degrees per second read "
+            "it with --gyro-units deg/s, and check that the gyro and accelerometer columns "
+            "name the same axes."
+        )
+    return Finding(GRAVITY, passed, angle, allowed, message)
+
+
+def _speed(path, duration: float) -> Finding:
+    speed = float(np.max(np.linalg.norm(np.asarray(path.velocity_n), axis=1)))
+    passed = bool(speed <= MAX_FALL_SPEED_M_S)
+    if passed:
+        message = f"the integrated fall speed peaks at {speed:.3g} m/s, a possible speed."
+    else:
+        message = (
+            f"the specific force integrated over the {duration:.4g} s between the rests gives a "
+            f"speed of {speed:.3g} m/s, faster than anything falls through water "
+            f"({MAX_FALL_SPEED_M_S:g} m/s), so the time stamps cannot be seconds: if they are "
+            "milliseconds read them with --time-units ms."
+        )
+    return Finding(SPEED, passed, speed, MAX_FALL_SPEED_M_S, message)
+
+
+def _depth(path, gauge: float, duration: float, g: float) -> Finding:
+    inertial = float(path.position[0, 2] - path.position[-1, 2])  # depth change, m
+    # a residual accelerometer bias over the interval, and the vertical part of the gravity
+    # direction's error, which the fall's time also integrates twice
+    sigma = 0.5 * ACCEL_BIAS_SIGMA * duration**2
+    allowed = max(K_SIGMA * sigma, MIN_DEPTH_FRACTION * abs(inertial), 1.0)
+    difference = gauge - inertial
+    passed = bool(abs(difference) <= allowed)
+    if passed:
+        message = (
+            f"the depth gauge's change between the rests ({gauge:.4g} m) matches the "
+            f"accelerometer's ({inertial:.4g} m) within {abs(difference):.2g} m."
+        )
+        return Finding(DEPTH, True, abs(difference), allowed, message)
+    ratio = gauge / inertial if inertial else math.inf
+    cause = next(
+        (
+            f"{text}: {fix}"
+            for value, text, fix in _DEPTH_CAUSES
+            if np.sign(ratio) == np.sign(value) and abs(math.log(abs(ratio / value))) < 0.15
+        ),
+        "check the depth column's unit and sign (m, positive down), or the pressure's unit, "
+        "--rho and --p-atm",
+    )
+    message = (
+        f"the depth gauge changes by {gauge:.4g} m between the rest before release and the "
+        f"rest after the stop while the accelerometer integrates {inertial:.4g} m down (a "
+        f"ratio of {ratio:.3g}; the sensors' errors allow {allowed:.2g} m): {cause}."
+    )
+    return Finding(DEPTH, False, abs(difference), allowed, message)

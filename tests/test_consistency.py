@@ -1,0 +1,93 @@
+"""Physical consistency checks (:mod:`jaxins.consistency`): genuine launches over the onset
+and rate families pass with margin; each unit or sign mistake fails the check that sees it,
+with a sentence naming the fix; ``reconstruct`` refuses, or marks the result not
+trustworthy when told to accept."""
+
+from __future__ import annotations
+
+from dataclasses import replace
+
+import numpy as np
+import pytest
+
+from jaxins import consistency as cons
+from jaxins import events as ev_mod
+from jaxins import simulate as sim
+from jaxins.reconstruct import ReconstructSettings, reconstruct
+
+G = 9.80665
+BASE = sim.LaunchConfig(duration_s=20.0, release_time_s=4.0)
+
+
+def launch(seed: int, onset: str, rate: float, spin_deg_s: float | None = None):
+    rng = np.random.default_rng(seed)
+    extra = {} if spin_deg_s is None else {"spin_rate_deg_s": spin_deg_s}
+    config = sim.sample_launch_config(rng, base=BASE, soil_onsets=(onset,), **extra)
+    sensor = sim.sample_sensor_config(rng, imu_rates_hz=(rate,))
+    return sim.simulate_launch(seed, config, sensor)
+
+
+def findings(record) -> dict[str, cons.Finding]:
+    ev = ev_mod.detect_events(record.t, record.gyro, record.accel, long_axis="z", g=G)
+    return {f.check: f for f in cons.check_launch(record, ev, g=G)}
+
+
+@pytest.fixture(scope="module")
+def genuine():
+    cases = [("step", 50.0), ("cone", 250.0), ("ramp", 100.0), ("step_ramp", 200.0)]
+    return [launch(40 + i, onset, rate)[0] for i, (onset, rate) in enumerate(cases)]
+
+
+def test_genuine_launches_pass_with_margin(genuine):
+    for record in genuine:
+        found = findings(record)
+        assert set(found) == {cons.GRAVITY, cons.DEPTH, cons.SPEED}
+        for f in found.values():
+            assert f.passed, f.message
+            assert f.measured < 0.5 * f.allowed, f
+
+
+@pytest.mark.parametrize(
+    ("corrupt", "check", "words"),
+    [
+        (lambda r: replace(r, depth=-r.depth), cons.DEPTH, "wrong sign"),
+        (lambda r: replace(r, depth=r.depth / 0.3048), cons.DEPTH, "feet"),
+        (lambda r: replace(r, depth=r.depth / 1000), cons.DEPTH, "--pressure-units kPa"),
+        (lambda r: replace(r, depth=r.depth / 1e4), cons.DEPTH, "--pressure-units dbar"),
+        (lambda r: replace(r, t=r.t * 1000), cons.SPEED, "--time-units ms"),
+    ],
+)
+def test_each_mistake_fails_its_check(genuine, corrupt, check, words):
+    for record in genuine[:2]:
+        f = findings(corrupt(record))[check]
+        assert not f.passed
+        assert words in f.message
+        assert f.measured > 2 * f.allowed
+
+
+def test_gyro_in_degrees_fails_the_gravity_check():
+    # a spinning launch: the gyro's °/s read as rad/s turns the gravity direction far off
+    record, _ = launch(3, "ramp", 100.0, spin_deg_s=30.0)
+    assert findings(record)[cons.GRAVITY].passed
+    wrong = findings(replace(record, gyro=np.degrees(record.gyro)))[cons.GRAVITY]
+    assert not wrong.passed
+    assert "--gyro-units deg/s" in wrong.message
+
+
+def test_no_rests_no_checks(make_record):
+    record = make_record(n=400)  # static: no rest before a release, no rest after a stop
+    ev = ev_mod.detect_events(record.t, record.gyro, record.accel, long_axis="z", g=G)
+    assert cons.check_launch(record, ev, g=G) == ()
+
+
+def test_reconstruct_refuses_or_marks_untrustworthy(genuine):
+    bad = replace(genuine[0], depth=-genuine[0].depth)
+    with pytest.raises(cons.InconsistentRecordError, match=r"wrong sign.*--accept-inconsistent"):
+        reconstruct(bad)
+    recon = reconstruct(bad, ReconstructSettings(accept_inconsistent=True))
+    assert recon.verdict == "untrustworthy"
+    assert recon.details()["trustworthy"] is False
+    assert any(n.startswith("NOT TRUSTWORTHY") and "wrong sign" in n for n in recon.notes)
+    ok = reconstruct(genuine[0])
+    assert ok.details()["trustworthy"] is True
+    assert ok.verdict != "untrustworthy"
