@@ -76,7 +76,10 @@ __all__ = [
     "ReconstructSettings",
     "Reconstruction",
     "attitude_track",
+    "available_memory",
+    "check_memory",
     "cross_covariance_to_final",
+    "memory_needed",
     "prepare",
     "read_params_file",
     "reconstruct",
@@ -941,6 +944,54 @@ class Reconstruction:
         return np.asarray(attitude_track(q, P_q, long_axis=long_axis)[3]) * _DEG
 
 
+#: peak memory of :func:`reconstruct` per sample, bytes, smoothed and forward-filtered
+#: (measured on records of 6e3 and 3e5 samples: 8.3 and 3.1 KB; README)
+BYTES_PER_SAMPLE = {True: 8.5e3, False: 3.2e3}
+#: and what it needs whatever the record's length (JAX, XLA, compiled programs), bytes
+BASE_BYTES = 0.5e9
+
+
+def memory_needed(n: int, *, smoothed: bool = True) -> float:
+    """Peak memory of :func:`reconstruct` on ``n`` samples, bytes (:data:`BYTES_PER_SAMPLE`)."""
+    return BASE_BYTES + BYTES_PER_SAMPLE[bool(smoothed)] * n
+
+
+def available_memory() -> float | None:
+    """Memory the system can give this process now (``MemAvailable``), bytes; None where
+    unknown."""
+    try:
+        with open("/proc/meminfo", encoding="ascii") as handle:
+            for line in handle:
+                if line.startswith("MemAvailable:"):
+                    return float(line.split()[1]) * 1024.0
+    except OSError:
+        pass
+    return None
+
+
+def check_memory(prep: Prepared, available: float | None = None) -> None:
+    """Refuse up front (one sentence) a record too long for the memory available, naming an
+    ``--interval`` around the launch that would fit."""
+    available = available_memory() if available is None else available
+    s, n = prep.settings, prep.record.n
+    need = memory_needed(n, smoothed=s.smoothed)
+    if available is None or need <= available:
+        return
+    ev = prep.events
+    hint = "cut it to the launch with --interval T0:T1 (s from its first stamp)"
+    if math.isfinite(ev.release_time) and math.isfinite(ev.stop_time):
+        hint += (
+            f", e.g. --interval {max(ev.release_time - 60.0, 0.0):.0f}:{ev.stop_time + 60.0:.0f}"
+            " (a minute of rest on each side of the release and the stop)"
+        )
+    fits = int((available - BASE_BYTES) / BYTES_PER_SAMPLE[bool(s.smoothed)])
+    raise ValueError(
+        f"the record has {n} samples; reconstructing it needs about {need / 1e9:.3g} GB of "
+        f"memory, more than the {available / 1e9:.3g} GB available (about {max(fits, 0)} "
+        f"samples fit): {hint}"
+    )
+
+
 def _check_finite(core: CoreResult, t: np.ndarray) -> None:
     """Refuse a filter output with non-finite states or covariances (one sentence)."""
     bad = np.zeros(t.size, dtype=bool)
@@ -1001,7 +1052,7 @@ def results_from_summary(
             sigma[key] = [float(x) for x in e] if np.all(np.isfinite(e)) else None
         else:
             values[key], sigma[key] = _finite(float(v)), _finite(float(e))
-    notes = list(ev.notes)
+    notes = [w[0].upper() + w[1:] for w in prep.record.warnings] + list(ev.notes)
     if prep.outliers.note:
         notes.append(prep.outliers.note)
     notes += s.parameter_notes()
@@ -1154,6 +1205,7 @@ def reconstruct(
     clock = time.perf_counter()
     say(f"finding the launch events in {record.n} samples")
     prep = prepare(record, settings)
+    check_memory(prep)
     s = prep.settings
     timing = {"events": time.perf_counter() - clock}
     say("compiling the filters (cached after the first run)")

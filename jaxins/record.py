@@ -14,7 +14,8 @@ stamp.
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+import math
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 
@@ -74,3 +75,42 @@ class ImuRecord:
     def depth_samples(self) -> int:
         """Number of finite depth samples (0 when there is no depth channel)."""
         return 0 if self.depth is None else int(np.isfinite(self.depth).sum())
+
+    def window(self, start: float, end: float) -> ImuRecord:
+        """The samples with ``start <= t - t[0] <= end`` (s from the first stamp), with a
+        warning saying how many were left out on each side.
+
+        Raises:
+            ValueError: (one sentence) ``start >= end``, or fewer than 2 samples inside.
+        """
+        if not (math.isfinite(start) and math.isfinite(end) and start < end):
+            raise ValueError(
+                f"the interval must be T0:T1 with T0 < T1 (s from the record's first stamp), "
+                f"got {start:g}:{end:g}"
+            )
+        rel = self.t - self.t[0]
+        rows = (rel >= start) & (rel <= end)
+        kept = int(rows.sum())
+        if kept < 2:
+            raise ValueError(
+                f"the interval {start:g}:{end:g} s holds {kept} sample{'s' if kept != 1 else ''} "
+                f"of the record, which spans 0 to {self.duration:.6g} s"
+            )
+        first, last = int(np.argmax(rows)), int(self.n - 1 - np.argmax(rows[::-1]))
+        note = (
+            f"only the interval {start:g} to {end:g} s of the record is used: {first} samples "
+            f"before it and {self.n - 1 - last} after it are left out."
+        )
+
+        def cut(x: np.ndarray | None) -> np.ndarray | None:
+            return None if x is None else x[first : last + 1].copy()
+
+        return replace(
+            self,
+            t=cut(self.t),
+            gyro=cut(self.gyro),
+            accel=cut(self.accel),
+            depth=cut(self.depth),
+            temp=cut(self.temp),
+            warnings=(*self.warnings, note),
+        )

@@ -166,6 +166,16 @@ REFUSED = {
         ["--calibration", 'CAL:{"accel": {"scale": 0}}'],
         COMMANDS,
     ),
+    "--interval without a colon": (
+        lambda r, d: _csv(r, d / "i1.csv"),
+        ["--interval", "5"],
+        COMMANDS,
+    ),
+    "--interval outside the record": (
+        lambda r, d: _csv(r, d / "i2.csv"),
+        ["--interval", "100:200"],
+        COMMANDS,
+    ),
     "rho 0": (lambda r, d: _csv(r, d / "rho.csv"), ["--rho", "0"], COMMANDS),
     "negative g": (lambda r, d: _csv(r, d / "gneg.csv"), ["--g", "-9.8"], COMMANDS),
     # the channels contradict each other: each one plausible alone

@@ -314,3 +314,31 @@ def test_params_file(tmp_path):
     wrong.write_text(json.dumps({"attitude": {}}))
     with pytest.raises(ValueError, match="not a jaxins-params/1 file"):
         rc.read_params_file(wrong)
+
+
+def test_memory_is_checked_up_front_with_an_interval_that_fits(runs):
+    record, _truth, recon = runs[5]
+    prep = recon.prepared
+    rc.check_memory(prep, available=rc.memory_needed(record.n) + 1.0)  # fits: nothing
+    with pytest.raises(ValueError, match=r"needs about .* GB .*--interval \d+:\d+") as info:
+        rc.check_memory(prep, available=rc.memory_needed(record.n) - 1e6)
+    start, end = map(float, str(info.value).split("--interval ")[-1].split(" ")[0].split(":"))
+    ev = recon.events
+    assert start <= ev.release_time - 1.0 and end >= ev.stop_time + 1.0
+    assert rc.memory_needed(10_000_000) > 8e10 > rc.memory_needed(10_000_000, smoothed=False)
+
+
+def test_an_interval_of_the_record_reconstructs_the_same_launch(runs):
+    record, truth, recon = runs[23]
+    ev = recon.events
+    part = record.window(ev.release_time - 2.0, record.duration)
+    assert part.n < record.n and part.t[0] >= record.t[0]
+    assert "samples before it" in part.warnings[-1]
+    cut = rc.reconstruct(part)
+    assert any(note.startswith("Only the interval") for note in cut.notes)
+    for key in ("final_inclination_deg", "penetration_m"):
+        assert abs(cut.values[key] - truth.__getattribute__(key)) < 3 * cut.sigma[key]
+    with pytest.raises(ValueError, match="holds 0 samples"):
+        record.window(1e6, 2e6)
+    with pytest.raises(ValueError, match="T0 < T1"):
+        record.window(5.0, 1.0)

@@ -20,7 +20,13 @@ from jaxins.records import (
     read_record,
 )
 
-__all__ = ["add_long_axis_option", "add_record_options", "parse_columns", "record_from_args"]
+__all__ = [
+    "add_long_axis_option",
+    "add_record_options",
+    "parse_columns",
+    "parse_interval",
+    "record_from_args",
+]
 
 
 def add_record_options(parser: argparse.ArgumentParser, *, positional: bool = True) -> None:
@@ -78,6 +84,12 @@ def add_record_options(parser: argparse.ArgumentParser, *, positional: bool = Tr
         default=5.0,
         help="warn about steps longer than this many nominal steps",
     )
+    group.add_argument(
+        "--interval",
+        metavar="T0:T1",
+        help="use only the samples from T0 to T1 s after the record's first stamp (a launch "
+        "inside a long log)",
+    )
 
 
 def add_long_axis_option(parser: argparse.ArgumentParser) -> None:
@@ -109,9 +121,25 @@ def parse_columns(pairs: list[str]) -> dict[str, str]:
     return mapping
 
 
+def parse_interval(text: str) -> tuple[float, float]:
+    """``"T0:T1"`` (s) as ``(T0, T1)``; only the form is checked here."""
+    start, sep, end = text.partition(":")
+    try:
+        if not sep:
+            raise ValueError
+        return float(start), float(end)
+    except ValueError:
+        raise RecordError(
+            f"--interval needs T0:T1 in s from the record's first stamp, like 120:300, got "
+            f"{text!r}."
+        ) from None
+
+
 def record_from_args(args: argparse.Namespace) -> ImuRecord:
-    """Read ``args.record`` with the options added by :func:`add_record_options`."""
-    return read_record(
+    """Read ``args.record`` with the options added by :func:`add_record_options` (and cut it
+    to ``--interval``)."""
+    interval = parse_interval(args.interval) if args.interval else None
+    record = read_record(
         args.record,
         time_units=args.time_units,
         gyro_units=args.gyro_units,
@@ -124,3 +152,9 @@ def record_from_args(args: argparse.Namespace) -> ImuRecord:
         g=args.g,
         gap_factor=args.gap_factor,
     )
+    if interval is None:
+        return record
+    try:
+        return record.window(*interval)
+    except ValueError as error:
+        raise RecordError(f"--interval: {error}.") from None
