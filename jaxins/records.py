@@ -72,6 +72,7 @@ _TIME_UNIT_NAMES = {"s": "seconds", "ms": "milliseconds", "us": "microseconds", 
 # Plausibility limits for the unit checks (see read_record).
 _GYRO_MAX_RAD_S = 40.0  # beyond the 2000 °/s (34.9 rad/s) full scale of MEMS gyros
 _GYRO_STATIC_MEDIAN_RAD_S = 3.0  # median |ω| of a record whose |f| stays near g
+_ACCEL_NEVER_GRAVITY = 0.05  # |f| below 0.05 g almost everywhere: it never reads gravity
 _ACCEL_REST_IN_G = (0.8, 1.25)  # a rest magnitude in this range (m/s^2) is 1 g read as m/s^2
 _ACCEL_REST_G_IN_MS2 = (6.0, 14.0)  # a rest magnitude of ~9.8 "g" is m/s^2 read as g
 # The gyro range check must not blame the units for a few corrupt cells (one 1e308 cell is
@@ -986,6 +987,15 @@ def _check_units(
     ``np.errstate(over="ignore")``: norms of absurd cells overflow to inf.
     """
     a_norm = _norms(accel)
+    # the 99th percentile, not the peak: one absurd cell must not hide a dead channel
+    typical_peak = float(np.percentile(a_norm, 99.0))
+    if typical_peak < _ACCEL_NEVER_GRAVITY * g:
+        raise RecordError(
+            f"{source}: the accelerometer magnitude stays below {typical_peak:.3g} m/s^2 "
+            f"({typical_peak / g:.2g} g) in 99 % of the samples, so it never reads gravity: "
+            "the accelerometer columns hold no specific force (a dead sensor, zeros, or a unit "
+            "far from m/s^2 and g)."
+        )
     rest = float(a_norm[_quietest_window(a_norm, nominal_dt)].mean())
     if accel_units == "m/s^2" and _ACCEL_REST_IN_G[0] <= rest <= _ACCEL_REST_IN_G[1]:
         raise RecordError(

@@ -176,6 +176,11 @@ REFUSED = {
         ["--interval", "100:200"],
         COMMANDS,
     ),
+    "dead accelerometer (zeros)": (
+        lambda r, d: _csv(replace(r, accel=0 * r.accel), d / "zeros.csv"),
+        [],
+        COMMANDS,
+    ),
     "rho 0": (lambda r, d: _csv(r, d / "rho.csv"), ["--rho", "0"], COMMANDS),
     "negative g": (lambda r, d: _csv(r, d / "gneg.csv"), ["--g", "-9.8"], COMMANDS),
     # the channels contradict each other: each one plausible alone

@@ -787,3 +787,17 @@ def test_real_xio_foot_record():
     assert info["rest"]["accel_norm_g"] == pytest.approx(0.9997, abs=1e-3)  # PROVENANCE
     np.testing.assert_allclose(info["rest"]["gyro_mean_deg_s"], [-0.07, -0.39, -0.17], atol=0.01)
     assert np.abs(rec.gyro).max() == pytest.approx(np.radians(629), rel=0.01)
+
+
+def test_an_accelerometer_that_never_reads_gravity_is_refused(tmp_path, make_record):
+    rec = make_record(n=400, depth_every=None)
+    path = tmp_path / "dead.csv"
+    accel = 1e-3 * rec.accel  # a dead channel, or a unit far from m/s² and g
+    accel[200, 2] = 50.0  # one cell cannot make it look alive
+    write_record(path, ImuRecord(t=rec.t, gyro=rec.gyro, accel=accel))
+    raises("never reads gravity", path)
+    # a free-falling stretch between rests is no reason to refuse
+    falls = rec.accel.copy()
+    falls[100:300] *= 0.0
+    write_record(path, ImuRecord(t=rec.t, gyro=rec.gyro, accel=falls))
+    assert read_record(path).n == 400
