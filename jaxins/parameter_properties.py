@@ -79,6 +79,9 @@ PROPERTIES: dict[str, ParameterProperties] = {
     "nis_gate": ParameterProperties(
         "", 1.0, 1e4, infinite=True, help="innovation (NIS) gate on the updates"
     ),
+    "depth_gate": ParameterProperties(
+        "", 1.0, 1e4, infinite=True, help="innovation (NIS) gate on the depth updates"
+    ),
     "position_noise": ParameterProperties(
         "m/√s", 1e-6, 1.0, may_vanish=True, help="position process noise"
     ),

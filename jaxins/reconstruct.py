@@ -131,6 +131,7 @@ TRANSLATION_TUNABLE = (
     "depth_sigma",
     "zupt_sigma",
     "nis_gate",
+    "depth_gate",
 )
 
 # defaults of the tuning values that are not estimated from the record
@@ -150,6 +151,9 @@ _TRANSLATION_DEFAULTS = {
     "accel_bias_walk": 1e-5,
     "zupt_sigma": 0.01,
     "nis_gate": math.inf,
+    # a depth sample more than 5σ from the prediction (χ²₁ > 25, a chance of 6e-7) is
+    # rejected and counted: one corrupt gauge cell must not move the result
+    "depth_gate": 25.0,
 }
 
 
@@ -759,6 +763,8 @@ def prepare(record: ImuRecord, settings: ReconstructSettings | None = None) -> P
     # noise levels: given > estimated from the record
     a_kw = {**_ATTITUDE_DEFAULTS, **dict(s.attitude)}
     t_kw = {**_TRANSLATION_DEFAULTS, **dict(s.translation)}
+    if "nis_gate" in s.translation and "depth_gate" not in s.translation:
+        t_kw["depth_gate"] = s.translation["nis_gate"]  # a gate on every update
     noise: dict[str, Any] = {"rate_hz": rate}
     if "accel_sigma" in s.attitude:
         sigma_a, noise["accel_sigma_source"] = float(s.attitude["accel_sigma"]), "given"
@@ -1238,6 +1244,15 @@ def reconstruct(
     timing["run"] = time.perf_counter() - clock
     _check_finite(core, np.asarray(prep.inputs.t))
     values, sigma, notes = results_from_summary(prep, summary)
+    rejected = np.isfinite(np.asarray(prep.inputs.depth)) & ~np.asarray(core.depth_accepted)
+    if prep.has_depth and rejected.any():
+        times = np.asarray(prep.inputs.t)[rejected] - float(prep.inputs.t[0])
+        gate = prep.translation.measurements[0].nis_gate
+        notes.append(
+            f"{int(rejected.sum())} depth sample{'s were' if rejected.sum() > 1 else ' was'} "
+            f"rejected by the depth update's innovation gate (normalised innovation squared "
+            f"above {float(gate):g}; first at t = {times[0]:.3f} s)."
+        )
     verdict = _verdict(
         values["final_inclination_deg"], sigma["final_inclination_deg"], s.tolerance_deg
     )

@@ -137,6 +137,7 @@ def translation_params(
     zupt_sigma: float = 0.01,
     g: float = STANDARD_GRAVITY,
     nis_gate: float = math.inf,
+    depth_gate: float | None = None,
     zupt: bool = False,
     depth: bool = True,
 ) -> EKFParams:
@@ -153,6 +154,8 @@ def translation_params(
         zupt_sigma: zero-velocity pseudo-measurement noise, m/s.
         g: gravity, m/s².
         nis_gate: innovation gate on every update.
+        depth_gate: innovation gate on the depth updates alone (None: ``nis_gate``): a
+            gauge sample whose normalised innovation squared exceeds it is not used.
         zupt, depth: which measurement models the parameters are for, in the order depth
             then ZUPT (see :func:`jaxins.cascade.translation_models`).
     """
@@ -165,7 +168,8 @@ def translation_params(
     )
     measurements = []
     if depth:
-        measurements.append(MeasurementParams(R=jnp.eye(1) * depth_sigma**2, nis_gate=nis_gate))
+        gate = nis_gate if depth_gate is None else depth_gate
+        measurements.append(MeasurementParams(R=jnp.eye(1) * depth_sigma**2, nis_gate=gate))
     if zupt:
         measurements.append(MeasurementParams(R=jnp.eye(3) * zupt_sigma**2, nis_gate=nis_gate))
     return EKFParams(x0=x0, P0=P0, Q=Q, dynamics=jnp.asarray(g), measurements=tuple(measurements))

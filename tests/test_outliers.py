@@ -101,3 +101,18 @@ def test_a_real_walk_has_no_outliers(shared_dir):
     walk = read_record(path, columns=columns, gyro_units="deg/s", accel_units="g")
     assert walk.n > 10_000
     assert out.screen(walk).count == 0
+
+
+def test_the_depth_gate_rejects_a_cell_the_screen_lets_through(record):
+    depth = record.depth.copy()
+    have = np.flatnonzero(np.isfinite(depth))
+    k = have[-20]  # at rest on the seabed
+    gauge_sigma = np.std(np.diff(depth[have[-50:]])) / np.sqrt(2)
+    depth[k] += 15 * gauge_sigma  # far outside the gate's 5σ, inside the screen's 50
+    dirty = replace(record, depth=depth)
+    assert out.screen(dirty).count == 0  # within the gauge's range of motion
+    clean, gated = reconstruct(record), reconstruct(dirty)
+    assert any("rejected by the depth update's innovation gate" in n for n in gated.notes)
+    assert not gated.core.depth_accepted[k]
+    for key in ("final_depth_m", "penetration_m"):
+        assert abs(gated.values[key] - clean.values[key]) < 0.2 * clean.sigma[key], key

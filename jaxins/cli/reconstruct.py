@@ -46,6 +46,12 @@ _TUNING = (
     ),
     ("--nis-gate", "attitude", "nis_gate", "innovation (NIS) gate on every update (both blocks)"),
     ("--depth-sigma", "translation", "depth_sigma", "depth-gauge σ per sample, m"),
+    (
+        "--depth-gate",
+        "translation",
+        "depth_gate",
+        "innovation (NIS) gate on the depth updates (default 25, 5σ; inf: none)",
+    ),
     ("--zupt-sigma", "translation", "zupt_sigma", "zero-velocity update σ, m/s (default 0.01)"),
     ("--position-noise", "translation", "position_noise", "position process noise, m/√s"),
 )
