@@ -9,7 +9,8 @@ Simulates launches over the soil-force onsets and IMU rates of 50 to 250 Hz
 on each record as it is and with one mistake a user makes: the gyro in °/s (read as rad/s),
 the depth negated, in feet, or in km (a pressure in kPa read as Pa), the time stamps in ms.
 Prints, per variant and check, how many records fail it (with the binomial standard error),
-and the largest ratio measured/allowed among the genuine records (below 1: none refused).
+the largest ratio measured/allowed (below 1: none refused), how many the reader's gyro limit
+(40 rad/s) refuses before the checks, and how many are refused by one or the other.
 """
 
 from __future__ import annotations
@@ -64,21 +65,29 @@ def main(argv: list[str] | None = None) -> int:
     )
     checks = (cons.GRAVITY, cons.DEPTH, cons.SPEED)
     print(f"{args.n} launches, seed {args.seed}; failures per check (± binomial se)")
-    print(f"| variant | any check | {' | '.join(checks)} | worst measured/allowed |")
-    print("|---|---|" + "---|" * len(checks) + "---|")
+    print(
+        f"| variant | any check | {' | '.join(checks)} | worst measured/allowed "
+        "| reader's gyro limit | refused in all |"
+    )
+    print("|---|---|" + "---|" * len(checks) + "---|---|---|")
     for name, corrupt in VARIANTS.items():
         fails = {c: 0 for c in checks}
         ran = {c: 0 for c in checks}
-        any_fail, worst = 0, 0.0
+        any_fail, worst, reader, refused = 0, 0.0, 0, 0
         for _draw, record, _truth in launches:
             r = corrupt(record)
+            # the reader refuses a gyro over 40 rad/s on at least max(3, 0.1 %) samples
+            over = int((np.abs(r.gyro) > 40.0).any(axis=1).sum()) >= max(3, 1e-3 * r.n)
+            reader += over
             ev = ev_mod.detect_events(r.t, r.gyro, r.accel, long_axis="z", g=G)
             findings = cons.check_launch(r, ev, g=G)
             for f in findings:
                 ran[f.check] += 1
                 fails[f.check] += not f.passed
                 worst = max(worst, f.measured / f.allowed)
-            any_fail += any(not f.passed for f in findings)
+            failed = any(not f.passed for f in findings)
+            any_fail += failed
+            refused += failed or over
         n = len(launches)
 
         def cell(k: int, m: int) -> str:
@@ -88,7 +97,10 @@ def main(argv: list[str] | None = None) -> int:
             return f"{k}/{m} ({100 * p:.0f} ± {100 * math.sqrt(max(p * (1 - p), 1 / m) / m):.0f} %)"
 
         cells = " | ".join(cell(fails[c], ran[c]) for c in checks)
-        print(f"| {name} | {cell(any_fail, n)} | {cells} | {worst:.3g} |")
+        print(
+            f"| {name} | {cell(any_fail, n)} | {cells} | {worst:.3g} | {cell(reader, n)} "
+            f"| {cell(refused, n)} |"
+        )
     return 0
 
 

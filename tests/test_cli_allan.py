@@ -164,3 +164,18 @@ def test_bundled_bench_record_recovers_its_sensor(capsys) -> None:
     dep = obj["channels"]["depth"]["noise"]["sigma_per_sample"]
     assert dep["fs_hz"] == pytest.approx(sensor["depth_rate_hz"])
     assert dep["lo"] <= sensor["depth_noise_m"] <= dep["hi"]
+
+
+def test_a_moving_record_is_refused_unless_an_interval_is_given(capsys, tmp_path: Path) -> None:
+    from jaxins import simulate as sim
+
+    record, _truth = sim.simulate_launch(
+        3, sim.LaunchConfig(duration_s=20.0, release_time_s=8.0), sim.SensorConfig()
+    )
+    path = tmp_path / "launch.csv"
+    write_record(path, record)
+    err = _refused(capsys, str(path))
+    assert "not static" in err and "--interval 0:" in err
+    code, out, _ = _run(capsys, str(path), "--interval", "0:7.5", "--json")
+    assert code == 0
+    assert json.loads(out)["channels"]["gx"]["n_samples"] == 751

@@ -24,6 +24,8 @@ from jaxins.records import write_record
 
 BASE = sim.LaunchConfig(duration_s=20.0, release_time_s=4.0)
 COMMANDS = ("summary", "reconstruct", "allan", "tune")
+#: a launch is not static: ``allan`` refuses it too; ``summary`` only describes it
+LAUNCH_COMMANDS = ("reconstruct", "allan", "tune")
 
 
 @pytest.fixture(autouse=True)
@@ -187,27 +189,27 @@ REFUSED = {
     "depth negated": (
         lambda r, d: _csv(replace(r, depth=-r.depth), d / "neg.csv"),
         [],
-        ("reconstruct", "tune"),
+        LAUNCH_COMMANDS,
     ),
     "depth in feet": (
         lambda r, d: _csv(replace(r, depth=r.depth / 0.3048), d / "ft.csv"),
         [],
-        ("reconstruct", "tune"),
+        LAUNCH_COMMANDS,
     ),
     "pressure in kPa read as Pa": (
         lambda r, d: _csv(replace(r, depth=r.depth / 1000), d / "kpa.csv"),
         [],
-        ("reconstruct", "tune"),
+        LAUNCH_COMMANDS,
     ),
     "pressure in dbar read as Pa": (
         lambda r, d: _csv(replace(r, depth=r.depth / 1e4), d / "dbar.csv"),
         [],
-        ("reconstruct", "tune"),
+        LAUNCH_COMMANDS,
     ),
     "gyro in deg/s under the rad/s limit": (
         lambda r, d: _csv(replace(r, gyro=np.degrees(r.gyro)), d / "deg.csv"),
         [],
-        ("reconstruct", "tune"),
+        LAUNCH_COMMANDS,
     ),
     # options that cannot be right
     "--accel-sigma 0": (

@@ -219,8 +219,28 @@ def _covariances(analyses: dict[str, ChannelAnalysis]) -> dict[str, Any]:
     return out
 
 
+def _require_static(record, g: float) -> None:
+    """Refuse a record that moves: its Allan variance would measure the motion."""
+    from jaxins.events import detect_events
+
+    ev = detect_events(record.t, record.gyro, record.accel, long_axis="z", g=g)
+    if ev.static:
+        return
+    rests = [r for r in (ev.rest_before, ev.rest_after) if r is not None]
+    where = " and ".join(f"{a:.6g} to {b:.6g} s" for a, b in rests)
+    hint = f", e.g. --interval {rests[0][0]:.6g}:{rests[0][1]:.6g}" if rests else ""
+    raise RecordError(
+        "the record is not static"
+        + (f" (it is at rest only from {where})" if rests else "")
+        + ", and the Allan variance of a moving record measures its motion, not the sensor's "
+        f"noise: give a static part with --interval T0:T1 (s from the first stamp){hint}."
+    )
+
+
 def run(args: argparse.Namespace) -> int:
     record = record_from_args(args)
+    if not args.interval:
+        _require_static(record, args.g)
     analyses = analyse_record(
         record,
         channels=tuple(args.channels) if args.channels else None,
