@@ -24,11 +24,12 @@ import jax.numpy as jnp
 from jaxtyping import Array, ArrayLike, Bool, Float
 
 from jaxins import quaternion as quat
-from jaxins._linalg import matmul
+from jaxins._linalg import matmul, matvec
 from jaxins.ekf import EKFParams, MeasurementParams
 
 __all__ = [
     "AttitudeDynamics",
+    "AttitudeTheta",
     "GravityMeasurement",
     "GravityTheta",
     "MagnetometerMeasurement",
@@ -52,6 +53,17 @@ def _right_multiplication(p: Array) -> Array:
     return jnp.array([[a, -b, -c, -d], [b, a, d, -c], [c, -d, a, b], [d, c, -b, a]])
 
 
+class AttitudeTheta(NamedTuple):
+    """Constants of :class:`AttitudeDynamics` (``EKFParams.dynamics``).
+
+    Attributes:
+        heading_sigma_max: cap on the 1σ of the heading (the rotation about the vertical),
+            rad; ``inf`` leaves it free (see :meth:`AttitudeDynamics.bound_covariance`).
+    """
+
+    heading_sigma_max: Float[ArrayLike, ""] = math.inf
+
+
 @dataclass(frozen=True)
 class AttitudeDynamics:
     """Quaternion kinematics with constant gyro biases (eq. 12).
@@ -61,7 +73,7 @@ class AttitudeDynamics:
     checks the corrected matrix against ``jax.jacfwd``).
     """
 
-    def f(self, x: Array, u: Array, s: Array, theta: None) -> Array:
+    def f(self, x: Array, u: Array, s: Array, theta: AttitudeTheta | None) -> Array:
         q, bias = x[:4], x[4:7]
         qdot = 0.5 * jnp.sum(_xi(q) * (u - bias), axis=-1)
         return jnp.concatenate([qdot, jnp.zeros(x.shape[0] - 4, dtype=x.dtype)])
@@ -69,18 +81,61 @@ class AttitudeDynamics:
     #: only the quaternion's derivative depends on the state (the biases are random walks)
     coupled_states = 4
 
-    def noise_input(self, x: Array, u: Array, s: Array, theta: None) -> Array:
+    def noise_input(self, x: Array, u: Array, s: Array, theta: AttitudeTheta | None) -> Array:
         n = x.shape[0]
         G = jnp.zeros((n, n - 1), dtype=x.dtype)
         G = G.at[:4, :3].set(-0.5 * _xi(x[:4]))
         return G.at[4:, 3:].set(jnp.eye(n - 4, dtype=x.dtype))
 
-    def noise_covariance(self, x: Array, u: Array, s: Array, theta: None, Q: Array) -> Array:
+    def noise_covariance(
+        self, x: Array, u: Array, s: Array, theta: AttitudeTheta | None, Q: Array
+    ) -> Array:
         """``G Q Gᵀ`` by blocks, with ``G = [[-½Ξ(q), 0], [0, I]]``."""
         half_xi = -0.5 * _xi(x[:4])
         qq = matmul(matmul(half_xi, Q[:3, :3]), half_xi.T)
         qb = matmul(half_xi, Q[:3, 3:])
         return jnp.block([[qq, qb], [qb.T, Q[3:, 3:]]])
+
+    def bound_covariance(self, x: Array, P: Array, theta: AttitudeTheta | None) -> Array:
+        """Cap the heading's variance at ``theta.heading_sigma_max²`` (rad²).
+
+        Without a heading aid nothing measures the rotation about the vertical, and its
+        variance grows without bound (as t³ under the gyro-bias random walk: 33 rad² after
+        10⁴ s at rest with ``reconstruct``'s priors).  Far beyond 1 rad² the linearisation
+        means nothing: the heading estimate wanders by tens of degrees, the condition number
+        of ``P`` grows as t³, and the direction in which the accelerometer cannot tell the
+        tilt from its bias (static records) no longer stays unobserved, so the tilt σ
+        collapses and the estimate leaves the truth (z = 5 after 10⁶ samples at rest).
+        Where the heading variance ``v = hᵀ P h`` exceeds the cap ``c²``, a zero-innovation
+        pseudo-measurement of the heading, with ``h = 2 ([0, e_z] ⊗ q)`` (the heading
+        component of the rotation error ``δθ = 2 Lᵀ δq``) and noise ``r = v c² / (v - c²)``,
+        brings it down to exactly ``c²``.  It is a Kalman update in Joseph form, so ``P``
+        stays symmetric positive semi-definite and keeps ``P q = 0``; no variance grows; the
+        innovation being zero, the mean does not move.  The heading is a nuisance without a
+        heading aid (the navigation x axis is defined by the initial heading): the update
+        changes the heading's own σ, the vertical gyro bias's correlated with it, and the
+        others only through their (small) correlation with the heading.  ``theta = None``,
+        an infinite cap, or a variance at or below the cap leave ``P`` exactly as it is.
+        """
+        if theta is None:
+            return P
+        cap2 = jnp.asarray(theta.heading_sigma_max, dtype=P.dtype) ** 2
+        finite = jnp.isfinite(cap2) & (cap2 > 0)
+        cap2 = jnp.where(finite, cap2, 1.0)
+        a, b, c, d = x[0], x[1], x[2], x[3]
+        zeros = jnp.zeros(x.shape[0] - 4, dtype=P.dtype)
+        h = jnp.concatenate([2.0 * jnp.stack([-d, -c, b, a]), zeros])
+        Ph = matvec(P, h)
+        v = jnp.sum(h * Ph)
+        excess = jnp.where(finite, jnp.maximum(v - cap2, 0.0), 0.0)
+        v = jnp.maximum(v, cap2)  # where the cap is not reached the update below is zero
+        # gain K = P h / (v + r) = P h (v - c²) / v², and r K Kᵀ = c² (v - c²) / v³ P h hᵀ P
+        K = Ph * (excess / (v * v))
+        A = P - K[:, None] * Ph[None, :]  # (I - K hᵀ) P
+        Ah = Ph - K * v
+        noise = (cap2 * excess / (v * v * v)) * (Ph[:, None] * Ph[None, :])
+        P_new = A - Ah[:, None] * K[None, :] + noise
+        return 0.5 * (P_new + P_new.T)
 
     def null_space(self, x: Array) -> Array:
         rest = jnp.zeros(x.shape[0] - 4, dtype=x.dtype)
@@ -216,6 +271,7 @@ def attitude_params(
     nis_gate: float = math.inf,
     magnetometer: MagnetometerTheta | None = None,
     magnetometer_sigma: float = 1.0,
+    heading_sigma_max: float | None = None,
 ) -> EKFParams:
     """Parameters of the attitude block in SI units.
 
@@ -241,6 +297,9 @@ def attitude_params(
         nis_gate: innovation gate on the gravity (and magnetometer) updates.
         magnetometer: when given, a second measurement model (magnetometer) is added with
             these constants and per-axis noise ``magnetometer_sigma``.
+        heading_sigma_max: cap on the heading's 1σ, rad, for records without a heading aid
+            (:meth:`AttitudeDynamics.bound_covariance`); None or ``inf``: no cap.  Ignored
+            with a magnetometer, which observes the heading.
     """
     q0 = quat.normalize(jnp.asarray(q0, dtype=float))
     # prior on the rotation error δθ (navigation frame) mapped to the quaternion:
@@ -272,4 +331,6 @@ def attitude_params(
     parts = [q0, jnp.asarray(gyro_bias0, dtype=float)]
     parts += [jnp.asarray(accel_bias0, dtype=float)] if accel_bias else []
     x0 = jnp.concatenate(parts)
-    return EKFParams(x0=x0, P0=P0, Q=Q, dynamics=None, measurements=tuple(measurements))
+    cap = math.inf if heading_sigma_max is None or magnetometer is not None else heading_sigma_max
+    dynamics = AttitudeTheta(heading_sigma_max=jnp.asarray(cap, dtype=x0.dtype))
+    return EKFParams(x0=x0, P0=P0, Q=Q, dynamics=dynamics, measurements=tuple(measurements))

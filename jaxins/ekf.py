@@ -11,6 +11,9 @@ The filter follows the paper's eqs. 1 to 8:
 * after the updates the model's constraint is applied: the state is put back on its
   manifold and the covariance carried along, ``P ← T P Tᵀ`` (for the attitude block: the
   quaternion renormalised and its covariance moved to the tangent space at the new estimate).
+* last, where the model has one, its covariance bound ``bound_covariance(x, P, theta)``
+  (for the attitude block without a heading aid: the heading's variance capped by a
+  zero-innovation pseudo-measurement, so that it cannot grow without bound over long records).
 
 Models are static (hashable objects whose methods are traced), parameters are a pytree
 (:class:`EKFParams`), so ``jax.jit``, ``jax.grad`` and ``jax.vmap`` apply to :func:`filter`
@@ -127,6 +130,14 @@ class DynamicsModel(Protocol):
       formed for those rows only;
     * ``noise_covariance(x, u, s, theta, Q)``: ``G Q Gᵀ`` written out for the model's ``G``
       (by default it is formed from :meth:`noise_input`).
+
+    A third optional member changes the filter, not only its cost:
+
+    * ``bound_covariance(x, P, theta) -> P``: applied to the posterior of every step after the
+      updates and the constraint (e.g. a zero-innovation pseudo-measurement capping the
+      variance of a direction no measurement sees,
+      :meth:`jaxins.attitude.AttitudeDynamics.bound_covariance`); it must leave the mean
+      alone and keep ``P`` symmetric positive semi-definite.
     """
 
     def f(self, x: Array, u: PyTree, s: Array, theta: PyTree) -> Array:
@@ -415,6 +426,7 @@ def filter(
     t = jnp.asarray(t)
     # steps from the stamps in their own precision (float64 stamps keep float32 runs exact)
     dt = jnp.diff(t, prepend=t[:1]).astype(jnp.asarray(params.x0).dtype)
+    bound = getattr(dynamics, "bound_covariance", None)
 
     def step(carry, xs):
         x, P, total = carry
@@ -429,6 +441,8 @@ def filter(
             infos.append(info)
             total = total + info.loglik
         x_post, P_post = _constrain(dynamics, x_prior, x_post, P_post)
+        if bound is not None:
+            P_post = bound(x_post, P_post, params.dynamics)
         if store == "final":
             out = None
         else:
@@ -460,7 +474,8 @@ def smooth(dynamics: DynamicsModel, result: FilterResult) -> SmootherResult:
     ``P^s_k = P⁺_k + C_k (P^s_{k+1} - P⁻_{k+1}) C_kᵀ``, with the inverse applied by a
     Cholesky solve.  Directions the model declares covariance-free (its ``null_space``) are
     filled with unit variance for the solve, which leaves the gain on every other direction
-    unchanged; the smoothed states are put back on their manifold.
+    unchanged, and a jitter of ``16 d ε max diag(P⁻)`` keeps it defined where ``P⁻`` is
+    singular otherwise; the smoothed states are put back on their manifold.
     """
     if result.transition is None or result.P_post.ndim != 3:
         raise ValueError("smoothing needs a filter run with store='full'")
@@ -469,7 +484,12 @@ def smooth(dynamics: DynamicsModel, result: FilterResult) -> SmootherResult:
         x_next, P_next = carry
         x_post, P_post, x_prior_next, P_prior_next, Phi_next = xs
         N = dynamics.null_space(x_prior_next)
-        L = jnp.linalg.cholesky(P_prior_next + N @ N.T)
+        # a jitter at round-off level keeps the solve defined where P⁻ is singular beyond
+        # the null space (a repeated stamp, dt = 0, right after an exact prior): there P⁺ is
+        # singular in the same directions and their gain is 0 either way
+        d = P_prior_next.shape[-1]
+        jitter = 16 * d * jnp.finfo(P_prior_next.dtype).eps * jnp.max(jnp.diag(P_prior_next))
+        L = jnp.linalg.cholesky(P_prior_next + N @ N.T + jitter * jnp.eye(d, dtype=N.dtype))
         # C = P⁺ Φᵀ (P⁻)⁻¹, i.e. Cᵀ = (P⁻)⁻¹ Φ P⁺
         C = jax.scipy.linalg.cho_solve((L, True), Phi_next @ P_post).T
         x = x_post + C @ (x_next - x_prior_next)

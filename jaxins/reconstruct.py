@@ -121,6 +121,7 @@ ATTITUDE_TUNABLE = (
     "accel_bias_walk",
     "gravity_gate",
     "nis_gate",
+    "heading_sigma_max",
 )
 #: keyword arguments of :func:`jaxins.translation.translation_params` a user may set
 TRANSLATION_TUNABLE = (
@@ -144,6 +145,10 @@ _ATTITUDE_DEFAULTS = {
     "accel_bias_walk": 1e-5,
     "gravity_gate": 0.3,
     "nis_gate": math.inf,
+    # without a heading aid the heading's variance would grow as t³ over long records, its
+    # estimate wander and the tilt σ collapse (tests/test_long_records.py); a launch never
+    # reaches 0.1 rad
+    "heading_sigma_max": 0.1,
 }
 _TRANSLATION_DEFAULTS = {
     "accel_bias_sigma0": 0.005 * STANDARD_GRAVITY,
@@ -733,6 +738,44 @@ def _build_params(
     return pa, pt
 
 
+#: a step longer than :data:`MAX_GAP_IN_MOTION` nominal steps during the launch cannot be
+#: integrated as one step; nor one anywhere over which one gyro sample's noise, applied to
+#: the whole step while the filter expects the noise of its mean, turns the attitude by
+#: more than :data:`MAX_GAP_ROTATION` rad (a 5 s gap at rest moved a final inclination by
+#: 5σ, tests/test_hostile_inputs.py)
+MAX_GAP_IN_MOTION = 5
+MAX_GAP_ROTATION = 1e-3
+
+
+def _check_gaps(t: np.ndarray, ev: events_mod.LaunchEvents) -> None:
+    """Refuse gaps the filters cannot integrate across (one sentence, with the fix)."""
+    steps = np.diff(t)
+    positive = steps[steps > 0]
+    if positive.size == 0:
+        return
+    nominal = float(np.median(positive))
+    rel = t[1:] - t[0]  # the end of each step
+    in_motion = np.zeros(steps.size, dtype=bool)
+    if math.isfinite(ev.release_time):
+        end = ev.stop_time if math.isfinite(ev.stop_time) else math.inf
+        in_motion = (rel > ev.release_time) & (rel - steps < end)
+    unmodelled = ev.gyro_noise * np.maximum(steps - nominal, 0.0)
+    bad = (unmodelled > MAX_GAP_ROTATION) | (in_motion & (steps > MAX_GAP_IN_MOTION * nominal))
+    if not bad.any():
+        return
+    k = int(np.argmax(bad))
+    fix = (
+        "the launch cannot be reconstructed across it"
+        if in_motion[k]
+        else "keep the part with the launch with --interval T0:T1"
+    )
+    raise ValueError(
+        f"the record has a gap of {steps[k]:.4g} s {'during the launch' if in_motion[k] else ''}"
+        f" (from t = {rel[k] - steps[k]:.6g} to {rel[k]:.6g} s, {steps[k] / nominal:.3g} "
+        f"nominal steps), which the filters cannot integrate as one step: {fix}"
+    )
+
+
 def prepare(record: ImuRecord, settings: ReconstructSettings | None = None) -> Prepared:
     """Events, noise levels, priors and masks of a record for :func:`reconstruct_core`.
 
@@ -755,6 +798,7 @@ def prepare(record: ImuRecord, settings: ReconstructSettings | None = None) -> P
     ev = events_mod.detect_events(
         t, gyro, accel, long_axis=s.long_axis, g=s.g, accel_range=s.accel_range
     )
+    _check_gaps(t, ev)
     findings = consistency.require_consistent(record, ev, g=s.g, accept=s.accept_inconsistent)
     rest = ev.rest_mask(t)
     motion = ev.motion_mask(t)

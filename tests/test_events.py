@@ -157,3 +157,15 @@ def test_robust_noise_ignores_trends_and_steps():
     x[n // 2 :] += 40.0  # a step
     x[n // 3 : n // 3 + 50] += 100.0  # a burst
     assert events.robust_noise(x) == pytest.approx(0.3, rel=0.03)
+
+
+def test_a_lone_noise_excursion_in_the_rest_after_does_not_move_the_stop(launches):
+    # over a long rest a 6σ excursion of one sample happens; it is noise, not motion
+    record, truth = next(iter(launches.values()))
+    ev = events.detect_events(record.t, record.gyro, record.accel, long_axis="z", g=G)
+    accel = record.accel.copy()
+    k = record.n - 50
+    accel[k, 2] += 12 * ev.accel_noise
+    blip = events.detect_events(record.t, record.gyro, accel, long_axis="z", g=G)
+    assert abs(blip.stop_time - ev.stop_time) < 1e-3  # not at the excursion, 9 s later
+    assert abs(blip.stop_time - truth.stop_time) < 0.05

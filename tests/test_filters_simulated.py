@@ -343,9 +343,9 @@ def test_float32_runs_and_matches_float64(launch):
     """float32 runs the whole cascade; on the 60 s launch its inclination stays within
     1e-4 deg of float64 (measured: 5e-6 deg) and its depth within 1 cm (measured: 3 mm).
 
-    On long records float32 is not enough: with heading and the vertical gyro bias both
-    unobservable the heading variance grows as t², and after about 80 s of the bench record
-    its ratio to the tilt variance exceeds float32's precision (see the README)."""
+    Long records in float32 need the heading cap (``tests/test_long_records.py``): without it
+    the heading variance grows without bound and its ratio to the tilt variance exceeds
+    float32's precision (see the README)."""
     record, _, result64, (pa, pt, rest) = launch
     to32 = lambda tree: jax.tree.map(lambda a: jnp.asarray(a, jnp.float32), tree)  # noqa: E731
     result32 = cascade.run_cascade(

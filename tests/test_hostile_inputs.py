@@ -178,6 +178,21 @@ REFUSED = {
         ["--interval", "100:200"],
         COMMANDS,
     ),
+    "a gap of 9 steps in the fall": (
+        lambda r, d: _csv(replace(r, t=r.t + 0.08 * (np.arange(r.n) >= 600)), d / "gf.csv"),
+        [],
+        ("reconstruct",),
+    ),
+    "a gap of 5 s at rest": (
+        lambda r, d: _csv(replace(r, t=r.t + 5.0 * (np.arange(r.n) >= 100)), d / "g5s.csv"),
+        [],
+        ("reconstruct",),
+    ),
+    "a gap of 1e6 s at rest": (
+        lambda r, d: _csv(replace(r, t=r.t + 1e6 * (np.arange(r.n) >= r.n - 100)), d / "gr.csv"),
+        [],
+        ("reconstruct",),
+    ),
     "dead accelerometer (zeros)": (
         lambda r, d: _csv(replace(r, accel=0 * r.accel), d / "zeros.csv"),
         [],
@@ -339,6 +354,16 @@ ACCEPTED = {
         lambda r, d: _one(r, d / "t.csv", "depth", (-1, 15.0)),
         [],
         "isolated outlying",
+    ),
+    "a 0.2 s gap at rest": (
+        lambda r, d: _csv(replace(r, t=r.t + 0.2 * (np.arange(r.n) >= 100)), d / "g5.csv"),
+        [],
+        "gap",
+    ),
+    "every other stamp repeated": (
+        lambda r, d: _csv(replace(r, t=r.t[np.arange(r.n) // 2 * 2]), d / "rep.csv"),
+        [],
+        "repeat the previous time stamp",
     ),
     "gzip'd record": (lambda r, d: _gz(r, d / "r.csv.gz"), [], None),
     "quoted cells": (lambda r, d: _quoted(r, d / "q.csv"), [], None),
