@@ -6,6 +6,7 @@ machine, 2 GB of memory at 1e7)::
     python experiments/long_records.py --samples 1e5,1e6,1e7 --seeds 3
     python experiments/long_records.py --samples 1e6 --heading-sigma-max none   # no cap
     python experiments/long_records.py --samples 6e4 --float32                   # 600 s
+    python experiments/long_records.py --samples 1e5,1e6 --full   # all of reconstruct
 
 Records (100 Hz by default, ``--rate``):
 
@@ -152,6 +153,24 @@ def forward(record, heading_sigma_max: float | None, *, float32: bool = False) -
     return {"seconds": seconds, **tilt_and_conditioning(x, P, quat)}
 
 
+def full(record) -> dict:
+    """The whole of :func:`jaxins.reconstruct.reconstruct` (both blocks, smoothed)."""
+    from jaxins import reconstruct as rc
+
+    clock = time.perf_counter()
+    recon = rc.reconstruct(record)
+    seconds = time.perf_counter() - clock
+    v, e = recon.values, recon.sigma
+    return {
+        "seconds": seconds,
+        "tilt_deg": v["final_inclination_deg"],
+        "sigma_deg": e["final_inclination_deg"],
+        "heading_sigma_deg": math.nan,
+        "cond": math.nan,
+        "finite": True,
+    }
+
+
 def tilt_and_conditioning(x: np.ndarray, P: np.ndarray, quat) -> dict:
     """Tilt (°) and its σ, heading σ (°), condition of the tangent-space covariance."""
     import jax
@@ -185,7 +204,7 @@ def child(args: argparse.Namespace) -> None:
         os.environ["JAXINS_X64"] = "0"
     make = static_record if args.kind == "static" else launch_record
     record, truth, visible = make(args.child_samples, args.child_seed, args.rate)
-    row = forward(record, args.cap, float32=args.float32)
+    row = full(record) if args.full else forward(record, args.cap, float32=args.float32)
     row.update(
         samples=args.child_samples,
         seed=args.child_seed,
@@ -213,6 +232,12 @@ def main(argv: list[str] | None = None) -> None:
         help="cap on the heading's σ, rad ('none': no cap; default 0.1)",
     )  # fmt: skip
     parser.add_argument("--float32", action="store_true", help="run the filter in float32")
+    parser.add_argument(
+        "--full",
+        action="store_true",
+        help="run the whole jaxins.reconstruct.reconstruct (smoothed cascade, its default "
+        "heading cap) instead of the forward attitude block",
+    )
     parser.add_argument("--json", action="store_true", help="one JSON object per row")
     parser.add_argument("--child-samples", type=int, help=argparse.SUPPRESS)
     parser.add_argument("--child-seed", type=int, help=argparse.SUPPRESS)
@@ -223,10 +248,8 @@ def main(argv: list[str] | None = None) -> None:
     sizes = [int(float(s)) for s in args.samples.split(",")]
     cap = "none" if args.cap is None else repr(args.cap)
     mode = "float32" if args.float32 else "float64"
-    print(
-        f"{args.kind} records at {args.rate:g} Hz, forward attitude block, {mode}, "
-        f"heading_sigma_max={cap}"
-    )
+    what = "jaxins.reconstruct (smoothed)" if args.full else "forward attitude block"
+    print(f"{args.kind} records at {args.rate:g} Hz, {what}, {mode}, heading_sigma_max={cap}")
     if not args.json:
         print(
             f"{'samples':>9} {'seed':>4} {'tilt°':>7} {'σ°':>6} {'z_true':>7} {'z_vis':>6} "
@@ -237,6 +260,7 @@ def main(argv: list[str] | None = None) -> None:
             cmd = [sys.executable, __file__, "--child-samples", str(n), "--child-seed", str(seed)]
             cmd += ["--kind", args.kind, "--rate", str(args.rate), "--heading-sigma-max", cap]
             cmd += ["--float32"] if args.float32 else []
+            cmd += ["--full"] if args.full else []
             out = subprocess.run(cmd, capture_output=True, text=True, check=False)
             if out.returncode != 0:
                 print(f"{n:>9} {seed:>4} failed: {out.stderr.strip().splitlines()[-1:]}")

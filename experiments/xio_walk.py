@@ -478,6 +478,13 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--out", default=str(DEFAULT_OUT), help="output folder")
     parser.add_argument("--no-sweep", action="store_true", help="only the base configuration")
     args = parser.parse_args(argv)
+    if not Path(args.data).is_file():
+        print(
+            f"xio_walk: the x-io walk record {args.data} is absent (it lives in ../shared, "
+            "beside the repository); give its path with --data.",
+            file=sys.stderr,
+        )
+        return 2
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     record = load_walk(args.data)

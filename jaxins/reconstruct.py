@@ -1378,8 +1378,14 @@ def write_trajectory(path: str | os.PathLike[str], recon: Reconstruction) -> Non
 
 
 def _fmt(value: Any, sigma: Any, unit: str, digits: int = 3) -> str:
+    """``value ± sigma unit`` with at least ``digits`` decimals, more where the σ needs them
+    to show two significant figures (a σ never prints as ``0.00``)."""
     if value is None:
         return "not estimated"
+    sigmas = [] if sigma is None else sigma if isinstance(sigma, list) else [sigma]
+    positive = [abs(e) for e in sigmas if e]
+    if positive:
+        digits = max(digits, 1 - math.floor(math.log10(min(positive))))
     if isinstance(value, list):
         inner = ", ".join(f"{v:.{digits}f}" for v in value)
         err = "" if sigma is None else " ± (" + ", ".join(f"{e:.{digits}f}" for e in sigma) + ")"

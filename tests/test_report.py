@@ -277,3 +277,11 @@ def test_non_finite_predictive_samples_are_counted_not_hidden(launch, params_fil
     assert r.intervals["penetration_m"] is not None
     assert r.predictive.pooled[2].shape == (6 * SMALL["draws_per_sample"],)
     assert r.predictive.pooled[0].shape == (8 * SMALL["draws_per_sample"],)
+
+
+def test_probabilities_the_monte_carlo_cannot_resolve_are_bounds():
+    from tuning.report import format_probability
+
+    assert format_probability(0.0) == "< 1e-6"
+    assert format_probability(1.0) == "> 1 - 1e-6"
+    assert format_probability(0.0123456) == "0.0123"

@@ -22,7 +22,7 @@ from matplotlib.figure import Figure
 
 import jaxins
 from jaxins.reconstruct_plots import mark_events
-from tuning.report import QUANTITIES, PosteriorReport
+from tuning.report import QUANTITIES, PosteriorReport, format_probability
 
 __all__ = ["FIGURES", "figures", "render_html", "write_html"]
 
@@ -211,10 +211,6 @@ def _table(rows: list[list[Any]], header: list[str], *, digits: int = 6) -> str:
     return f"<table><tr>{head}</tr>{body}</table>"
 
 
-def _probability(p: float) -> str:
-    return "below 1e-6" if p < 1e-6 else ("above 1 - 1e-6" if p > 1 - 1e-6 else f"{p:.3g}")
-
-
 def _verdict(report: PosteriorReport) -> str:
     p = report.p_inclination_over_tolerance
     tol = report.tolerance_deg
@@ -224,7 +220,7 @@ def _verdict(report: PosteriorReport) -> str:
     text = (
         f"Final inclination {interval.median:.2f}° (95 % interval {interval.lo95:.2f}° to "
         f"{interval.hi95:.2f}°); probability that it exceeds the {tol:g}° tolerance: "
-        f"{_probability(p)}."
+        f"{format_probability(p)}."
     )
     if p < 0.01:
         return "WITHIN TOLERANCE. " + text

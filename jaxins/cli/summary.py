@@ -70,7 +70,8 @@ def format_summary(info: dict[str, Any]) -> str:
         f"|f| = {rest['accel_norm_g']:.4f} g (std {rest['accel_norm_std_g']:.2g} g), "
         f"mean gyro [{gyro}] deg/s, {'looks static' if rest['looks_static'] else 'MOVING'}",
         f"tilt from gravity at the start (long axis {rest['long_axis']}): inclination "
-        f"{rest['inclination_deg']:.3f}°, spin {spin}",
+        f"{rest['inclination_deg']:.3f}°, spin {spin} (the accelerometer's bias is not "
+        "removed: about 0.06° per mg; jaxins reconstruct separates it)",
         "channels (mean ± std):",
     ]
     for name, ch in info["channels"].items():
