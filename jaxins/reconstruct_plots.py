@@ -2,17 +2,21 @@
 
 :func:`save_figures` writes, into a folder:
 
-* ``depth_velocity``: depth with its ±2σ band and the gauge samples; velocity in the
-  navigation frame and the speed;
-* ``attitude``: the paper's Euler angles φ (precession), θ (inclination), ψ (spin) and the
-  inclination with its ±2σ band (as the paper's Figure 14);
+* ``depth_velocity``: depth with its ±2σ band and the gauge samples, the gauge's residuals
+  against it (where the band is visible), and the velocity with depth's sign convention
+  (horizontal x, y and down, positive down) and the speed;
+* ``attitude``: the paper's Euler angles φ (precession) and ψ (spin), unwrapped so that a
+  turn through ±180° draws no jump, and the inclination θ with its ±2σ band and the
+  tolerance (as the paper's Figure 14);
 * ``biases``: gyro-bias estimates ±2σ (as Figure 13) and, with the 10-state attitude block,
   the accelerometer biases;
 * ``innovations``: the residues (eq. 25) of the gravity, depth and zero-velocity updates
   with their ±2σ bands (``±2√S``);
 * ``gain``: the norm of the Kalman gain of each update.
 
-Vertical lines mark release, impact and stop.  Times are s from the record's first stamp.
+Every figure has a title naming the record; dashed vertical lines mark release (green),
+impact (red) and stop (black), named in the legend of its first panel.  Times are s from
+the record's first stamp.
 """
 
 from __future__ import annotations
@@ -33,12 +37,22 @@ _DEG = 180.0 / math.pi
 _EVENTS = (("release_time_s", "tab:green"), ("impact_time_s", "tab:red"), ("stop_time_s", "k"))
 
 
-def mark_events(ax, recon: Reconstruction) -> None:
-    """Dashed vertical lines at the release (green), impact (red) and stop (black)."""
+def mark_events(ax, recon: Reconstruction, *, label: bool = False) -> None:
+    """Dashed vertical lines at the release (green), impact (red) and stop (black); with
+    ``label`` they are named for the legend."""
     for key, colour in _EVENTS:
         value = recon.values[key]
         if value is not None:
-            ax.axvline(value, color=colour, lw=0.8, ls="--", alpha=0.7)
+            name = key.removesuffix("_time_s") if label else None
+            ax.axvline(value, color=colour, lw=0.8, ls="--", alpha=0.7, label=name)
+
+
+def _title(fig: Figure, recon: Reconstruction, what: str, *, mode: bool = True) -> None:
+    """``what: record (smoothed | forward filter)``; ``mode=False`` for the forward filters'
+    own quantities (innovations, gains)."""
+    source = os.path.basename(recon.prepared.record.source or "record")
+    which = "smoothed" if recon.prepared.settings.smoothed else "forward filter"
+    fig.suptitle(f"{what}: {source}" + (f" ({which})" if mode else ""), fontsize=10)
 
 
 def _band(ax, t, y, sigma, colour, label) -> None:
@@ -56,28 +70,46 @@ def _depth_velocity(recon: Reconstruction) -> Figure:
     traj = recon.trajectory()
     prep = recon.prepared
     t = traj["t"] - traj["t"][0]
-    fig = Figure(figsize=(9, 7), layout="tight")
-    ax1, ax2 = fig.subplots(2, 1, sharex=True)
+    fig = Figure(figsize=(9, 9), layout="tight")
+    ax1, ax_res, ax2 = fig.subplots(3, 1, sharex=True, height_ratios=(2, 1, 2))
+    mark_events(ax1, recon, label=True)
     if prep.has_depth:
         _band(ax1, t, traj["depth"], traj["depth_sigma"], "tab:blue", "depth ±2σ")
         gauge = np.asarray(prep.inputs.depth)
         ax1.plot(t, gauge, ".", ms=2, color="0.5", label="gauge")
-        ax1.set_ylabel("depth (m, down)")
+        ax1.set_ylabel("depth (m, positive down)")
         ax1.invert_yaxis()
+        # at full scale a band of centimetres over a fall of 100 m is invisible
+        ax_res.fill_between(
+            t, -2 * traj["depth_sigma"], 2 * traj["depth_sigma"], color="tab:blue", alpha=0.25
+        )
+        ax_res.plot(t, gauge - traj["depth"], ".", ms=2, color="0.5")
+        ax_res.axhline(0.0, color="tab:blue", lw=0.8)
+        ax_res.set_ylabel("gauge − estimate (m)")
     else:
-        _band(ax1, t, traj["z"], traj["z_sigma"], "tab:blue", "z relative to the start ±2σ")
-        ax1.set_ylabel("z (m, up)")
+        _band(ax1, t, -traj["z"], traj["z_sigma"], "tab:blue", "depth below the start ±2σ")
+        ax1.set_ylabel("depth below the start (m, positive down)")
+        ax1.invert_yaxis()
+        ax_res.set_ylabel("gauge − estimate (m)")
+        ax_res.text(
+            0.5, 0.5, "no depth gauge", ha="center", va="center", transform=ax_res.transAxes
+        )
     ax1.legend(loc="best", fontsize=8)
-    for name, colour in (("vx", "tab:orange"), ("vy", "tab:green"), ("vz", "tab:blue")):
-        _band(ax2, t, traj[name], traj[name + "_sigma"], colour, name)
+    down = {"vx": traj["vx"], "vy": traj["vy"], "v down": -traj["vz"]}
+    for (name, v), key, colour in zip(
+        down.items(), ("vx", "vy", "vz"), ("tab:orange", "tab:green", "tab:blue"), strict=True
+    ):
+        _band(ax2, t, v, traj[key + "_sigma"], colour, name)
     speed = np.sqrt(traj["vx"] ** 2 + traj["vy"] ** 2 + traj["vz"] ** 2)
     ax2.plot(t, speed, color="k", lw=0.8, label="speed")
-    ax2.set_ylabel("velocity, navigation frame (m/s)")
+    ax2.set_ylabel("velocity (m/s; x, y horizontal, down positive)")
     ax2.set_xlabel("t (s)")
     ax2.legend(loc="best", fontsize=8)
-    for ax in (ax1, ax2):
-        mark_events(ax, recon)
+    for ax in (ax1, ax_res, ax2):
+        if ax is not ax1:
+            mark_events(ax, recon)
         ax.grid(alpha=0.3)
+    _title(fig, recon, "Depth and velocity")
     return fig
 
 
@@ -85,22 +117,29 @@ def _attitude(recon: Reconstruction) -> Figure:
     traj = recon.trajectory()
     t = traj["t"] - traj["t"][0]
     euler = recon.euler_deg
-    fig = Figure(figsize=(9, 8), layout="tight")
-    axes = fig.subplots(4, 1, sharex=True)
+    fig = Figure(figsize=(9, 7), layout="tight")
+    axes = fig.subplots(3, 1, sharex=True)
+    mark_events(axes[0], recon, label=True)
     for ax, values, label in zip(
-        axes[:3], euler.T, ("φ precession (°)", "θ inclination (°)", "ψ spin (°)"), strict=True
+        axes[:2],
+        euler.T[[0, 2]],
+        ("φ precession (°, unwrapped)", "ψ spin (°, unwrapped)"),
+        strict=True,
     ):
-        ax.plot(t, values, lw=0.8)
+        ax.plot(t, np.degrees(np.unwrap(np.radians(values))), lw=0.8, label=label.split(" (")[0])
         ax.set_ylabel(label)
-    _band(axes[3], t, traj["inclination_deg"], traj["inclination_deg_sigma"], "tab:red", "±2σ")
+    axes[0].legend(loc="best", fontsize=8)
+    _band(axes[2], t, traj["inclination_deg"], traj["inclination_deg_sigma"], "tab:red", "θ ±2σ")
     tol = recon.prepared.settings.tolerance_deg
-    axes[3].axhline(tol, color="k", lw=0.8, ls=":", label=f"tolerance {tol:g}°")
-    axes[3].set_ylabel("inclination (°)")
-    axes[3].set_xlabel("t (s)")
-    axes[3].legend(loc="best", fontsize=8)
+    axes[2].axhline(tol, color="k", lw=0.8, ls=":", label=f"tolerance {tol:g}°")
+    axes[2].set_ylabel("θ inclination (°)")
+    axes[2].set_xlabel("t (s)")
+    axes[2].legend(loc="best", fontsize=8)
     for ax in axes:
-        mark_events(ax, recon)
+        if ax is not axes[0]:
+            mark_events(ax, recon)
         ax.grid(alpha=0.3)
+    _title(fig, recon, "Attitude (the paper's z-x-z angles of the pile)")
     return fig
 
 
@@ -122,10 +161,11 @@ def _biases(recon: Reconstruction) -> Figure:
             _band(axes[1], t, x[:, 7 + i] * mg, sig[:, 7 + i] * mg, colours[i], f"accel {axis}")
         axes[1].set_ylabel("accelerometer bias (mg)")
     axes[-1].set_xlabel("t (s)")
-    for ax in axes:
-        mark_events(ax, recon)
+    for i, ax in enumerate(axes):
+        mark_events(ax, recon, label=i == 0)
         ax.legend(loc="best", fontsize=8)
         ax.grid(alpha=0.3)
+    _title(fig, recon, "Bias estimates ±2σ")
     return fig
 
 
@@ -156,10 +196,13 @@ def _innovations(recon: Reconstruction) -> Figure:
     axes[4].plot(t, _only(used, -band), color="tab:red", lw=0.8)
     axes[4].set_ylabel("ZUPT (m/s)")
     axes[4].set_xlabel("t (s)")
-    axes[0].set_title("innovations (residues, eq. 25) of the forward filters with ±2σ bands")
-    for ax in axes:
-        mark_events(ax, recon)
+    for i, ax in enumerate(axes):
+        mark_events(ax, recon, label=i == 0)
         ax.grid(alpha=0.3)
+    axes[0].legend(loc="upper right", fontsize=8)
+    _title(
+        fig, recon, "Innovations (residues, eq. 25) of the forward filters, ±2σ bands", mode=False
+    )
     return fig
 
 
@@ -174,10 +217,12 @@ def _gain(recon: Reconstruction) -> Figure:
         (axes[2], core.zupt_gain, core.zupt_accepted, "ZUPT"),
     ):
         ax.semilogy(t, _only(used, gain), ".", ms=1.5)
-        ax.set_ylabel(f"|K| {label}")
-        mark_events(ax, recon)
+        ax.set_ylabel(f"|K| {label} (SI)")
+        mark_events(ax, recon, label=ax is axes[0])
         ax.grid(alpha=0.3)
+    axes[0].legend(loc="upper right", fontsize=8)
     axes[2].set_xlabel("t (s)")
+    _title(fig, recon, "Norm of the Kalman gain of each forward update", mode=False)
     return fig
 
 

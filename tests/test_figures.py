@@ -1,0 +1,52 @@
+"""Every figure of ``reconstruct`` is fit to send: a title, labelled axes (units in the
+label), and the event lines named in a legend (matplotlib's object model, no images)."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from jaxins import reconstruct as rc
+from jaxins import simulate as sim
+from jaxins.reconstruct_plots import FIGURES, figures
+
+
+@pytest.fixture(scope="module")
+def recon():
+    rng = np.random.default_rng(4)
+    config = sim.sample_launch_config(
+        rng, base=sim.LaunchConfig(duration_s=20.0, release_time_s=4.0)
+    )
+    record, _ = sim.simulate_launch(4, config, sim.sample_sensor_config(rng))
+    return rc.reconstruct(record)
+
+
+def test_every_reconstruct_figure_has_a_title_labels_and_named_events(recon):
+    made = figures(recon)
+    assert set(made) == set(FIGURES)
+    for name, fig in made.items():
+        assert fig.get_suptitle(), name
+        axes = fig.get_axes()
+        for ax in axes:
+            assert ax.get_ylabel(), (name, ax)
+            assert "(" in ax.get_ylabel(), (name, ax.get_ylabel())  # a unit or a qualifier
+        assert axes[-1].get_xlabel() == "t (s)", name
+        legend = axes[0].get_legend()
+        assert legend is not None, name
+        names = {text.get_text() for text in legend.get_texts()}
+        assert {"release", "impact", "stop"} <= names, (name, names)
+
+
+def test_angles_are_unwrapped_and_the_tolerance_is_drawn(recon):
+    fig = figures(recon)["attitude"]
+    phi, psi, theta = fig.get_axes()
+    for ax in (phi, psi):
+        y = ax.get_lines()[-1].get_ydata()
+        # no jump of a whole turn from one sample to the next (a turn through ±180°)
+        assert np.nanmax(np.abs(np.diff(y))) < 180.0
+    tolerance = recon.prepared.settings.tolerance_deg
+    assert any(
+        np.allclose(line.get_ydata(), tolerance)
+        for line in theta.get_lines()
+        if len(line.get_ydata())
+    )
