@@ -494,6 +494,12 @@ def write_launches(path: str, result: MonteCarloResult) -> None:
             handle.write(",".join(cells) + "\n")
 
 
+def _name_and_unit(key: str) -> tuple[str, str]:
+    """``"final_depth_m"`` -> ``("final depth", "m")``."""
+    head, _, unit = key.rpartition("_")
+    return head.replace("_", " "), {"deg": "°", "m": "m", "s": "s"}.get(unit, unit)
+
+
 def save_error_figure(result: MonteCarloResult, path: str, *, dpi: int = 110) -> None:
     """Histograms of the normalised errors ``e / σ`` (with the unit normal) and the
     empirical distribution of ``|e|`` (with the target) of the three target quantities."""
@@ -510,14 +516,23 @@ def save_error_figure(result: MonteCarloResult, path: str, *, dpi: int = 110) ->
         ax = axes[0, j]
         ax.hist(np.clip(e[ok] / s[ok], -5, 5), bins=21, range=(-5, 5), density=True, alpha=0.6)
         ax.plot(grid, np.exp(-0.5 * grid**2) / math.sqrt(2 * math.pi), "k", lw=1)
-        ax.set_title(f"{key}: error / σ")
+        name, unit = _name_and_unit(key)
+        ax.set_title(f"{name}: error / σ")
+        ax.set_xlabel("error / reported σ (1)")
+        ax.set_ylabel("density (1)")
         ax = axes[1, j]
         a = np.sort(np.abs(e[np.isfinite(e)]))
         ax.step(a, np.arange(1, a.size + 1) / max(a.size, 1), where="post")
         ax.axvline(bound, color="tab:red", ls="--", lw=1, label=f"target p95 {bound:g}")
         ax.axhline(0.95, color="0.5", ls=":", lw=1)
-        ax.set_xlabel(f"|error| of {key}")
+        ax.set_xlabel(f"|error| of the {name} ({unit})")
+        ax.set_ylabel("fraction of launches (1)")
         ax.legend(fontsize=8)
         ax.grid(alpha=0.3)
+    fig.suptitle(
+        f"Monte Carlo over {len(result.errors(next(iter(TARGETS))))} simulated launches: "
+        "normalised errors (black: the unit normal) and |error| against the target",
+        fontsize=10,
+    )
     FigureCanvasAgg(fig)
     fig.savefig(path, dpi=dpi)

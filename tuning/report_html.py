@@ -92,6 +92,9 @@ def _bands(report: PosteriorReport) -> Figure:
         ax.set_ylabel(label)
         ax.set_xlabel("time from the first sample (s)")
         mark_events(ax, report.reconstruction)
+    for ax in (ax_i, ax_j):
+        ax.axhline(report.tolerance_deg, color="tab:red", lw=1.0, ls=":", label="tolerance")
+    ax_i.legend(loc="upper left", fontsize=8)
     ax_d.plot(t_all[finite], depth[finite], ".", color="0.5", ms=2, label="gauge")
     ax_d.invert_yaxis()
     ax_d.legend(loc="lower left", fontsize=8)
@@ -120,11 +123,25 @@ def _bands(report: PosteriorReport) -> Figure:
     return fig
 
 
+def _readable(label: str) -> str:
+    """A tuning label (``gyro_noise_density`` or ``gyro_noise_density_x``) as its name and
+    unit from :data:`jaxins.parameter_properties.PROPERTIES`."""
+    from jaxins.parameter_properties import PROPERTIES
+
+    name, axis = label, ""
+    if name not in PROPERTIES and name[-2:] in ("_x", "_y", "_z"):
+        name, axis = name[:-2], f" {name[-1]}"
+    p = PROPERTIES.get(name)
+    if p is None:
+        return label.replace("_", " ")
+    return f"{p.help}{axis} ({p.unit or '1'})"
+
+
 def _corner(report: PosteriorReport, block: str) -> Figure:
     b = report.blocks[block]
     values = np.log10(b.values())
     center = np.log10(np.exp(b.center))
-    labels = [f"log10 {label}" for label in b.labels]
+    labels = [f"log10 {_readable(label)}" for label in b.labels]
     k = values.shape[1]
     fig = Figure(figsize=(2.3 * k + 0.5, 2.3 * k + 0.5), layout="tight")
     axes = np.atleast_2d(fig.subplots(k, k, squeeze=False))
@@ -171,7 +188,7 @@ def _traces(report: PosteriorReport) -> Figure:
             ax = axes[i]
             ax.plot(chain[:, :, j] / math.log(10.0), color="k", lw=0.3, alpha=0.3)
             ax.axvline(b.posterior.burn, color="tab:red", lw=0.8, ls="--")
-            ax.set_ylabel(f"{name}\nlog10 {label}", fontsize=7)
+            ax.set_ylabel(f"{name}\nlog10 {_readable(label)}", fontsize=7)
             ax.tick_params(labelsize=7)
             i += 1
     axes[-1].set_xlabel("step (red: end of burn-in)")
