@@ -770,7 +770,7 @@ def _check_gaps(t: np.ndarray, ev: events_mod.LaunchEvents) -> None:
         else "keep the part with the launch with --interval T0:T1"
     )
     raise ValueError(
-        f"the record has a gap of {steps[k]:.4g} s {'during the launch' if in_motion[k] else ''}"
+        f"the record has a gap of {steps[k]:.4g} s{' during the launch' if in_motion[k] else ''}"
         f" (from t = {rel[k] - steps[k]:.6g} to {rel[k]:.6g} s, {steps[k] / nominal:.3g} "
         f"nominal steps), which the filters cannot integrate as one step: {fix}"
     )
