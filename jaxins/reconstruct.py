@@ -77,6 +77,7 @@ __all__ = [
     "Reconstruction",
     "attitude_track",
     "available_memory",
+    "check_gaps",
     "check_memory",
     "cross_covariance_to_final",
     "memory_needed",
@@ -747,7 +748,7 @@ MAX_GAP_IN_MOTION = 5
 MAX_GAP_ROTATION = 1e-3
 
 
-def _check_gaps(t: np.ndarray, ev: events_mod.LaunchEvents) -> None:
+def check_gaps(t: np.ndarray, ev: events_mod.LaunchEvents) -> None:
     """Refuse gaps the filters cannot integrate across (one sentence, with the fix)."""
     steps = np.diff(t)
     positive = steps[steps > 0]
@@ -798,7 +799,7 @@ def prepare(record: ImuRecord, settings: ReconstructSettings | None = None) -> P
     ev = events_mod.detect_events(
         t, gyro, accel, long_axis=s.long_axis, g=s.g, accel_range=s.accel_range
     )
-    _check_gaps(t, ev)
+    check_gaps(t, ev)
     findings = consistency.require_consistent(record, ev, g=s.g, accept=s.accept_inconsistent)
     rest = ev.rest_mask(t)
     motion = ev.motion_mask(t)

@@ -181,17 +181,22 @@ REFUSED = {
     "a gap of 9 steps in the fall": (
         lambda r, d: _csv(replace(r, t=r.t + 0.08 * (np.arange(r.n) >= 600)), d / "gf.csv"),
         [],
-        ("reconstruct",),
+        ("reconstruct", "tune"),
     ),
     "a gap of 5 s at rest": (
         lambda r, d: _csv(replace(r, t=r.t + 5.0 * (np.arange(r.n) >= 100)), d / "g5s.csv"),
         [],
-        ("reconstruct",),
+        ("reconstruct", "tune"),
     ),
     "a gap of 1e6 s at rest": (
         lambda r, d: _csv(replace(r, t=r.t + 1e6 * (np.arange(r.n) >= r.n - 100)), d / "gr.csv"),
         [],
         ("reconstruct",),
+    ),
+    "gyro without noise at rest (nothing to tune on)": (
+        lambda r, d: _csv(replace(r, gyro=np.round(r.gyro, 1)), d / "coarse.csv"),
+        [],
+        ("tune",),
     ),
     "dead accelerometer (zeros)": (
         lambda r, d: _csv(replace(r, accel=0 * r.accel), d / "zeros.csv"),

@@ -172,6 +172,16 @@ def reference_values(
     fs = record.sample_rate
     gyro = _white_sigma(record.gyro, rest)
     accel = _white_sigma(record.accel, rest)
+    for what, sigma, option in (
+        ("gyro", gyro, "attitude.gyro_noise_density"),
+        ("accelerometer", accel, "attitude.accel_sigma"),
+    ):
+        if sigma is not None and not np.all(sigma > 0):
+            raise ValueError(
+                f"the {what} reads the same value on consecutive samples throughout the rests "
+                "(no noise at all), so its white-noise level cannot be measured from the "
+                f"record: give one with --set {option}=VALUE, or use --start defaults"
+            )
     if gyro is not None:
         out["attitude"]["gyro_noise_density"] = float(
             sigma_to_white(float(np.sqrt(np.mean(gyro**2))), fs)

@@ -2,7 +2,8 @@
 
 ``add_consistency_option(parser)`` adds ``--accept-inconsistent``; ``screened_record(record,
 args, say)`` excludes the record's isolated outliers (:mod:`jaxins.outliers`, reported with
-``say``) and refuses a record whose channels contradict each other
+``say``), refuses gaps the filters cannot integrate (:func:`jaxins.reconstruct.check_gaps`)
+and a record whose channels contradict each other
 (:func:`jaxins.consistency.require_consistent`) unless ``--accept-inconsistent`` was given,
 so that ``tune`` and ``report`` stop in seconds, not after minutes of tuning.
 """
@@ -33,6 +34,7 @@ def screened_record(
     """``record`` without its isolated outliers, after the consistency checks of a launch."""
     from jaxins import consistency, outliers
     from jaxins.events import detect_events
+    from jaxins.reconstruct import check_gaps
 
     found = outliers.screen(record)
     if found.note:
@@ -40,6 +42,7 @@ def screened_record(
     record = outliers.exclude(record, found)
     long_axis = getattr(args, "long_axis", "z")
     events = detect_events(record.t, record.gyro, record.accel, long_axis=long_axis, g=args.g)
+    check_gaps(record.t, events)
     for finding in consistency.require_consistent(
         record, events, g=args.g, accept=args.accept_inconsistent
     ):
