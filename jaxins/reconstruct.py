@@ -80,8 +80,10 @@ __all__ = [
     "check_gaps",
     "check_memory",
     "cross_covariance_to_final",
+    "format_probability",
     "memory_needed",
     "prepare",
+    "probability_over",
     "read_params_file",
     "reconstruct",
     "reconstruct_core",
@@ -1068,6 +1070,23 @@ def _finite(x: float) -> float | None:
     return float(x) if x is not None and math.isfinite(x) else None
 
 
+def format_probability(p: float, *, relation: bool = False) -> str:
+    """A probability as the reports print it: below 1e-6 (or above 1 - 1e-6) neither a
+    Gaussian tail nor a Monte Carlo tells it from 0 (or 1), so it is written as a bound;
+    ``relation`` puts ``= `` before a value (``P(...) = 0.012``, ``P(...) < 1e-6``)."""
+    text = "< 1e-6" if p < 1e-6 else ("> 1 - 1e-6" if p > 1 - 1e-6 else f"{p:.3g}")
+    return f"= {text}" if relation and text[0] not in "<>" else text
+
+
+def probability_over(value: float | None, sigma: float | None, limit: float) -> float | None:
+    """P(x > limit) for x ~ N(value, sigma²); None where either is unknown."""
+    if value is None or sigma is None:
+        return None
+    if sigma <= 0:
+        return float(value > limit)
+    return 0.5 * math.erfc((limit - value) / (sigma * math.sqrt(2.0)))
+
+
 def _verdict(incl: float | None, sigma: float | None, tolerance: float) -> str:
     if incl is None:
         return "unknown"
@@ -1378,6 +1397,12 @@ def write_trajectory(path: str | os.PathLike[str], recon: Reconstruction) -> Non
             handle.write(",".join("" if not np.isfinite(v) else f"{v:.10g}" for v in row) + "\n")
 
 
+def _digits(sigma: float, digits: int) -> int:
+    """At least ``digits`` decimals, more where ``sigma`` needs them for two significant
+    figures."""
+    return max(digits, 1 - math.floor(math.log10(abs(sigma)))) if sigma else digits
+
+
 def _fmt(value: Any, sigma: Any, unit: str, digits: int = 3) -> str:
     """``value ± sigma unit`` with at least ``digits`` decimals, more where the σ needs them
     to show two significant figures (a σ never prints as ``0.00``)."""
@@ -1386,13 +1411,47 @@ def _fmt(value: Any, sigma: Any, unit: str, digits: int = 3) -> str:
     sigmas = [] if sigma is None else sigma if isinstance(sigma, list) else [sigma]
     positive = [abs(e) for e in sigmas if e]
     if positive:
-        digits = max(digits, 1 - math.floor(math.log10(min(positive))))
+        digits = _digits(min(positive), digits)
     if isinstance(value, list):
         inner = ", ".join(f"{v:.{digits}f}" for v in value)
         err = "" if sigma is None else " ± (" + ", ".join(f"{e:.{digits}f}" for e in sigma) + ")"
         return f"({inner}){err} {unit}"
     err = "" if sigma is None else f" ± {sigma:.{digits}f}"
     return f"{value:.{digits}f}{err} {unit}"
+
+
+def _glance(recon: Reconstruction) -> list[str]:
+    """The answer in one glance: inclination, penetration (saying of which point) and final
+    depth with 95 % intervals (±1.96σ), and P(inclination > tolerance)."""
+    v, e, s = recon.values, recon.sigma, recon.prepared.settings
+    tip = "tip_penetration_m" in v
+    rows = (
+        ("final inclination", "final_inclination_deg", "°", 3),
+        (
+            "penetration of the " + ("tip" if tip else "IMU") + ", from the impact",
+            "tip_penetration_m" if tip else "penetration_m",
+            "m",
+            2,
+        ),
+        ("final depth of the IMU", "final_depth_m", "m", 2),
+    )
+    out = ["| answer | estimate | 95 % interval |", "|---|---|---|"]
+    for name, key, unit, digits in rows:
+        value, sigma = v[key], e[key]
+        if value is None:
+            out.append(f"| {name} | not estimated | |")
+            continue
+        text = _fmt(value, None, unit, digits if sigma is None else _digits(sigma, digits))
+        interval = ""
+        if sigma is not None:
+            d = _digits(sigma, digits)
+            interval = f"{value - 1.96 * sigma:.{d}f} to {value + 1.96 * sigma:.{d}f} {unit}"
+        out.append(f"| {name} | {text} | {interval} |")
+    p = probability_over(v["final_inclination_deg"], e["final_inclination_deg"], s.tolerance_deg)
+    if p is not None:
+        relation = format_probability(p, relation=True)
+        out += ["", f"P(inclination > {s.tolerance_deg:g}°) {relation} (Gaussian)."]
+    return out
 
 
 def summary_markdown(recon: Reconstruction) -> str:
@@ -1438,6 +1497,8 @@ def summary_markdown(recon: Reconstruction) -> str:
         f"# jaxins reconstruct: {recon.prepared.record.source or 'record'}",
         "",
         f"**Verticality: {verdict}.**",
+        "",
+        *_glance(recon),
         "",
         f"{mode} results, long axis {s.long_axis}, 1σ from the filters; times from the "
         "record's first stamp.",

@@ -350,3 +350,18 @@ def test_summary_numbers_keep_two_significant_figures_of_their_sigma():
     assert rc._fmt(5.546, None, "s") == "5.546 s"
     assert rc._fmt([1.0, 2.0], [0.004, 0.2], "m", 2) == "(1.0000, 2.0000) ± (0.0040, 0.2000) m"
     assert rc._fmt(None, 1.0, "m") == "not estimated"
+
+
+def test_the_summary_opens_with_the_answer_and_its_95_percent_intervals(runs):
+    _record, _truth, recon = runs[37]
+    text = rc.summary_markdown(recon)
+    head = text.split("RTS-smoothed")[0]
+    for name in ("final inclination", "penetration of the IMU", "final depth of the IMU"):
+        assert name in head
+    v, e = recon.values["final_inclination_deg"], recon.sigma["final_inclination_deg"]
+    assert f"{v - 1.96 * e:.3f} to {v + 1.96 * e:.3f} °" in head
+    p = rc.probability_over(v, e, recon.prepared.settings.tolerance_deg)
+    assert p == pytest.approx(0.5 * math.erfc((3.0 - v) / (e * math.sqrt(2))))
+    assert f"P(inclination > 3°) {rc.format_probability(p, relation=True)}" in head
+    assert rc.probability_over(None, 1.0, 3.0) is None
+    assert rc.probability_over(4.0, 0.0, 3.0) == 1.0

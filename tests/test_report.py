@@ -280,8 +280,10 @@ def test_non_finite_predictive_samples_are_counted_not_hidden(launch, params_fil
 
 
 def test_probabilities_the_monte_carlo_cannot_resolve_are_bounds():
-    from tuning.report import format_probability
+    from jaxins.reconstruct import format_probability
 
     assert format_probability(0.0) == "< 1e-6"
     assert format_probability(1.0) == "> 1 - 1e-6"
     assert format_probability(0.0123456) == "0.0123"
+    assert format_probability(0.0123456, relation=True) == "= 0.0123"
+    assert format_probability(0.0, relation=True) == "< 1e-6"

@@ -67,16 +67,9 @@ __all__ = [
     "PosteriorReport",
     "Predictive",
     "ReportSettings",
-    "format_probability",
     "posterior_report",
     "sample_block",
 ]
-
-
-def format_probability(p: float) -> str:
-    """A posterior probability as the report prints it: below 1e-6 (or above 1 - 1e-6) the
-    Monte Carlo cannot tell it from 0 (or 1), so it is written as a bound."""
-    return "< 1e-6" if p < 1e-6 else ("> 1 - 1e-6" if p > 1 - 1e-6 else f"{p:.3g}")
 
 
 #: the quantities of interest, in the order of :attr:`Predictive.means`

@@ -21,8 +21,9 @@ from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 
 import jaxins
+from jaxins.reconstruct import format_probability
 from jaxins.reconstruct_plots import mark_events
-from tuning.report import QUANTITIES, PosteriorReport, format_probability
+from tuning.report import QUANTITIES, PosteriorReport
 
 __all__ = ["FIGURES", "figures", "render_html", "write_html"]
 

@@ -99,13 +99,6 @@ class _Bar:
             self.block = None
 
 
-def _as_bound(p: float) -> str:
-    from tuning.report import format_probability
-
-    text = format_probability(p)
-    return text if text[0] in "<>" else f"= {text}"
-
-
 def run(args: argparse.Namespace) -> int:
     from jaxins.reconstruct import ReconstructSettings
     from tuning.optimize import TuneSettings
@@ -192,5 +185,8 @@ def run(args: argparse.Namespace) -> int:
                 )
         p = report.p_inclination_over_tolerance
         if p is not None:
-            print(f"P(inclination > {report.tolerance_deg:g} deg) {_as_bound(p)}")
+            from jaxins.reconstruct import format_probability
+
+            relation = format_probability(p, relation=True)
+            print(f"P(inclination > {report.tolerance_deg:g} deg) {relation}")
     return 0
