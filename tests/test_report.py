@@ -287,3 +287,15 @@ def test_probabilities_the_monte_carlo_cannot_resolve_are_bounds():
     assert format_probability(0.0123456) == "0.0123"
     assert format_probability(0.0123456, relation=True) == "= 0.0123"
     assert format_probability(0.0, relation=True) == "< 1e-6"
+
+
+def test_the_verdict_gives_all_three_answers_with_their_intervals(small_report):
+    from tuning.report_html import _verdict
+
+    text = _verdict(small_report).lower()
+    for what in ("final inclination", "penetration of the imu", "final depth of the imu"):
+        assert what in text
+    i = small_report.intervals["penetration_m"]
+    assert f"{i.lo95:.2f} to {i.hi95:.2f} m" in text
+    assert text.startswith(("within", "outside", "marginal", "not trustworthy", "unknown"))
+    assert text.startswith("not trustworthy") == (not small_report.trustworthy)

@@ -230,21 +230,33 @@ def _table(rows: list[list[Any]], header: list[str], *, digits: int = 6) -> str:
 
 
 def _verdict(report: PosteriorReport) -> str:
+    """The one-glance verdict: the tolerance verdict and P, then inclination, penetration
+    (of the IMU) and final depth with their 95 % intervals; ``NOT TRUSTWORTHY`` first when
+    the chains or the reconstruction flag a problem."""
     p = report.p_inclination_over_tolerance
     tol = report.tolerance_deg
+    parts = []
+    for key, what in (
+        ("final_inclination_deg", "final inclination"),
+        ("penetration_m", "penetration of the IMU from the impact"),
+        ("final_depth_m", "final depth of the IMU"),
+    ):
+        i, unit = report.intervals[key], "°" if key.endswith("deg") else " m"
+        parts.append(
+            f"{what} not estimated"
+            if i is None
+            else f"{what} {i.median:.2f}{unit} (95 % {i.lo95:.2f} to {i.hi95:.2f}{unit})"
+        )
+    text = "; ".join(parts) + "."
     if p is None:
-        return "The final inclination could not be estimated (see the notes)."
-    interval = report.intervals["final_inclination_deg"]
-    text = (
-        f"Final inclination {interval.median:.2f}° (95 % interval {interval.lo95:.2f}° to "
-        f"{interval.hi95:.2f}°); probability that it exceeds the {tol:g}° tolerance: "
-        f"{format_probability(p)}."
-    )
-    if p < 0.01:
-        return "WITHIN TOLERANCE. " + text
-    if p > 0.99:
-        return "OUTSIDE TOLERANCE. " + text
-    return "MARGINAL. " + text
+        head = "UNKNOWN: the final inclination could not be estimated (see the notes). "
+    else:
+        chance = f"P(inclination > {tol:g}°) {format_probability(p, relation=True)}. "
+        word = "WITHIN TOLERANCE" if p < 0.01 else "OUTSIDE TOLERANCE" if p > 0.99 else "MARGINAL"
+        head = f"{word}: {chance}"
+    if not report.trustworthy:
+        head = "NOT TRUSTWORTHY (see the warnings below), otherwise " + head
+    return head + text[0].upper() + text[1:]
 
 
 def render_html(report: PosteriorReport, *, record_name: str = "") -> str:
