@@ -92,7 +92,11 @@ PROPERTIES: dict[str, ParameterProperties] = {
         "m/s²/√Hz", 1e-5, 1.0, help="accelerometer white noise (velocity random walk)"
     ),
     "depth_sigma": ParameterProperties("m", 1e-4, 10.0, help="depth-gauge σ per sample"),
-    "zupt_sigma": ParameterProperties("m/s", 1e-4, 1.0, help="zero-velocity update σ"),
+    # a pile at rest has no velocity at all: the likelihood bounds the ZUPT's σ only from
+    # above, and tuning takes it down to the velocity one accelerometer sample's noise makes
+    "zupt_sigma": ParameterProperties(
+        "m/s", 1e-6, 1.0, may_vanish=True, help="zero-velocity update σ"
+    ),
 }
 
 
