@@ -79,6 +79,9 @@ def test_params_file_is_what_reconstruct_reads(tuned):
     back = read_params_file(out)
     assert attitude == pytest.approx(back.attitude)
     assert translation == pytest.approx(back.translation)
+    # what tuning finds is plausible by the one validator's ranges: no note
+    settings = reconstruct.ReconstructSettings(attitude=attitude, translation=translation)
+    assert settings.parameter_notes() == []
 
 
 def test_text_report(launch_csv, capsys):
