@@ -299,3 +299,12 @@ def test_the_verdict_gives_all_three_answers_with_their_intervals(small_report):
     assert f"{i.lo95:.2f} to {i.hi95:.2f} m" in text
     assert text.startswith(("within", "outside", "marginal", "not trustworthy", "unknown"))
     assert text.startswith("not trustworthy") == (not small_report.trustworthy)
+
+
+def test_the_first_screen_holds_the_verdict_and_the_launch(small_report):
+    from tuning.report_html import render_html
+
+    page = render_html(small_report, record_name="launch.csv")
+    verdict, launch = page.index("id='verdict'"), page.index("id='launch'")
+    assert verdict < launch < page.index("<h2>Final tilt and penetration</h2>")
+    assert page.count("id='launch'") == 1

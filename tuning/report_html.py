@@ -92,7 +92,7 @@ def _bands(report: PosteriorReport) -> Figure:
         ax.plot(p.t, band[2], color="tab:blue", lw=1.0, label="median")
         ax.set_ylabel(label)
         ax.set_xlabel("time from the first sample (s)")
-        mark_events(ax, report.reconstruction)
+        mark_events(ax, report.reconstruction, label=ax is ax_d)
     for ax in (ax_i, ax_j):
         ax.axhline(report.tolerance_deg, color="tab:red", lw=1.0, ls=":", label="tolerance")
     ax_i.legend(loc="upper left", fontsize=8)
@@ -273,12 +273,15 @@ def render_html(report: PosteriorReport, *, record_name: str = "") -> str:
         ".verdict{font-size:1.2em;font-weight:bold;padding:0.5em;background:#eef}</style>",
         "</head><body>",
         f"<h1>Launch report: {html.escape(record_name)}</h1>",
-        f"<p class='verdict'>{html.escape(_verdict(report))}</p>",
+        f"<p class='verdict' id='verdict'>{html.escape(_verdict(report))}</p>",
     ]
     for w in report.warnings:
         parts.append(f"<p class='warn'>Warning: {html.escape(w)}</p>")
     for note in report.notes:
         parts.append(f"<p class='warn'>Note: {html.escape(note)}</p>")
+    # the first screen: the verdict and the launch (depth and inclination against time,
+    # events, tolerance)
+    parts.append(f"<img id='launch' src='data:image/png;base64,{figs['bands']}'>")
     rows = []
     for key in QUANTITIES:
         title, unit = _TITLES[key]
@@ -314,7 +317,6 @@ def render_html(report: PosteriorReport, *, record_name: str = "") -> str:
     ):
         event_rows.append([label, recon.values.get(key), recon.sigma.get(key)])
     parts.append(_table(event_rows, ["", "value", "1σ"]))
-    parts.append(f"<img src='data:image/png;base64,{figs['bands']}'>")
     parts.append("<h2>Posterior of the noise levels</h2>")
     for block in ("attitude", "translation"):
         b = report.blocks[block]
