@@ -308,3 +308,35 @@ def test_the_first_screen_holds_the_verdict_and_the_launch(small_report):
     verdict, launch = page.index("id='verdict'"), page.index("id='launch'")
     assert verdict < launch < page.index("<h2>Final tilt and penetration</h2>")
     assert page.count("id='launch'") == 1
+
+
+def test_report_html_in_a_real_browser(small_report, tmp_path):
+    """Headless Chromium (skipped where it is absent) loads ``report.html`` with no console
+    message, and its DOM holds the verdict and every figure; a screenshot of the first
+    screen (1400 x 900) is saved beside it."""
+    import shutil
+    import subprocess
+
+    from tuning.report_html import FIGURES, write_html
+
+    browser = shutil.which("chromium") or shutil.which("chromium-browser")
+    if browser is None:
+        pytest.skip("Chromium is not installed")
+    path = write_html(small_report, str(tmp_path), record_name="launch.csv")
+    flags = ["--headless", "--no-sandbox", "--disable-gpu", "--enable-logging=stderr", "--v=0"]
+    url = f"file://{path}"
+    dom = subprocess.run(
+        [browser, *flags, "--dump-dom", url], capture_output=True, text=True, timeout=120
+    )
+    assert dom.returncode == 0, dom.stderr[-2000:]
+    assert ":CONSOLE" not in dom.stderr, dom.stderr[-2000:]
+    assert 'id="verdict"' in dom.stdout and 'id="launch"' in dom.stdout
+    assert dom.stdout.count("data:image/png;base64,") == len(FIGURES)
+    shot = tmp_path / "first_screen.png"
+    subprocess.run(
+        [browser, *flags, "--window-size=1400,900", f"--screenshot={shot}", url],
+        capture_output=True,
+        timeout=120,
+        check=True,
+    )
+    assert shot.stat().st_size > 10_000
