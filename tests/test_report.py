@@ -290,6 +290,7 @@ def test_probabilities_the_monte_carlo_cannot_resolve_are_bounds():
 
 
 def test_the_verdict_gives_all_three_answers_with_their_intervals(small_report):
+    from jaxins import consistency as cons
     from tuning.report_html import _verdict
 
     text = _verdict(small_report).lower()
@@ -299,6 +300,20 @@ def test_the_verdict_gives_all_three_answers_with_their_intervals(small_report):
     assert f"{i.lo95:.2f} to {i.hi95:.2f} m" in text
     assert text.startswith(("within", "outside", "marginal", "not trustworthy", "unknown"))
     assert text.startswith("not trustworthy") == (not small_report.trustworthy)
+    # a record run with --accept-inconsistent: the reconstruction's problem comes first
+    from dataclasses import replace
+
+    prep = small_report.reconstruction.prepared
+    failed = cons.Finding(cons.DEPTH, False, 272.0, 20.0, "the depth column has the wrong sign.")
+    doubted = small_report._replace(
+        reconstruction=replace(
+            small_report.reconstruction, prepared=replace(prep, consistency=(failed,))
+        )
+    )
+    assert _verdict(doubted).startswith(
+        "NOT TRUSTWORTHY: the record's channels contradict each other (the depth column has "
+        "the wrong sign)"
+    )
 
 
 def test_the_first_screen_holds_the_verdict_and_the_launch(small_report):

@@ -232,7 +232,8 @@ def _table(rows: list[list[Any]], header: list[str], *, digits: int = 6) -> str:
 def _verdict(report: PosteriorReport) -> str:
     """The one-glance verdict: the tolerance verdict and P, then inclination, penetration
     (of the IMU) and final depth with their 95 % intervals; ``NOT TRUSTWORTHY`` first when
-    the chains or the reconstruction flag a problem."""
+    the chains or the reconstruction (a record run with ``--accept-inconsistent``) flag a
+    problem."""
     p = report.p_inclination_over_tolerance
     tol = report.tolerance_deg
     parts = []
@@ -254,7 +255,15 @@ def _verdict(report: PosteriorReport) -> str:
         chance = f"P(inclination > {tol:g}°) {format_probability(p, relation=True)}. "
         word = "WITHIN TOLERANCE" if p < 0.01 else "OUTSIDE TOLERANCE" if p > 0.99 else "MARGINAL"
         head = f"{word}: {chance}"
-    if not report.trustworthy:
+    problems = report.reconstruction.prepared.problems
+    if problems:
+        head = (
+            "NOT TRUSTWORTHY: the record's channels contradict each other ("
+            + "; ".join(p.rstrip(".") for p in problems)
+            + "), otherwise "
+            + head
+        )
+    elif not report.trustworthy:
         head = "NOT TRUSTWORTHY (see the warnings below), otherwise " + head
     return head + text[0].upper() + text[1:]
 
