@@ -71,7 +71,6 @@ __all__ = [
     "sample_block",
 ]
 
-
 #: the quantities of interest, in the order of :attr:`Predictive.means`
 QUANTITIES = ("final_inclination_deg", "final_depth_m", "penetration_m")
 
