@@ -275,3 +275,21 @@ def test_float32_on_the_600_s_bench_record_matches_float64(tmp_path, capsys):
     assert abs(f32["final_inclination_deg"] - f64["final_inclination_deg"]) < 1e-3
     assert abs(f32["sigma"]["final_inclination_deg"] - f64["sigma"]["final_inclination_deg"]) < 1e-4
     assert abs(f32["final_depth_m"] - f64["final_depth_m"]) < 1e-3
+
+
+@pytest.mark.parametrize(
+    ("command", "shown"),
+    [
+        ("reconstruct", ["(default: jaxins-out)", "(default: 3.0)", "(default: png)"]),
+        ("report", ["(default: 128)", "(default: 3.0)"]),
+        ("allan", ["jaxins allan RECORD: Allan deviation"]),
+    ],
+)
+def test_help_shows_the_defaults_without_markup(capsys, command, shown):
+    with pytest.raises(SystemExit) as info:
+        main([command, "--help"])
+    assert info.value.code == 0
+    text = capsys.readouterr().out
+    for words in shown:
+        assert words in " ".join(text.split()), words
+    assert "``" not in text and "(default: None)" not in text
