@@ -387,7 +387,6 @@ def detect_events(
         moving[:k_impact] = True
         # the end of the last sustained motion: a lone sample over the thresholds in a long
         # rest is noise (over 1e7 samples a 6σ excursion happens), not the pile moving
-        dt = float(np.median(np.diff(rel))) if n > 1 else 0.0
         moving = rest_mod.drop_short(rel, moving, min_duration=1.5 * dt)
         m = int(np.flatnonzero(moving)[-1])
         if m + 2 >= n:

@@ -673,6 +673,15 @@ class Prepared:
         ``accept_inconsistent``)."""
         return tuple(f.message for f in self.consistency if not f.passed)
 
+    @property
+    def distrust(self) -> str | None:
+        """The verdict's ``NOT TRUSTWORTHY: …`` sentence for :attr:`problems` (no full
+        stop), or None where every check passed; the summary and the report both use it."""
+        if not self.problems:
+            return None
+        failed = "; ".join(p.rstrip(".") for p in self.problems)
+        return f"NOT TRUSTWORTHY: the record's channels contradict each other ({failed})"
+
     def summary_args(self) -> tuple:
         """The event and noise arguments of :func:`summarize_core` for this record."""
         ev = self.events
@@ -1441,10 +1450,10 @@ def _glance(recon: Reconstruction) -> list[str]:
         if value is None:
             out.append(f"| {name} | not estimated | |")
             continue
-        text = _fmt(value, None, unit, digits if sigma is None else _digits(sigma, digits))
+        d = digits if sigma is None else _digits(sigma, digits)
+        text = _fmt(value, None, unit, d)
         interval = ""
         if sigma is not None:
-            d = _digits(sigma, digits)
             interval = f"{value - 1.96 * sigma:.{d}f} to {value + 1.96 * sigma:.{d}f} {unit}"
         out.append(f"| {name} | {text} | {interval} |")
     p = probability_over(v["final_inclination_deg"], e["final_inclination_deg"], s.tolerance_deg)
@@ -1464,9 +1473,7 @@ def summary_markdown(recon: Reconstruction) -> str:
         "outside": f"OUTSIDE the {s.tolerance_deg:g}° verticality tolerance (estimate − 2σ)",
         "marginal": f"MARGINAL: the {s.tolerance_deg:g}° tolerance lies within ±2σ",
         "unknown": "UNKNOWN: the final inclination could not be estimated",
-        "untrustworthy": "NOT TRUSTWORTHY: the record's channels contradict each other ("
-        + "; ".join(p.rstrip(".") for p in recon.prepared.problems)
-        + ")",
+        "untrustworthy": recon.prepared.distrust,
     }[recon.verdict]
     rows = [
         ("final inclination", _fmt(v["final_inclination_deg"], e["final_inclination_deg"], "°")),

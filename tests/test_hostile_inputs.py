@@ -68,6 +68,11 @@ def _cell(col: int, value: str):
     return edit
 
 
+def _genuine(record, folder):
+    """The launch as it is, for the rows whose mistake is in an option."""
+    return _csv(record, folder / "launch.csv")
+
+
 def _npz(record, path, **changes):
     arrays = {"t": record.t, "ax": record.accel[:, 0], "ay": record.accel[:, 1]}
     arrays |= {"az": record.accel[:, 2], "gx": record.gyro[:, 0], "gy": record.gyro[:, 1]}
@@ -145,11 +150,7 @@ REFUSED = {
         [],
         COMMANDS,
     ),
-    "accel in m/s^2 read as g": (
-        lambda r, d: _csv(r, d / "ms2.csv"),
-        ["--accel-units", "g"],
-        COMMANDS,
-    ),
+    "accel in m/s^2 read as g": (_genuine, ["--accel-units", "g"], COMMANDS),
     "time in ms": (lambda r, d: _csv(replace(r, t=r.t * 1000), d / "tms.csv"), [], COMMANDS),
     "whole gyro in deg/s, fast spin": (
         lambda r, d: _csv(replace(r, gyro=np.degrees(r.gyro) * 3), d / "deg3.csv"),
@@ -159,25 +160,13 @@ REFUSED = {
     "boolean npz column": (lambda r, d: _npz(r, d / "b.npz", gx=r.gyro[:, 0] > 0), [], COMMANDS),
     "npz lengths differ": (lambda r, d: _npz(r, d / "l.npz", gx=r.gyro[:-1, 0]), [], COMMANDS),
     "calibration scale true": (
-        lambda r, d: _csv(r, d / "cal.csv"),
+        _genuine,
         ["--calibration", 'CAL:{"gyro": {"scale": true}}'],
         COMMANDS,
     ),
-    "calibration scale 0": (
-        lambda r, d: _csv(r, d / "cal0.csv"),
-        ["--calibration", 'CAL:{"accel": {"scale": 0}}'],
-        COMMANDS,
-    ),
-    "--interval without a colon": (
-        lambda r, d: _csv(r, d / "i1.csv"),
-        ["--interval", "5"],
-        COMMANDS,
-    ),
-    "--interval outside the record": (
-        lambda r, d: _csv(r, d / "i2.csv"),
-        ["--interval", "100:200"],
-        COMMANDS,
-    ),
+    "calibration scale 0": (_genuine, ["--calibration", 'CAL:{"accel": {"scale": 0}}'], COMMANDS),
+    "--interval without a colon": (_genuine, ["--interval", "5"], COMMANDS),
+    "--interval outside the record": (_genuine, ["--interval", "100:200"], COMMANDS),
     "a gap of 9 steps in the fall": (
         lambda r, d: _csv(replace(r, t=r.t + 0.08 * (np.arange(r.n) >= 600)), d / "gf.csv"),
         [],
@@ -203,8 +192,8 @@ REFUSED = {
         [],
         COMMANDS,
     ),
-    "rho 0": (lambda r, d: _csv(r, d / "rho.csv"), ["--rho", "0"], COMMANDS),
-    "negative g": (lambda r, d: _csv(r, d / "gneg.csv"), ["--g", "-9.8"], COMMANDS),
+    "rho 0": (_genuine, ["--rho", "0"], COMMANDS),
+    "negative g": (_genuine, ["--g", "-9.8"], COMMANDS),
     # the channels contradict each other: each one plausible alone
     "depth negated": (
         lambda r, d: _csv(replace(r, depth=-r.depth), d / "neg.csv"),
@@ -232,46 +221,18 @@ REFUSED = {
         LAUNCH_COMMANDS,
     ),
     # options that cannot be right
-    "--accel-sigma 0": (
-        lambda r, d: _csv(r, d / "o1.csv"),
-        ["--accel-sigma", "0"],
-        ("reconstruct",),
-    ),
-    "--depth-sigma 0": (
-        lambda r, d: _csv(r, d / "o2.csv"),
-        ["--depth-sigma", "0"],
-        ("reconstruct",),
-    ),
-    "--zupt-sigma inf": (
-        lambda r, d: _csv(r, d / "o3.csv"),
-        ["--zupt-sigma", "inf"],
-        ("reconstruct",),
-    ),
-    "params accel_sigma 0": (
-        lambda r, d: _csv(r, d / "p1.csv"),
-        ["--params", 'PARAMS:{"accel_sigma": 0}'],
-        ("reconstruct",),
-    ),
+    "--accel-sigma 0": (_genuine, ["--accel-sigma", "0"], ("reconstruct",)),
+    "--depth-sigma 0": (_genuine, ["--depth-sigma", "0"], ("reconstruct",)),
+    "--zupt-sigma inf": (_genuine, ["--zupt-sigma", "inf"], ("reconstruct",)),
+    "params accel_sigma 0": (_genuine, ["--params", 'PARAMS:{"accel_sigma": 0}'], ("reconstruct",)),
     "params Infinity": (
-        lambda r, d: _csv(r, d / "p2.csv"),
+        _genuine,
         ["--params", 'PARAMS:{"gyro_noise_density": Infinity}'],
         ("reconstruct",),
     ),
-    "params 1e300": (
-        lambda r, d: _csv(r, d / "p3.csv"),
-        ["--params", 'PARAMS:{"accel_sigma": 1e300}'],
-        ("reconstruct",),
-    ),
-    "--tip-offset -1": (
-        lambda r, d: _csv(r, d / "o4.csv"),
-        ["--tip-offset", "-1"],
-        ("reconstruct",),
-    ),
-    "--set accel_sigma 0": (
-        lambda r, d: _csv(r, d / "o5.csv"),
-        ["--set", "attitude.accel_sigma=0"],
-        ("tune",),
-    ),
+    "params 1e300": (_genuine, ["--params", 'PARAMS:{"accel_sigma": 1e300}'], ("reconstruct",)),
+    "--tip-offset -1": (_genuine, ["--tip-offset", "-1"], ("reconstruct",)),
+    "--set accel_sigma 0": (_genuine, ["--set", "attitude.accel_sigma=0"], ("tune",)),
 }
 
 

@@ -18,6 +18,7 @@ conditioning test covers the same 1e5 s span with 1e6 samples at 10 Hz.
 
 from __future__ import annotations
 
+import importlib.util
 import math
 from pathlib import Path
 
@@ -33,10 +34,11 @@ from jaxins import quaternion as quat
 from jaxins import reconstruct as rc
 from jaxins.record import ImuRecord
 
-DATA = Path(__file__).resolve().parents[1] / "data"
+ROOT = Path(__file__).resolve().parents[1]
+DATA = ROOT / "data"
 G = 9.80665
 CAP = 0.1  # rad, heading_sigma_max
-TILT_DEG, VISIBLE_DEG, AZIMUTH_DEG = 0.2, 0.314, 45.0
+TILT_DEG, VISIBLE_DEG = 0.2, 0.314
 #: the σ of the tilt when only the 5 mg bias prior separates bias from tilt, degrees
 SPLIT_SIGMA_DEG = math.degrees(math.atan(0.005))
 #: bound on the condition number of the 9x9 covariance of (rotation error, gyro biases,
@@ -44,22 +46,22 @@ SPLIT_SIGMA_DEG = math.degrees(math.atan(0.005))
 COND_MAX = 1e8
 
 
+def _experiment():
+    """``experiments/long_records.py``, whose static record the tests share."""
+    spec = importlib.util.spec_from_file_location(
+        "long_records", ROOT / "experiments" / "long_records.py"
+    )
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
+
+
 def _static(n: int, seed: int, rate: float = 100.0) -> ImuRecord:
     """At rest, body z 0.200° off the vertical towards azimuth 45°, an accelerometer bias
     that makes the gravity-visible tilt 0.314° (plus 2 mg along the axis), gyro bias
-    (0.25, -0.35, 0.15) °/s, ARW 0.5 °/√h, accelerometer white noise 0.0006 g/√Hz."""
-    rng = np.random.default_rng(seed)
-    az = math.radians(AZIMUTH_DEG)
-
-    def up(tilt_deg):
-        th = math.radians(tilt_deg)
-        return np.array([-math.sin(th) * math.cos(az), -math.sin(th) * math.sin(az), math.cos(th)])
-
-    bias = G * (up(VISIBLE_DEG) - up(TILT_DEG)) + np.array([0.0, 0.0, 2e-3 * G])
-    arw, vrw = math.radians(0.5) / 60.0, 0.0006 * G
-    gyro = np.radians([0.25, -0.35, 0.15]) + arw * math.sqrt(rate) * rng.normal(size=(n, 3))
-    accel = G * up(TILT_DEG) + bias + vrw * math.sqrt(rate) * rng.normal(size=(n, 3))
-    return ImuRecord(t=np.arange(n) / rate, gyro=gyro, accel=accel, source="static")
+    (0.25, -0.35, 0.15) °/s, ARW 0.5 °/√h, accelerometer white noise 0.0006 g/√Hz
+    (:func:`experiments.long_records.static_record`)."""
+    return _experiment().static_record(n, seed, rate)[0]
 
 
 def _capped(params: ekf.EKFParams, cap: float | None = CAP) -> ekf.EKFParams:

@@ -255,14 +255,9 @@ def _verdict(report: PosteriorReport) -> str:
         chance = f"P(inclination > {tol:g}°) {format_probability(p, relation=True)}. "
         word = "WITHIN TOLERANCE" if p < 0.01 else "OUTSIDE TOLERANCE" if p > 0.99 else "MARGINAL"
         head = f"{word}: {chance}"
-    problems = report.reconstruction.prepared.problems
-    if problems:
-        head = (
-            "NOT TRUSTWORTHY: the record's channels contradict each other ("
-            + "; ".join(p.rstrip(".") for p in problems)
-            + "), otherwise "
-            + head
-        )
+    distrust = report.reconstruction.prepared.distrust
+    if distrust:
+        head = f"{distrust}, otherwise {head}"
     elif not report.trustworthy:
         head = "NOT TRUSTWORTHY (see the warnings below), otherwise " + head
     return head + text[0].upper() + text[1:]
