@@ -18,7 +18,6 @@ conditioning test covers the same 1e5 s span with 1e6 samples at 10 Hz.
 
 from __future__ import annotations
 
-import importlib.util
 import math
 from pathlib import Path
 
@@ -26,6 +25,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 import pytest
+from _scripts import load_experiment
 
 import jaxins  # noqa: F401
 from jaxins import attitude as att
@@ -46,22 +46,12 @@ SPLIT_SIGMA_DEG = math.degrees(math.atan(0.005))
 COND_MAX = 1e8
 
 
-def _experiment():
-    """``experiments/long_records.py``, whose static record the tests share."""
-    spec = importlib.util.spec_from_file_location(
-        "long_records", ROOT / "experiments" / "long_records.py"
-    )
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
-    return module
-
-
 def _static(n: int, seed: int, rate: float = 100.0) -> ImuRecord:
     """At rest, body z 0.200° off the vertical towards azimuth 45°, an accelerometer bias
     that makes the gravity-visible tilt 0.314° (plus 2 mg along the axis), gyro bias
     (0.25, -0.35, 0.15) °/s, ARW 0.5 °/√h, accelerometer white noise 0.0006 g/√Hz
     (:func:`experiments.long_records.static_record`)."""
-    return _experiment().static_record(n, seed, rate)[0]
+    return load_experiment("long_records").static_record(n, seed, rate)[0]
 
 
 def _capped(params: ekf.EKFParams, cap: float | None = CAP) -> ekf.EKFParams:

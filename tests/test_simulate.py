@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
-import importlib.util
 import json
 import math
 from pathlib import Path
@@ -13,6 +12,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 import pytest
+from _scripts import load_experiment
 from scipy import stats
 
 import jaxins  # noqa: F401  (float64)
@@ -403,15 +403,6 @@ def test_cli_writes_record_and_truth(tmp_path, capsys):
 ROOT = Path(__file__).resolve().parents[1]
 
 
-def _load_make_data():
-    spec = importlib.util.spec_from_file_location(
-        "make_data", ROOT / "experiments" / "make_data.py"
-    )
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
-    return module
-
-
 def _same_numbers(a, b, *, rtol):
     """Equal, or (on another CPU or with other XLA options, where the last bits of float64
     maths may differ) equal to within ``rtol``, and within 1e-12 absolute for values near
@@ -425,7 +416,7 @@ def _same_numbers(a, b, *, rtol):
 
 def test_bundled_data_is_what_make_data_writes(tmp_path):
     data = ROOT / "data"
-    written = _load_make_data().make_data(tmp_path)
+    written = load_experiment("make_data").make_data(tmp_path)
     names = sorted(p.name for p in written)
     assert names == sorted(p.name for p in data.iterdir() if p.is_file())
     assert sum((data / n).stat().st_size for n in names) < 5e6

@@ -8,32 +8,23 @@ real accuracy figure.  Skipped where ``../shared`` is absent.
 from __future__ import annotations
 
 import dataclasses
-import importlib.util
 import math
-import sys
 from pathlib import Path
 
 import numpy as np
 import pytest
+from _scripts import load_experiment
 
 ROOT = Path(__file__).resolve().parents[1]
 DATA = ROOT.parent / "shared" / "data" / "real" / "motion" / "xio_gait_short_walk"
 CSV = DATA / "short_walk.csv"
 
 
-def _experiment():
-    spec = importlib.util.spec_from_file_location("xio_walk", ROOT / "experiments" / "xio_walk.py")
-    module = importlib.util.module_from_spec(spec)
-    sys.modules[spec.name] = module  # dataclasses look their module up there
-    spec.loader.exec_module(module)
-    return module
-
-
 @pytest.fixture(scope="module")
 def walk():
     if not CSV.is_file():
         pytest.skip(f"{CSV} is absent")
-    xw = _experiment()
+    xw = load_experiment("xio_walk")
     record = xw.load_walk(CSV)
     return xw, record, xw.run_walk(record)
 
