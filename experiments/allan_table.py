@@ -28,11 +28,14 @@ if str(ROOT) not in sys.path:
 
 import numpy as np  # noqa: E402
 
+import jaxins  # noqa: E402
 from jaxins import allan, noise_model  # noqa: E402
 from jaxins._json import json_ready  # noqa: E402
 from jaxins.allan_plot import save_allan_plot  # noqa: E402
 from jaxins.cli.allan import analyse_record  # noqa: E402
 from jaxins.records import read_record  # noqa: E402
+
+jaxins.enable_float64()
 
 G = 9.80665
 ADIS = ROOT.parent / "shared" / "data" / "real" / "static" / "adis16405_imu1"

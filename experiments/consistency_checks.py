@@ -26,10 +26,13 @@ sys.path.insert(0, str(ROOT))
 
 import numpy as np  # noqa: E402
 
+import jaxins  # noqa: E402
 from jaxins import consistency as cons  # noqa: E402
 from jaxins import events as ev_mod  # noqa: E402
 from jaxins import montecarlo as mc  # noqa: E402
 from jaxins import simulate as sim  # noqa: E402
+
+jaxins.enable_float64()
 
 G = 9.80665
 VARIANTS = {

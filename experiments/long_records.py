@@ -29,7 +29,7 @@ process per record, so that the peak memory (``ru_maxrss``) is that record's.  C
 tilt estimate and σ (°), z = (estimate − truth)/σ, for static records also z against the
 gravity-visible tilt, the heading σ (°), the condition number of the 9x9 covariance of
 (rotation error, gyro biases, accelerometer biases) in rad and SI units, seconds and peak
-memory (MB).  ``--float32`` runs the child with ``JAXINS_X64=0`` (everything in float32,
+memory (MB).  ``--float32`` runs the child without float64 (everything in float32,
 time stamps included).
 
 Measured (float64, static, 3 seeds; the bias prior's σ is 0.286°):
@@ -53,7 +53,6 @@ from __future__ import annotations
 import argparse
 import json
 import math
-import os
 import resource
 import subprocess
 import sys
@@ -200,8 +199,9 @@ def tilt_and_conditioning(x: np.ndarray, P: np.ndarray, quat) -> dict:
 
 
 def child(args: argparse.Namespace) -> None:
-    if args.float32:
-        os.environ["JAXINS_X64"] = "0"
+    from jaxins.precision import enable_float64
+
+    enable_float64(not args.float32)
     make = static_record if args.kind == "static" else launch_record
     record, truth, visible = make(args.child_samples, args.child_seed, args.rate)
     row = full(record) if args.full else forward(record, args.cap, float32=args.float32)

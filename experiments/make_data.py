@@ -25,8 +25,11 @@ ROOT = Path(__file__).resolve().parents[1]
 if str(ROOT) not in sys.path:
     sys.path.insert(0, str(ROOT))
 
+import jaxins  # noqa: E402
 from jaxins import simulate as sim  # noqa: E402
 from jaxins.records import write_record  # noqa: E402
+
+jaxins.enable_float64()
 
 BENCH_SEED = 2011
 LAUNCH_SEED = 49080

@@ -38,10 +38,12 @@ from pathlib import Path
 
 import numpy as np
 
-import jaxins  # noqa: F401
+import jaxins
 from jaxins import montecarlo as mc
 from jaxins import quaternion as quat
 from jaxins import reconstruct as rc
+
+jaxins.enable_float64()
 
 REPO = Path(__file__).resolve().parents[1]
 G = 9.80665

@@ -25,12 +25,15 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt
 import numpy as np
 
-import jaxins  # noqa: F401
+import jaxins
 from jaxins import attitude as att
 from jaxins import cascade, records
 from jaxins import quaternion as quat
 from jaxins import simulate as sim
 from jaxins import translation as tr
+
+jaxins.enable_float64()
+A, T = att.ATTITUDE_STATE, tr.TRANSLATION_STATE  # the state layouts
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -63,15 +66,17 @@ def run(out: Path) -> dict:
     x = np.asarray(attitude.x_post)
     P = np.asarray(attitude.P_post)
     euler = np.degrees(
-        np.unwrap(np.asarray(quat.euler_from_quaternion(x[:, :4], long_axis)), axis=0)
+        np.unwrap(np.asarray(quat.euler_from_quaternion(x[:, A.quaternion], long_axis)), axis=0)
     )
-    bias = np.degrees(x[:, 4:7])
-    bias_sigma = np.degrees(np.sqrt(np.diagonal(P, axis1=1, axis2=2)[:, 4:7]))
+    bias = np.degrees(x[:, A.gyro_bias])
+    bias_sigma = np.degrees(np.sqrt(np.diagonal(P, axis1=1, axis2=2)[:, A.gyro_bias]))
     info = attitude.measurements[0]
     residue = np.asarray(info.innovation)
     residue_sigma = np.sqrt(np.diagonal(np.asarray(info.S), axis1=1, axis2=2))
-    pos = np.asarray(translation.x_post[:, :3])
-    pos_sigma = np.sqrt(np.diagonal(np.asarray(translation.P_post), axis1=1, axis2=2)[:, :3])
+    pos = np.asarray(translation.x_post[:, T.position])
+    pos_sigma = np.sqrt(
+        np.diagonal(np.asarray(translation.P_post), axis1=1, axis2=2)[:, T.position]
+    )
 
     out.mkdir(parents=True, exist_ok=True)
     names = ("x", "y", "z")
@@ -131,7 +136,7 @@ def run(out: Path) -> dict:
     vertical = "xyz".index(long_axis[-1])
     rows = {
         "duration_s": record.duration,
-        "gyro_bias_error_deg_s": (np.degrees(x[-1, 4:7] - truth.gyro_bias)).tolist(),
+        "gyro_bias_error_deg_s": (np.degrees(x[-1, A.gyro_bias] - truth.gyro_bias)).tolist(),
         "gyro_bias_sigma_deg_s": bias_sigma[-1].tolist(),
         "vertical_axis": long_axis,
         "heading_drift_deg": float(euler[-1, 0] + euler[-1, 2] - euler[0, 0] - euler[0, 2]),

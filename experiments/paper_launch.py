@@ -26,13 +26,16 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt
 import numpy as np
 
-import jaxins  # noqa: F401
+import jaxins
 from jaxins import attitude as att
 from jaxins import cascade, ekf, records, strapdown
 from jaxins import quaternion as quat
 from jaxins import rest as rest_mod
 from jaxins import simulate as sim
 from jaxins import translation as tr
+
+jaxins.enable_float64()
+A, T = att.ATTITUDE_STATE, tr.TRANSLATION_STATE  # the state layouts
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -75,7 +78,7 @@ def run(out: Path) -> list[dict]:
     pa10 = att.attitude_params(**common, accel_bias=True, accel_bias_walk=1e-6)
     filtered10 = cascade.run_attitude(pa10, t, gyro, accel)
     smoothed10 = ekf.smooth(cascade.attitude_models()[0], filtered10)
-    corrected = accel - np.asarray(smoothed10.x[:, 7:10])
+    corrected = accel - np.asarray(smoothed10.x[:, A.accel_bias])
     inputs = cascade.translation_input(gyro, corrected, smoothed10.x)
     pt_small = pt._replace(P0=pt.P0.at[6:, 6:].set(np.eye(3) * 0.001**2))
     translation10 = cascade.run_translation(pt_small, t, inputs, depth=depth, rest=rest)
@@ -95,8 +98,8 @@ def run(out: Path) -> list[dict]:
     out.mkdir(parents=True, exist_ok=True)
     rows = []
     for name, (xa, xt) in methods.items():
-        incl = math.degrees(float(quat.inclination(xa[-1, :4])))
-        d = -xt[:, 2]
+        incl = math.degrees(float(quat.inclination(xa[-1, A.quaternion])))
+        d = -xt[:, T.depth]
         rows.append(
             {
                 "method": name,
@@ -125,7 +128,9 @@ def run(out: Path) -> list[dict]:
     fig, axes = plt.subplots(2, 1, sharex=True, figsize=(7, 5), constrained_layout=True)
     true_euler = np.degrees(np.unwrap(np.asarray(quat.euler_from_quaternion(truth.q)), axis=0))
     for name, (xa, _) in methods.items():
-        euler = np.degrees(np.unwrap(np.asarray(quat.euler_from_quaternion(xa[:, :4])), axis=0))
+        euler = np.degrees(
+            np.unwrap(np.asarray(quat.euler_from_quaternion(xa[:, A.quaternion])), axis=0)
+        )
         axes[0].plot(t, euler[:, 1], label=name, lw=0.9)
         axes[1].plot(t, euler[:, 0] + euler[:, 2], label=name, lw=0.9)
     axes[0].plot(t, true_euler[:, 1], "k--", lw=0.8, label="truth")
@@ -141,7 +146,7 @@ def run(out: Path) -> list[dict]:
 
     fig, ax = plt.subplots(figsize=(7, 4), constrained_layout=True)
     for name, (_, xt) in methods.items():
-        ax.plot(t, -xt[:, 2] - true_depth, label=name, lw=0.9)
+        ax.plot(t, -xt[:, T.depth] - true_depth, label=name, lw=0.9)
     ax.set_ylabel("depth error [m]")
     ax.set_xlabel("t [s]")
     ax.set_ylim(-5, 5)

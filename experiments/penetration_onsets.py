@@ -32,9 +32,12 @@ sys.path.insert(0, str(ROOT))
 
 import numpy as np  # noqa: E402
 
+import jaxins  # noqa: E402
 from jaxins import montecarlo as mc  # noqa: E402
 from jaxins import simulate as sim  # noqa: E402
 from jaxins._json import json_ready  # noqa: E402
+
+jaxins.enable_float64()
 
 RATES = (50.0, 100.0, 200.0, 250.0)
 

@@ -27,10 +27,12 @@ from pathlib import Path
 
 import numpy as np
 
-import jaxins  # noqa: F401
+import jaxins
 from jaxins import montecarlo as mc
 from jaxins import simulate as sim
 from tuning.report import QUANTITIES, ReportSettings, posterior_report
+
+jaxins.enable_float64()
 
 ROOT = Path(__file__).resolve().parents[1]
 OUT = ROOT / "experiments" / "out"

@@ -23,10 +23,12 @@ from pathlib import Path
 
 import numpy as np
 
-import jaxins  # noqa: F401
+import jaxins
 from jaxins import simulate as sim
 from tuning import TuneSettings, tune
 from tuning.report import ReportSettings, sample_block
+
+jaxins.enable_float64()
 
 ROOT = Path(__file__).resolve().parents[1]
 OUT = ROOT / "experiments" / "out"

@@ -34,11 +34,13 @@ import jax  # noqa: E402
 import jax.numpy as jnp  # noqa: E402
 import numpy as np  # noqa: E402
 
-import jaxins  # noqa: E402, F401
+import jaxins  # noqa: E402
 from jaxins import records  # noqa: E402
 from tuning import TuneSettings, tune  # noqa: E402
 from tuning.likelihood import _log_posterior  # noqa: E402
 from tuning.optimize import Evaluator  # noqa: E402
+
+jaxins.enable_float64()
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -119,22 +121,11 @@ def main() -> None:
             f"starts agree: {fit.agree}"
         )
     # per-evaluation times on their own
-    from tuning.likelihood import (
-        attitude_problem,
-        reference_values,
-        rest_mask,
-        smoothed_attitude,
-        translation_problem,
-    )
-    from tuning.parameters import attitude_parameters, translation_parameters
+    from tuning.optimize import translation_block, tune_setup
 
-    rest = rest_mask(record)
-    refs = reference_values(record, rest)
-    pa = attitude_parameters(values=refs["attitude"])
-    problems["attitude"] = attitude_problem(record, pa, rest=rest)
-    states, _ = smoothed_attitude(problems["attitude"], result.attitude.u)
-    pt = translation_parameters(values=refs["translation"])
-    problems["translation"] = translation_problem(record, pt, states, rest=rest)
+    setup = tune_setup(record, TuneSettings(block="both"))
+    problems["attitude"] = setup.attitude
+    problems["translation"], _ = translation_block(setup, result.attitude.u)
     for block, problem in problems.items():
         times = _time_evaluations(problem, problem.parameters.reference)
         summary["per_evaluation"][block] = times

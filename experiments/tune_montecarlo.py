@@ -10,9 +10,9 @@ For each launch (:func:`jaxins.simulate.sample_launch_config`, 60 s at 100 Hz; t
 launch is reconstructed by :func:`jaxins.reconstruct.reconstruct` (10-state attitude block and
 translation block, both RTS-smoothed) three times:
 
-* ``builder``: the hand-set defaults of :func:`jaxins.attitude.attitude_params` and
-  :func:`jaxins.translation.translation_params` (gyro 0.5 °/√h, accelerometer 0.0006 g/√Hz,
-  gauge 1.6 m, ZUPT 0.01 m/s, the bias walks), as the paper's filter would be set by hand;
+* ``builder``: the declared default noise levels (:mod:`jaxins.noise_levels`: gyro
+  0.5 °/√h, accelerometer 0.0006 g/√Hz, gauge 1.6 m, ZUPT 0.01 m/s, the bias walks), as the
+  paper's filter would be set by hand;
 * ``record``: the reconstruction's own defaults (white-noise levels estimated from the
   record's rests, the rest hand-set);
 * ``tuned``: the noise levels of :func:`tuning.tune` on the same record (both blocks), passed
@@ -35,47 +35,19 @@ from pathlib import Path
 
 import numpy as np
 
-import jaxins  # noqa: F401
-from jaxins import attitude as att
+import jaxins
+from jaxins import noise_levels as nl
 from jaxins import reconstruct as rec_mod
 from jaxins import simulate as sim
-from jaxins import translation as tr
 from tuning import TuneSettings, tune
+
+jaxins.enable_float64()
 
 ROOT = Path(__file__).resolve().parents[1]
 G0 = 9.80665
 
-# the builders' hand-set defaults, as reconstruct overrides
-BUILDER_ATTITUDE = {
-    "gyro_noise_density": math.radians(0.5) / 60.0,
-    "accel_sigma": 0.0006 * G0 * math.sqrt(100.0),
-    "gyro_bias_walk": 1e-5,
-    "accel_bias_walk": 1e-5,
-}
-BUILDER_TRANSLATION = {
-    "position_noise": 1e-3,
-    "accel_noise_density": 0.0006 * G0,
-    "accel_bias_walk": 1e-4,
-    "depth_sigma": 1.6,
-    "zupt_sigma": 0.01,
-}
-
-
-def _check_builder_defaults() -> None:
-    """The dictionaries above are the builders' defaults (guards against drift)."""
-    import inspect
-
-    for fn, values in (
-        (att.attitude_params, BUILDER_ATTITUDE),
-        (tr.translation_params, BUILDER_TRANSLATION),
-    ):
-        params = inspect.signature(fn).parameters
-        for name, value in values.items():
-            if name == "accel_sigma":
-                continue  # per-sample σ at 100 Hz of the default 0.0006 g/√Hz
-            assert math.isclose(params[name].default, value), (fn.__name__, name)
-    assert math.isclose(inspect.signature(att.attitude_params).parameters["accel_sigma"].default,
-                        BUILDER_ATTITUDE["accel_sigma"])  # fmt: skip
+#: the declared default noise levels (:mod:`jaxins.noise_levels`): the hand-set filter
+DEFAULTS = nl.levels_to_mapping(nl.default_levels())
 
 
 def draw(i: int, seed: int):
@@ -130,13 +102,12 @@ def main() -> None:
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--out", default=str(ROOT / "experiments" / "out" / "tune_montecarlo"))
     args = parser.parse_args()
-    _check_builder_defaults()
     out = Path(args.out)
     out.parent.mkdir(parents=True, exist_ok=True)
     rows = []
     settings = {
         "builder": rec_mod.ReconstructSettings(
-            attitude=BUILDER_ATTITUDE, translation=BUILDER_TRANSLATION
+            attitude=DEFAULTS["attitude"], translation=DEFAULTS["translation"]
         ),
         "record": rec_mod.ReconstructSettings(),
     }
@@ -147,8 +118,8 @@ def main() -> None:
         result = tune(record, TuneSettings(block="both"))
         tune_s = time.perf_counter() - t0
         tuned = rec_mod.ReconstructSettings(
-            attitude=result.attitude.builder_kwargs(),
-            translation=result.translation.builder_kwargs(),
+            attitude=result.attitude.file_values(),
+            translation=result.translation.file_values(),
         )
         row = {
             "launch": i,

@@ -86,12 +86,14 @@ ROOT = Path(__file__).resolve().parents[1]
 if str(ROOT) not in sys.path:
     sys.path.insert(0, str(ROOT))
 
-import jaxins  # noqa: E402, F401  (float64)
+import jaxins  # noqa: E402
 from jaxins import attitude as att  # noqa: E402
 from jaxins import cascade, ekf, records  # noqa: E402
 from jaxins import rest as rest_mod  # noqa: E402
 from jaxins import translation as tr  # noqa: E402
 from jaxins.record import ImuRecord  # noqa: E402
+
+jaxins.enable_float64()
 
 G = 9.80665
 DEFAULT_DATA = (
@@ -260,7 +262,9 @@ def run_walk(record: ImuRecord, config: WalkConfig = WalkConfig()) -> WalkResult
     run = _attitude_smoothed if config.smooth_attitude else _attitude
     states = np.asarray(run(pa, jnp.asarray(t), jnp.asarray(gyro), observed))
     if config.zupt_body is None:
-        a_n = rest_mod.navigation_acceleration(states[:, :4], accel, g=config.g)
+        a_n = rest_mod.navigation_acceleration(
+            states[:, att.ATTITUDE_STATE.quaternion], accel, g=config.g
+        )
         stance = rest_mod.detect_stance(
             t, a_n, threshold=config.stance_threshold, padding=config.stance_padding
         )
@@ -294,7 +298,7 @@ def run_walk(record: ImuRecord, config: WalkConfig = WalkConfig()) -> WalkResult
             jnp.asarray(stance),
         )
     )
-    position = x[:, :3]
+    position = x[:, tr.TRANSLATION_STATE.position]
     return WalkResult(
         position=position,
         attitude=states,

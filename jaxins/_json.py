@@ -28,8 +28,8 @@ def json_ready(value: Any) -> Any:
     return value
 
 
-def read_json_document(path: str | os.PathLike[str], fmt: str) -> dict[str, Any]:
-    """The JSON object in ``path`` whose ``"format"`` entry is ``fmt``.
+def read_json_document(path: str | os.PathLike[str], fmt: str | tuple[str, ...]) -> dict[str, Any]:
+    """The JSON object in ``path`` whose ``"format"`` entry is ``fmt`` (or one of them).
 
     Raises:
         ValueError: (one sentence) the file is not valid JSON, or not an object of that
@@ -43,6 +43,7 @@ def read_json_document(path: str | os.PathLike[str], fmt: str) -> dict[str, Any]
             raise ValueError(
                 f"{path} is not valid JSON ({error.msg}, line {error.lineno})"
             ) from None
-    if not isinstance(data, dict) or data.get("format") != fmt:
-        raise ValueError(f'{path} is not a {fmt} file (no "format": "{fmt}")')
+    formats = (fmt,) if isinstance(fmt, str) else fmt
+    if not isinstance(data, dict) or data.get("format") not in formats:
+        raise ValueError(f'{path} is not a {formats[-1]} file (no "format": "{formats[-1]}")')
     return data

@@ -26,9 +26,15 @@ from jaxtyping import Array, ArrayLike, Bool, Float
 from jaxins import quaternion as quat
 from jaxins._linalg import matmul, matvec
 from jaxins.ekf import EKFParams, MeasurementParams
+from jaxins.noise_levels import NOISE_PROPERTIES
+
+#: the declared noise levels of this block (:mod:`jaxins.noise_levels`), the builder's defaults
+_LEVELS = NOISE_PROPERTIES.attitude
 
 __all__ = [
+    "ATTITUDE_STATE",
     "AttitudeDynamics",
+    "AttitudeLayout",
     "AttitudeTheta",
     "GravityMeasurement",
     "GravityTheta",
@@ -39,6 +45,25 @@ __all__ = [
 ]
 
 STANDARD_GRAVITY = 9.80665
+
+
+class AttitudeLayout(NamedTuple):
+    """Where each part of the attitude block's state lies (slices of ``x``, and of each
+    axis of ``P``): the quaternion, the gyro biases (rad/s) and, in the 10-state block, the
+    accelerometer biases (m/s²).  Code outside this module indexes states by these names
+    (``x[..., ATTITUDE_STATE.gyro_bias]``), never by number."""
+
+    quaternion: slice = slice(0, 4)
+    gyro_bias: slice = slice(4, 7)
+    accel_bias: slice = slice(7, 10)
+
+    def has_accel_bias(self, x: Array) -> bool:
+        """Whether the states ``x`` (``(..., d)``) are the 10-state block's."""
+        return x.shape[-1] >= self.accel_bias.stop
+
+
+#: the attitude block's state layout
+ATTITUDE_STATE = AttitudeLayout()
 
 
 def _xi(q: Array) -> Array:
@@ -256,16 +281,16 @@ def attitude_params(
     *,
     q0: Float[ArrayLike, " 4"],
     gyro_bias0: Float[ArrayLike, " 3"] = (0.0, 0.0, 0.0),
-    gyro_noise_density: float = math.radians(0.5) / 60.0,
-    gyro_bias_walk: float = 1e-5,
-    accel_sigma: float = 0.0006 * STANDARD_GRAVITY * math.sqrt(100.0),
+    gyro_noise_density: float = _LEVELS.gyro_noise_density.default,
+    gyro_bias_walk: float = _LEVELS.gyro_bias_walk.default,
+    accel_sigma: float = _LEVELS.accel_sigma.default,
     tilt_sigma0: float = math.radians(3.0),
     heading_sigma0: float = 0.0,
     gyro_bias_sigma0: float = math.radians(0.5),
     accel_bias: bool = False,
     accel_bias0: Float[ArrayLike, " 3"] = (0.0, 0.0, 0.0),
     accel_bias_sigma0: float = 0.005 * STANDARD_GRAVITY,
-    accel_bias_walk: float = 1e-5,
+    accel_bias_walk: float = _LEVELS.accel_bias_walk.default,
     g: float = STANDARD_GRAVITY,
     gravity_gate: float = 0.5,
     nis_gate: float = math.inf,

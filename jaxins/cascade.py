@@ -12,7 +12,12 @@ import jax.numpy as jnp
 from jaxtyping import Array, ArrayLike, Bool, Float
 
 from jaxins import ekf
-from jaxins.attitude import AttitudeDynamics, GravityMeasurement, MagnetometerMeasurement
+from jaxins.attitude import (
+    ATTITUDE_STATE,
+    AttitudeDynamics,
+    GravityMeasurement,
+    MagnetometerMeasurement,
+)
 from jaxins.translation import (
     DepthMeasurement,
     TranslationDynamics,
@@ -107,9 +112,9 @@ def translation_input(
     The interval ending at sample ``k`` runs from attitude ``k-1`` to attitude ``k`` (the first
     interval has zero length); the body rate has the gyro bias estimated at ``k`` removed.
     """
-    q = attitude_states[:, :4]
+    q = attitude_states[:, ATTITUDE_STATE.quaternion]
     q_start = jnp.concatenate([q[:1], q[:-1]], axis=0)
-    omega = jnp.asarray(gyro) - attitude_states[:, 4:7]
+    omega = jnp.asarray(gyro) - attitude_states[:, ATTITUDE_STATE.gyro_bias]
     return TranslationInput(accel=jnp.asarray(accel), omega=omega, q_start=q_start, q_end=q)
 
 

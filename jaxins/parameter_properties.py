@@ -2,7 +2,7 @@
 
 Each keyword of :func:`jaxins.attitude.attitude_params` and
 :func:`jaxins.translation.translation_params` that the command line, a params file
-(``jaxins-params/1``) or :class:`jaxins.reconstruct.ReconstructSettings` may set has a
+(:mod:`jaxins.params_file`) or :class:`jaxins.reconstruct.ReconstructSettings` may set has a
 :class:`ParameterProperties` entry in :data:`PROPERTIES`: its unit, whether 0 or ``inf`` has a
 meaning, and the range a MEMS IMU, a pressure gauge and a launch make plausible.
 :func:`check_parameter` is the one check all of them go through:

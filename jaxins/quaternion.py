@@ -22,6 +22,8 @@ import jax.numpy as jnp
 import numpy as np
 from jaxtyping import Array, ArrayLike, Float
 
+from jaxins.record import LONG_AXES
+
 __all__ = [
     "LONG_AXES",
     "conjugate",
@@ -188,9 +190,6 @@ def omega_matrix(w: Float[ArrayLike, "... 3"]) -> Float[Array, "... 4 4"]:
     z = jnp.zeros_like(p)
     rows = [[z, -p, -q, -r], [p, z, r, -q], [q, -r, z, p], [r, q, -p, z]]
     return jnp.stack([jnp.stack(row, axis=-1) for row in rows], axis=-2)
-
-
-LONG_AXES = ("x", "y", "z", "-x", "-y", "-z")
 
 
 def long_axis_matrix(long_axis: str = "z") -> np.ndarray:

@@ -56,13 +56,14 @@ from jax import lax
 from jaxtyping import Array, Bool, Float
 
 from jaxins import attitude as att
-from jaxins import cascade, consistency, ekf
+from jaxins import cascade, consistency, ekf, noise_levels
 from jaxins import events as events_mod
 from jaxins import outliers as outliers_mod
 from jaxins import quaternion as quat
 from jaxins import translation as tr
-from jaxins._json import read_json_document
+from jaxins.noise_levels import AttitudeNoise, NoiseLevels, TranslationNoise
 from jaxins.parameter_properties import check_parameter
+from jaxins.precision import covariance_health
 from jaxins.record import ImuRecord
 
 __all__ = [
@@ -84,7 +85,6 @@ __all__ = [
     "memory_needed",
     "prepare",
     "probability_over",
-    "read_params_file",
     "reconstruct",
     "reconstruct_core",
     "results_from_summary",
@@ -97,6 +97,7 @@ __all__ = [
 STANDARD_GRAVITY = 9.80665
 EARTH_RATE = 7.2921159e-5  # rad/s
 _DEG = 180.0 / math.pi
+_T = tr.TRANSLATION_STATE
 
 #: the keys of the JSON result, in order (each with a 1σ under "sigma")
 RESULT_KEYS = (
@@ -112,57 +113,38 @@ RESULT_KEYS = (
     "final_position_m",
 )
 
-#: keyword arguments of :func:`jaxins.attitude.attitude_params` a user may set
-ATTITUDE_TUNABLE = (
-    "gyro_noise_density",
-    "gyro_bias_walk",
-    "accel_sigma",
-    "tilt_sigma0",
-    "heading_sigma0",
-    "gyro_bias_sigma0",
-    "accel_bias_sigma0",
-    "accel_bias_walk",
-    "gravity_gate",
-    "nis_gate",
-    "heading_sigma_max",
-)
-#: keyword arguments of :func:`jaxins.translation.translation_params` a user may set
-TRANSLATION_TUNABLE = (
-    "accel_bias_sigma0",
-    "position_noise",
-    "accel_noise_density",
-    "accel_bias_walk",
-    "depth_sigma",
-    "zupt_sigma",
-    "nis_gate",
-    "depth_gate",
-)
-
-# defaults of the tuning values that are not estimated from the record
-_ATTITUDE_DEFAULTS = {
-    "gyro_bias_walk": 1e-5,
+#: model options of the attitude block (keywords of :func:`jaxins.attitude.attitude_params`
+#: that are not noise levels) a user may set, with their defaults; ``gravity_gate`` None:
+#: ``max(0.3, 5 σ_f)`` m/s² with ``σ_f`` the accelerometer's noise at the rests
+ATTITUDE_OPTIONS: dict[str, float | None] = {
     "tilt_sigma0": math.radians(3.0),
     "heading_sigma0": 0.0,
     "gyro_bias_sigma0": math.radians(0.5),
     "accel_bias_sigma0": 0.005 * STANDARD_GRAVITY,
-    "accel_bias_walk": 1e-5,
-    "gravity_gate": 0.3,
+    "gravity_gate": None,
     "nis_gate": math.inf,
     # without a heading aid the heading's variance would grow as t³ over long records, its
     # estimate wander and the tilt σ collapse (tests/test_long_records.py); a launch never
     # reaches 0.1 rad
     "heading_sigma_max": 0.1,
 }
-_TRANSLATION_DEFAULTS = {
+#: model options of the translation block (:func:`jaxins.translation.translation_params`)
+TRANSLATION_OPTIONS: dict[str, float | None] = {
     "accel_bias_sigma0": 0.005 * STANDARD_GRAVITY,
-    "position_noise": 1e-3,
-    "accel_bias_walk": 1e-5,
-    "zupt_sigma": 0.01,
     "nis_gate": math.inf,
     # a depth sample more than 5σ from the prediction (χ²₁ > 25, a chance of 6e-7) is
     # rejected and counted: one corrupt gauge cell must not move the result
     "depth_gate": 25.0,
 }
+#: what a user may set per block: the noise levels (:mod:`jaxins.noise_levels`), then the
+#: model options
+ATTITUDE_TUNABLE = (*AttitudeNoise._fields, *ATTITUDE_OPTIONS)
+TRANSLATION_TUNABLE = (*TranslationNoise._fields, *TRANSLATION_OPTIONS)
+#: the gravity gate's floor and its multiple of the accelerometer's noise (see
+#: :data:`ATTITUDE_OPTIONS`): a fixed 0.3 m/s² gate cuts the tails of a noisy
+#: accelerometer's readings at rest and makes the gravity update overconfident
+GRAVITY_GATE_FLOOR = 0.3
+GRAVITY_GATE_SIGMAS = 5.0
 
 
 # --------------------------------------------------------------------------------------------
@@ -187,10 +169,10 @@ class ReconstructSettings:
             accelerometer bias, m/s².
         accel_range: accelerometer range (m/s²) for finding clipped samples; None: from the
             data.
-        attitude: overrides of :func:`jaxins.attitude.attitude_params` (names in
-            :data:`ATTITUDE_TUNABLE`, SI units).
-        translation: overrides of :func:`jaxins.translation.translation_params` (names in
-            :data:`TRANSLATION_TUNABLE`).
+        attitude: the attitude block's noise levels and model options (names in
+            :data:`ATTITUDE_TUNABLE`, SI units; a noise level is one number or one per
+            axis); what is not given comes from the record or the defaults.
+        translation: the same for the translation block (:data:`TRANSLATION_TUNABLE`).
         tip_offset_m: distance from the IMU to the pile's tip along the long axis, m; with
             it the tip's penetration is reported too (see :func:`tip_and_seabed`).
         seabed_depth_m: the water depth at the site (survey, ROV), m; with it (and the tip
@@ -211,8 +193,8 @@ class ReconstructSettings:
     tolerance_deg: float = 3.0
     residual_bias_floor: float = 2e-4 * STANDARD_GRAVITY
     accel_range: float | None = None
-    attitude: Mapping[str, float] = field(default_factory=dict)
-    translation: Mapping[str, float] = field(default_factory=dict)
+    attitude: Mapping[str, Any] = field(default_factory=dict)
+    translation: Mapping[str, Any] = field(default_factory=dict)
     tip_offset_m: float | None = None
     seabed_depth_m: float | None = None
     seabed_depth_sigma_m: float = 0.0
@@ -253,38 +235,26 @@ class ReconstructSettings:
 def _check_overrides(
     values: Mapping[str, Any], known: tuple[str, ...], block: str, where: str
 ) -> list[str]:
-    """Check overrides with :func:`jaxins.parameter_properties.check_parameter`; the notes
-    on implausible values."""
+    """Check overrides with :func:`jaxins.parameter_properties.check_parameter` (a noise
+    level may have one value per axis); the notes on implausible values."""
     notes = []
+    axes = {e.name: e.properties.axes for e in noise_levels.entries() if e.block == block}
     for name, value in values.items():
         if name not in known:
             raise ValueError(
                 f"unknown {block} parameter {name!r} in {where}; known: {', '.join(known)}"
             )
-        note = check_parameter(name, value, where=f"{block} parameter {name} in {where}")
-        if note:
-            notes.append(note)
+        items = value if isinstance(value, list | tuple) and name in axes else [value]
+        if len(items) not in (1, axes.get(name, 1)):
+            raise ValueError(
+                f"{block} parameter {name} in {where} needs one value or {axes[name]}, "
+                f"got {len(items)}"
+            )
+        for item in items:
+            note = check_parameter(name, item, where=f"{block} parameter {name} in {where}")
+            if note and note not in notes:
+                notes.append(note)
     return notes
-
-
-def read_params_file(path: str | os.PathLike[str]) -> tuple[dict[str, float], dict[str, float]]:
-    """Read a tuned-parameters file (format ``jaxins-params/1``, written by ``jaxins tune``).
-
-    Returns ``(attitude, translation)`` keyword overrides in SI units.  Only the tuning
-    names of :data:`ATTITUDE_TUNABLE` and :data:`TRANSLATION_TUNABLE` are accepted; anything
-    else raises ValueError with one sentence (``stderr`` and ``meta`` are ignored).
-    """
-    path = os.fspath(path)
-    data = read_json_document(path, "jaxins-params/1")
-    blocks = []
-    for block, known in (("attitude", ATTITUDE_TUNABLE), ("translation", TRANSLATION_TUNABLE)):
-        values = data.get(block, {})
-        if not isinstance(values, dict):
-            raise ValueError(f'"{block}" in {path} must be an object of parameter values')
-        values = {k: v for k, v in values.items()}
-        _check_overrides(values, known, block, path)
-        blocks.append({k: float(v) for k, v in values.items()})
-    return blocks[0], blocks[1]
 
 
 # --------------------------------------------------------------------------------------------
@@ -324,7 +294,9 @@ class CoreResult(NamedTuple):
     translation block (zeros for the forward filter); ``accel_bias``: the accelerometer bias
     subtracted before the translation block (m/s², body).  The ``*_innovation``, ``*_S``,
     ``*_accepted`` and ``*_gain`` fields are the forward filters' (the paper's residues,
-    eq. 25): gravity (attitude), depth and ZUPT (translation).
+    eq. 25): gravity (attitude), depth and ZUPT (translation).  ``attitude_loglik`` and
+    ``translation_loglik``: the forward filters' innovation log-likelihoods (what ``jaxins
+    tune`` maximises, there with the innovation gates open).
     """
 
     attitude_x: Float[Array, "n da"]
@@ -345,7 +317,8 @@ class CoreResult(NamedTuple):
     zupt_S: Float[Array, "n 3 3"]
     zupt_accepted: Bool[Array, " n"]
     zupt_gain: Float[Array, " n"]
-    loglik: Float[Array, ""]
+    attitude_loglik: Float[Array, ""]
+    translation_loglik: Float[Array, ""]
 
 
 def cross_covariance_to_final(result: ekf.FilterResult) -> Float[Array, "n d d"]:
@@ -371,6 +344,61 @@ def cross_covariance_to_final(result: ekf.FilterResult) -> Float[Array, "n d d"]
     return jnp.concatenate([M, last[None]])
 
 
+def attitude_filter(
+    attitude: ekf.EKFParams, inputs: CoreInputs, *, store: str = "full"
+) -> ekf.FilterResult:
+    """The attitude block's forward filter over the record: gyro in, gravity where
+    ``inputs.gravity`` has a row.  ``result.loglik`` is its innovation log-likelihood, the
+    one :mod:`tuning` maximises."""
+    dynamics, measurements = cascade.attitude_models()
+    return ekf.filter(
+        dynamics, measurements, attitude, inputs.t, inputs.gyro, (inputs.gravity,), store=store
+    )
+
+
+def translation_filter(
+    translation: ekf.EKFParams,
+    inputs: CoreInputs,
+    attitude_x: Float[Array, "n da"],
+    attitude_P0: Float[Array, "da da"],
+    *,
+    subtract_bias: bool = True,
+    store: str = "full",
+) -> tuple[ekf.FilterResult, Float[Array, "n 3"]]:
+    """The translation block's forward filter, driven by the attitude states ``attitude_x``
+    (smoothed, or the forward filter's), and the accelerometer bias it subtracted.
+
+    With ``subtract_bias`` (10-state attitude only) the attitude block's accelerometer-bias
+    estimate is removed from the specific force and the translation block's bias prior
+    becomes ``N(0, σ_att² + floor²)`` per axis, with ``σ_att`` the attitude block's σ of
+    that bias at the first sample (``attitude_P0``).  Depth updates then ZUPTs.
+    """
+    a = att.ATTITUDE_STATE
+    if subtract_bias and a.has_accel_bias(attitude_x):
+        bias = attitude_x[:, a.accel_bias]
+        sigma_b = jnp.sqrt(jnp.diagonal(attitude_P0)[a.accel_bias] + inputs.bias_floor**2)
+        b = tr.TRANSLATION_STATE.accel_bias
+        translation = translation._replace(
+            x0=translation.x0.at[b].set(0.0),
+            P0=translation.P0.at[b, b].set(jnp.diag(sigma_b**2)),
+        )
+    else:
+        bias = jnp.zeros_like(inputs.accel)
+    t_in = cascade.translation_input(inputs.gyro, inputs.accel - bias, attitude_x)
+    dynamics, measurements = cascade.translation_models(depth=True, zupt=True)
+    zupt = cascade.zero_velocity_observations(inputs.rest, dtype=inputs.accel.dtype)
+    result = ekf.filter(
+        dynamics,
+        measurements,
+        translation,
+        inputs.t,
+        t_in,
+        (inputs.depth[:, None], zupt),
+        store=store,
+    )
+    return result, bias
+
+
 @partial(jax.jit, static_argnames=("smoothed", "subtract_bias"))
 def reconstruct_core(
     attitude: ekf.EKFParams,
@@ -383,34 +411,19 @@ def reconstruct_core(
     """The cascade of one record: attitude block (+ RTS), translation block (+ RTS).
 
     ``attitude`` has one measurement model (gravity); ``translation`` two (depth, then ZUPT),
-    as built by :func:`prepare`.  With ``subtract_bias`` (10-state attitude only) the
-    attitude block's accelerometer-bias estimate is removed from the specific force and the
-    translation block's bias prior becomes ``N(0, σ_att² + floor²)`` per axis, with ``σ_att``
-    the attitude block's σ of that bias at the first sample.  Pure JAX: ``jax.vmap`` over all
-    three arguments batches records of one length.
+    as built by :func:`prepare`; the blocks run as :func:`attitude_filter` and
+    :func:`translation_filter`.  Pure JAX: ``jax.vmap`` over all three arguments batches
+    records of one length.
     """
-    a_dyn, a_meas = cascade.attitude_models()
-    a_run = ekf.filter(a_dyn, a_meas, attitude, inputs.t, inputs.gyro, (inputs.gravity,))
+    a_dyn, _ = cascade.attitude_models()
+    a_run = attitude_filter(attitude, inputs)
     if smoothed:
         a_s = ekf.smooth(a_dyn, a_run)
         a_x, a_P = a_s.x, a_s.P
     else:
         a_x, a_P = a_run.x_post, a_run.P_post
-    ten = a_x.shape[1] == 10
-    if subtract_bias and ten:
-        bias = a_x[:, 7:10]
-        sigma_b = jnp.sqrt(jnp.diagonal(a_P[0])[7:10] + inputs.bias_floor**2)
-        translation = translation._replace(
-            x0=translation.x0.at[6:9].set(0.0),
-            P0=translation.P0.at[6:9, 6:9].set(jnp.diag(sigma_b**2)),
-        )
-    else:
-        bias = jnp.zeros_like(inputs.accel)
-    accel = inputs.accel - bias
-    t_in = cascade.translation_input(inputs.gyro, accel, a_x)
-    t_dyn, t_meas = cascade.translation_models(depth=True, zupt=True)
-    zupt = cascade.zero_velocity_observations(inputs.rest, dtype=accel.dtype)
-    t_run = ekf.filter(t_dyn, t_meas, translation, inputs.t, t_in, (inputs.depth[:, None], zupt))
+    t_run, bias = translation_filter(translation, inputs, a_x, a_P[0], subtract_bias=subtract_bias)
+    t_dyn, _ = cascade.translation_models(depth=True, zupt=True)
     if smoothed:
         t_s = ekf.smooth(t_dyn, t_run)
         t_x, t_P = t_s.x, t_s.P
@@ -439,7 +452,8 @@ def reconstruct_core(
         zupt_S=z_info.S,
         zupt_accepted=z_info.accepted,
         zupt_gain=z_info.gain_norm,
-        loglik=a_run.loglik + t_run.loglik,
+        attitude_loglik=a_run.loglik,
+        translation_loglik=t_run.loglik,
     )
 
 
@@ -536,8 +550,10 @@ def summarize_core(
     """
     t = inputs.t
     rel = t - t[0]
-    q = core.attitude_x[:, :4]
-    P_q = core.attitude_P[:, :4, :4]
+    qs = att.ATTITUDE_STATE.quaternion
+    z, vel, pos, bias = _T.depth, _T.velocity, _T.position, _T.accel_bias
+    q = core.attitude_x[:, qs]
+    P_q = core.attitude_P[:, qs, qs]
     x, P, M = core.translation_x, core.translation_P, core.cross_final
     out: dict[str, Array] = {}
 
@@ -548,16 +564,16 @@ def summarize_core(
     out["tilt_azimuth_deg"] = az * _DEG
     out["tilt_azimuth_deg_sigma"] = az_s * _DEG
 
-    out["final_depth_m"] = -x[-1, 2]
-    out["final_depth_m_sigma"] = jnp.sqrt(P[-1, 2, 2])
+    out["final_depth_m"] = -x[-1, z]
+    out["final_depth_m_sigma"] = jnp.sqrt(P[-1, z, z])
 
     k, w = _interp(rel, impact)
-    sd = jnp.sqrt(P[:, 2, 2])
-    depth_imp = -((1 - w) * x[k - 1, 2] + w * x[k, 2])
+    sd = jnp.sqrt(P[:, z, z])
+    depth_imp = -((1 - w) * x[k - 1, z] + w * x[k, z])
     # adjacent samples' errors are almost fully correlated: interpolate the σ
     var_imp = ((1 - w) * sd[k - 1] + w * sd[k]) ** 2
-    cov_imp_final = (1 - w) * M[k - 1, 2, 2] + w * M[k, 2, 2]
-    var_pen = P[-1, 2, 2] + var_imp - 2.0 * cov_imp_final
+    cov_imp_final = (1 - w) * M[k - 1, z, z] + w * M[k, z, z]
+    var_pen = P[-1, z, z] + var_imp - 2.0 * cov_imp_final
 
     def velocity_before(tau):
         """Body velocity at ``tau`` extrapolated from the two samples before it: a sample
@@ -565,8 +581,8 @@ def summarize_core(
         which interpolating across it would read as a lower speed at the impact."""
         kk = jnp.clip(jnp.searchsorted(rel, tau), 2, rel.shape[0] - 1)
         span = rel[kk - 1] - rel[kk - 2]
-        rate = (x[kk - 1, 3:6] - x[kk - 2, 3:6]) / jnp.where(span > 0, span, 1.0)
-        return x[kk - 1, 3:6] + rate * (tau - rel[kk - 1])
+        rate = (x[kk - 1, vel] - x[kk - 2, vel]) / jnp.where(span > 0, span, 1.0)
+        return x[kk - 1, vel] + rate * (tau - rel[kk - 1])
 
     v = velocity_before(impact)
     sink = -(quat.rotate(q[k], v)[2])
@@ -579,13 +595,13 @@ def summarize_core(
     out["penetration_m"] = out["final_depth_m"] - depth_imp
     out["penetration_m_sigma"] = jnp.sqrt(jnp.maximum(var_pen, 0.0))
 
-    P_v = (1 - w) * P[k - 1, 3:6, 3:6] + w * P[k, 3:6, 3:6]
+    P_v = (1 - w) * P[k - 1, vel, vel] + w * P[k, vel, vel]
     speed = jnp.linalg.norm(v)
     unit = v / jnp.where(speed > 0, speed, 1.0)
 
     def speed_after(tau):
         kk, ww = _interp(rel, tau)
-        return jnp.linalg.norm((1 - ww) * x[kk - 1, 3:6] + ww * x[kk, 3:6])
+        return jnp.linalg.norm((1 - ww) * x[kk - 1, vel] + ww * x[kk, vel])
 
     # the impact-time σ moves the speed by its rate across the impact (the soil decelerates
     # the pile after it, the fall hardly changes the speed before it)
@@ -596,8 +612,8 @@ def summarize_core(
     out["impact_speed_m_s"] = speed
     out["impact_speed_m_s_sigma"] = jnp.sqrt(jnp.maximum(unit @ P_v @ unit, 0.0) + speed_step**2)
 
-    cov_end = P[-1, :3, :3] + P[0, :3, :3] - M[0, :3, :3] - M[0, :3, :3].T
-    displacement = x[-1, :3] - x[0, :3]
+    cov_end = P[-1, pos, pos] + P[0, pos, pos] - M[0, pos, pos] - M[0, pos, pos].T
+    displacement = x[-1, pos] - x[0, pos]
     # the translation block takes the attitude as exact (open loop): add the horizontal
     # error a tilt error δθ (navigation frame, at impact) makes of the vertical path,
     # δp = δθ × d, so δp_x = δθ_y d_z and δp_y = -δθ_x d_z
@@ -610,10 +626,10 @@ def summarize_core(
     # deceleration along the path, a·u = (f - b)·e_long - g u_z (u: long axis, navigation)
     e_long = jnp.asarray(quat.long_axis_matrix(long_axis)[:, 2], dtype=x.dtype)
     u_z = quat.rotate(q, e_long)[:, 2]
-    residual = x[:, 6:9]
+    residual = x[:, bias]
     decel = ((inputs.accel - core.accel_bias - residual) @ e_long - g * u_z) / g
     peak, peak_var, j = _peak(rel, decel, impact, stop)
-    var_b = e_long @ P[j, 6:9, 6:9] @ e_long
+    var_b = e_long @ P[j, bias, bias] @ e_long
     out["peak_deceleration_g"] = peak
     out["peak_deceleration_g_sigma"] = jnp.sqrt(peak_var * accel_sigma**2 + var_b) / g
     out["fall_time_s"] = impact - release
@@ -646,8 +662,14 @@ class Prepared:
         events: what :func:`jaxins.events.detect_events` found.
         attitude: the attitude block's parameters.
         translation: the translation block's parameters (depth, then ZUPT).
+        levels: the noise levels in them (:mod:`jaxins.noise_levels`; other levels give
+            other parameters through :meth:`with_levels`).
+        level_sources: where each level came from, keyed ``"block.name"``: ``"given"``,
+            ``"record"`` (measured at the rests) or ``"default"``.
         inputs: the core's inputs.
         noise: the noise levels used (SI units): ``accel_sigma`` (per sample),
+            ``accel_noise`` (the accelerometer's own per-sample noise at the rests, for the
+            σ of the peak deceleration),
             ``gyro_sigma`` (per sample), ``depth_sigma``, ``rate_hz`` and where each came
             from (``*_source``: ``"record"``, ``"given"`` or ``"default"``).
         has_depth: the record has depth samples.
@@ -661,6 +683,8 @@ class Prepared:
     events: events_mod.LaunchEvents
     attitude: ekf.EKFParams
     translation: ekf.EKFParams
+    levels: NoiseLevels
+    level_sources: dict[str, str]
     inputs: CoreInputs
     noise: dict[str, Any]
     has_depth: bool
@@ -682,6 +706,12 @@ class Prepared:
         failed = "; ".join(p.rstrip(".") for p in self.problems)
         return f"NOT TRUSTWORTHY: the record's channels contradict each other ({failed})"
 
+    def with_levels(self, levels: NoiseLevels) -> tuple[ekf.EKFParams, ekf.EKFParams]:
+        """Both blocks' parameters with other noise levels (pure JAX, differentiable in
+        ``levels``; the priors and options stay): what tuning and the report's predictive
+        run."""
+        return noise_levels.apply_noise_levels(self.attitude, self.translation, levels)
+
     def summary_args(self) -> tuple:
         """The event and noise arguments of :func:`summarize_core` for this record."""
         ev = self.events
@@ -690,9 +720,48 @@ class Prepared:
             jnp.asarray(ev.impact_time),
             jnp.asarray(ev.impact_time_sigma),
             jnp.asarray(ev.stop_time),
-            jnp.asarray(self.noise["accel_sigma"]),
+            jnp.asarray(self.noise["accel_noise"]),
             jnp.asarray(self.settings.g),
         )
+
+
+_DEPTH_DEFAULT = noise_levels.NOISE_PROPERTIES.translation.depth_sigma.default
+#: which measured noise each ``Prepared.noise`` source names
+_SOURCES = {
+    "gyro_sigma_source": ("attitude", "gyro_noise_density"),
+    "accel_sigma_source": ("attitude", "accel_sigma"),
+    "depth_sigma_source": ("translation", "depth_sigma"),
+}
+
+
+def _rms(v: Any) -> float:
+    return float(np.sqrt(np.mean(np.square(np.asarray(v, dtype=float)))))
+
+
+def _levels(
+    s: ReconstructSettings, measured: Mapping[str, float | None], rate: float
+) -> tuple[NoiseLevels, dict[str, str]]:
+    """The noise levels: given in the settings, else measured on the record (the white
+    noise per sample at the rests of :attr:`NoiseProperties.measured`'s channel, per √Hz
+    for a density), else the declared default; and where the three of
+    :data:`_SOURCES` came from (``"given"``, ``"record"``, ``"default"``), and every level
+    (keys ``"block.name"``)."""
+    values: dict[str, dict[str, Any]] = {"attitude": {}, "translation": {}}
+    origin: dict[tuple[str, str], str] = {}
+    for e in noise_levels.entries():
+        given = getattr(s, e.block)
+        sigma = measured.get(e.properties.measured) if e.properties.measured else None
+        if e.name in given:
+            values[e.block][e.name], origin[e.block, e.name] = given[e.name], "given"
+        elif sigma is not None:
+            density = e.unit.endswith("√Hz")
+            values[e.block][e.name] = sigma / math.sqrt(rate) if density else sigma
+            origin[e.block, e.name] = "record"
+        else:
+            origin[e.block, e.name] = "default"
+    sources = {f"{block}.{name}": where for (block, name), where in origin.items()}
+    sources.update({key: origin[where] for key, where in _SOURCES.items()})
+    return noise_levels.levels_from_mapping(values), sources
 
 
 def _noise(x: np.ndarray, rows: np.ndarray, floor: float) -> float:
@@ -728,14 +797,18 @@ def _build_params(
     sigma_z0: Float[Array, ""],
     velocity_sigma0: Float[Array, ""],
     g: Float[Array, ""],
+    levels: NoiseLevels,
     *,
     accel_bias: bool,
 ) -> tuple[ekf.EKFParams, ekf.EKFParams]:
     """Both blocks' parameters, under one jit (built eagerly they cost a compilation per
-    small operation).  ``bias_block``: the gyro-bias prior covariance, (rad/s)²."""
+    small operation): the priors and model options from the builders, ``Q`` and ``R`` from
+    ``levels`` (:func:`jaxins.noise_levels.apply_noise_levels`).  ``bias_block``: the
+    gyro-bias prior covariance, (rad/s)²."""
     q0 = att.level_quaternion(level_accel)
     pa = att.attitude_params(q0=q0, gyro_bias0=gyro_bias0, accel_bias=accel_bias, g=g, **a_kw)
-    pa = pa._replace(P0=pa.P0.at[4:7, 4:7].set(bias_block))
+    b = att.ATTITUDE_STATE.gyro_bias
+    pa = pa._replace(P0=pa.P0.at[b, b].set(bias_block))
     zero = jnp.zeros_like(d0)
     pt = tr.translation_params(
         position0=jnp.stack([zero, zero, -d0]),
@@ -746,8 +819,9 @@ def _build_params(
         depth=True,
         **t_kw,
     )
-    pt = pt._replace(P0=pt.P0.at[2, 2].set(sigma_z0**2))
-    return pa, pt
+    z = tr.TRANSLATION_STATE.depth
+    pt = pt._replace(P0=pt.P0.at[z, z].set(sigma_z0**2))
+    return noise_levels.apply_noise_levels(pa, pt, levels)
 
 
 #: a step longer than :data:`MAX_GAP_IN_MOTION` nominal steps during the launch cannot be
@@ -788,6 +862,79 @@ def check_gaps(t: np.ndarray, ev: events_mod.LaunchEvents) -> None:
     )
 
 
+def _measure_noise(
+    gyro: np.ndarray, accel: np.ndarray, depth: np.ndarray, rest: np.ndarray
+) -> dict[str, float | None]:
+    """The record's own white noise per sample at the rests, per channel (rad/s, m/s², m;
+    the depth None with fewer than 10 gauge samples): the measured levels and the priors."""
+    finite = np.isfinite(depth)
+    measured: dict[str, float | None] = {
+        "gyro": _noise(gyro, rest, 1e-7),
+        "accel": _noise(accel, rest, 1e-4),
+        "depth": None,
+    }
+    if np.count_nonzero(finite) >= 10:  # consecutive gauge samples, both at rest
+        measured["depth"] = _noise(depth[finite], rest[finite], 1e-3)
+    return measured
+
+
+def _model_options(
+    s: ReconstructSettings, measured: Mapping[str, float | None]
+) -> tuple[dict[str, Any], dict[str, Any]]:
+    """The blocks' model options (:data:`ATTITUDE_OPTIONS`, :data:`TRANSLATION_OPTIONS`):
+    given, else the defaults; the gravity gate from the accelerometer's noise."""
+    a_kw = {k: s.attitude.get(k, v) for k, v in ATTITUDE_OPTIONS.items()}
+    t_kw = {k: s.translation.get(k, v) for k, v in TRANSLATION_OPTIONS.items()}
+    if "nis_gate" in s.translation and "depth_gate" not in s.translation:
+        t_kw["depth_gate"] = s.translation["nis_gate"]  # a gate on every update
+    if a_kw["gravity_gate"] is None:
+        a_kw["gravity_gate"] = max(GRAVITY_GATE_FLOOR, GRAVITY_GATE_SIGMAS * measured["accel"])
+    return a_kw, t_kw
+
+
+def _attitude_prior(
+    ev: events_mod.LaunchEvents,
+    t: np.ndarray,
+    gyro: np.ndarray,
+    accel: np.ndarray,
+    rest: np.ndarray,
+    measured: Mapping[str, float | None],
+    a_kw: dict[str, Any],
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The attitude block's prior from the rests: the mean specific force to level on (over
+    the rest before release, the whole static record, or the first 10 samples with a wide
+    tilt σ written into ``a_kw``), the gyro biases' mean over the rests and their prior
+    covariance, (rad/s)²."""
+    if ev.rest_before is not None:
+        level_rows = rest & ((t - t[0]) < ev.rest_before[1])
+    elif ev.static:
+        level_rows = rest
+    else:
+        level_rows = np.zeros(t.shape[0], dtype=bool)
+        level_rows[: min(10, t.shape[0])] = True
+        a_kw["tilt_sigma0"] = max(a_kw["tilt_sigma0"], math.radians(20.0))
+    sigma_h = a_kw["gyro_bias_sigma0"]
+    if not rest.any():
+        return accel[level_rows].mean(axis=0), np.zeros(3), sigma_h**2 * np.eye(3)
+    up = accel[rest].mean(axis=0)
+    up = up / np.linalg.norm(up)
+    # the rest mean fixes the bias along the vertical, which gravity never sees: its σ is
+    # that of the mean of the record's gyro noise, whatever level the filter then uses
+    sigma_v = math.sqrt(measured["gyro"] ** 2 / rest.sum() + EARTH_RATE**2)
+    bias_block = sigma_h**2 * np.eye(3) + (sigma_v**2 - sigma_h**2) * np.outer(up, up)
+    return accel[level_rows].mean(axis=0), gyro[rest].mean(axis=0), bias_block
+
+
+def _depth_prior(depth: np.ndarray, measured: Mapping[str, float | None]) -> tuple[float, float]:
+    """The initial depth (m) and its σ: the first gauge sample, loose (10 gauge σ, at least
+    1 m; the gauge samples then decide); 0 ± 0.01 m without a gauge."""
+    finite = np.isfinite(depth)
+    if not finite.any():
+        return 0.0, 0.01
+    gauge = measured["depth"] if measured["depth"] is not None else _DEPTH_DEFAULT
+    return float(depth[finite][0]), max(10.0 * gauge, 1.0)
+
+
 def prepare(record: ImuRecord, settings: ReconstructSettings | None = None) -> Prepared:
     """Events, noise levels, priors and masks of a record for :func:`reconstruct_core`.
 
@@ -806,7 +953,6 @@ def prepare(record: ImuRecord, settings: ReconstructSettings | None = None) -> P
     accel = np.asarray(record.accel, dtype=float)
     n = t.shape[0]
     depth = np.full(n, np.nan) if record.depth is None else np.asarray(record.depth, dtype=float)
-    has_depth = bool(np.isfinite(depth).any())
     ev = events_mod.detect_events(
         t, gyro, accel, long_axis=s.long_axis, g=s.g, accel_range=s.accel_range
     )
@@ -816,69 +962,22 @@ def prepare(record: ImuRecord, settings: ReconstructSettings | None = None) -> P
     motion = ev.motion_mask(t)
     rate = record.sample_rate
 
-    # noise levels: given > estimated from the record
-    a_kw = {**_ATTITUDE_DEFAULTS, **dict(s.attitude)}
-    t_kw = {**_TRANSLATION_DEFAULTS, **dict(s.translation)}
-    if "nis_gate" in s.translation and "depth_gate" not in s.translation:
-        t_kw["depth_gate"] = s.translation["nis_gate"]  # a gate on every update
-    noise: dict[str, Any] = {"rate_hz": rate}
-    if "accel_sigma" in s.attitude:
-        sigma_a, noise["accel_sigma_source"] = float(s.attitude["accel_sigma"]), "given"
-    elif "accel_noise_density" in s.translation:
-        sigma_a = float(s.translation["accel_noise_density"]) * math.sqrt(rate)
-        noise["accel_sigma_source"] = "given"
-    else:
-        sigma_a, noise["accel_sigma_source"] = _noise(accel, rest, 1e-4), "record"
-    a_kw["accel_sigma"] = sigma_a
-    t_kw.setdefault("accel_noise_density", sigma_a / math.sqrt(rate))
-    if "gyro_noise_density" in s.attitude:
-        sigma_g = float(s.attitude["gyro_noise_density"]) * math.sqrt(rate)
-        noise["gyro_sigma_source"] = "given"
-    else:
-        sigma_g, noise["gyro_sigma_source"] = _noise(gyro, rest, 1e-7), "record"
-        a_kw["gyro_noise_density"] = sigma_g / math.sqrt(rate)
-    finite = np.isfinite(depth)
-    if "depth_sigma" in s.translation:
-        sigma_d, noise["depth_sigma_source"] = float(s.translation["depth_sigma"]), "given"
-    elif np.count_nonzero(finite) >= 10:
-        # consecutive gauge samples, both at rest
-        sigma_d = _noise(depth[finite], rest[finite], 1e-3)
-        noise["depth_sigma_source"] = "record"
-    else:
-        sigma_d, noise["depth_sigma_source"] = 1.6, "default"
-    t_kw["depth_sigma"] = sigma_d
-    noise.update(accel_sigma=sigma_a, gyro_sigma=sigma_g, depth_sigma=sigma_d)
-
-    # attitude prior
-    if ev.rest_before is not None:
-        first = (t - t[0]) < ev.rest_before[1]
-        level_rows = rest & first
-    elif ev.static:
-        level_rows = rest
-    else:
-        level_rows = np.zeros(n, dtype=bool)
-        level_rows[: min(10, n)] = True
-        a_kw["tilt_sigma0"] = max(a_kw["tilt_sigma0"], math.radians(20.0))
-    sigma_h = a_kw["gyro_bias_sigma0"]
-    if rest.any():
-        gyro_bias0 = gyro[rest].mean(axis=0)
-        up = accel[rest].mean(axis=0)
-        up = up / np.linalg.norm(up)
-        # the rest mean fixes the bias along the vertical, which gravity never sees
-        sigma_v = math.sqrt(sigma_g**2 / rest.sum() + EARTH_RATE**2)
-        bias_block = sigma_h**2 * np.eye(3) + (sigma_v**2 - sigma_h**2) * np.outer(up, up)
-    else:
-        gyro_bias0, bias_block = np.zeros(3), sigma_h**2 * np.eye(3)
-
-    # translation prior
-    if has_depth:
-        d0 = float(depth[finite][0])
-        sigma_z0 = max(10.0 * sigma_d, 1.0)
-    else:
-        d0, sigma_z0 = 0.0, 0.01
+    measured = _measure_noise(gyro, accel, depth, rest)
+    levels, sources = _levels(s, measured, rate)
+    a_kw, t_kw = _model_options(s, measured)
+    noise: dict[str, Any] = {
+        "rate_hz": rate,
+        "accel_sigma": _rms(levels.attitude.accel_sigma),
+        "accel_noise": measured["accel"],
+        "gyro_sigma": _rms(levels.attitude.gyro_noise_density) * math.sqrt(rate),
+        "depth_sigma": _rms(levels.translation.depth_sigma),
+        **{k: v for k, v in sources.items() if k in _SOURCES},
+    }
+    level_accel, gyro_bias0, bias_block = _attitude_prior(ev, t, gyro, accel, rest, measured, a_kw)
+    d0, sigma_z0 = _depth_prior(depth, measured)
     at_rest_start = ev.rest_before is not None or ev.static
     pa, pt = _build_params(
-        accel[level_rows].mean(axis=0),
+        level_accel,
         gyro_bias0,
         bias_block,
         a_kw,
@@ -887,6 +986,7 @@ def prepare(record: ImuRecord, settings: ReconstructSettings | None = None) -> P
         sigma_z0,
         0.01 if at_rest_start else 30.0,
         s.g,
+        levels,
         accel_bias=s.accel_bias_states,
     )
 
@@ -908,9 +1008,11 @@ def prepare(record: ImuRecord, settings: ReconstructSettings | None = None) -> P
         events=ev,
         attitude=pa,
         translation=pt,
+        levels=levels,
+        level_sources={k: v for k, v in sources.items() if "." in k},
         inputs=inputs,
         noise=noise,
-        has_depth=has_depth,
+        has_depth=bool(np.isfinite(depth).any()),
         outliers=outliers,
         consistency=findings,
     )
@@ -985,6 +1087,12 @@ class Reconstruction:
             "saturated_samples": ev.saturated,
             "peak_specific_force_g": _finite(ev.peak_specific_force / self.prepared.settings.g),
             "noise": self.prepared.noise,
+            "levels": noise_levels.levels_to_mapping(self.prepared.levels),
+            "level_sources": self.prepared.level_sources,
+            "loglik": {
+                "attitude": float(self.core.attitude_loglik),
+                "translation": float(self.core.translation_loglik),
+            },
             "notes": list(self.notes),
             "timing_s": self.timing,
         }
@@ -1000,8 +1108,9 @@ class Reconstruction:
     @cached_property
     def euler_deg(self) -> np.ndarray:
         """The paper's Euler angles ``[φ, θ, ψ]`` (deg, z-x-z of the pile frame), (n, 3)."""
-        q = jnp.asarray(self.core.attitude_x[:, :4])
-        P_q = jnp.asarray(self.core.attitude_P[:, :4, :4])
+        qs = att.ATTITUDE_STATE.quaternion
+        q = jnp.asarray(self.core.attitude_x[:, qs])
+        P_q = jnp.asarray(self.core.attitude_P[:, qs, qs])
         long_axis = self.prepared.settings.long_axis
         return np.asarray(attitude_track(q, P_q, long_axis=long_axis)[3]) * _DEG
 
@@ -1054,24 +1163,42 @@ def check_memory(prep: Prepared, available: float | None = None) -> None:
     )
 
 
-def _check_finite(core: CoreResult, t: np.ndarray) -> None:
-    """Refuse a filter output with non-finite states or covariances (one sentence)."""
+#: :func:`_check_health` checks the covariances of every sample up to this many, and of a
+#: regular subset of this many (the last sample included) beyond
+HEALTH_SAMPLES = 100_000
+
+
+def _check_health(core: CoreResult, t: np.ndarray) -> None:
+    """Refuse a filter output whose states are not finite or whose covariances are not
+    symmetric positive semi-definite (:func:`jaxins.precision.covariance_health`), with one
+    sentence; in float32 that is how a long record fails."""
     bad = np.zeros(t.size, dtype=bool)
     for field_ in ("attitude_x", "attitude_P", "translation_x", "translation_P"):
         values = getattr(core, field_)
         bad |= ~np.isfinite(values.reshape(values.shape[0], -1)).all(axis=1)
-    if not bad.any():
+    problem = None
+    if bad.any():
+        k = int(np.argmax(bad))
+        problem = "the filters' states became non-finite"
+    else:
+        rows = np.unique(np.linspace(0, t.size - 1, min(t.size, HEALTH_SAMPLES)).astype(int))
+        for field_ in ("attitude_P", "translation_P"):
+            unhealthy = covariance_health(np.asarray(getattr(core, field_))[rows])
+            if unhealthy is not None:
+                k = int(rows[unhealthy[0]])
+                problem = f"the filters' covariances broke down ({unhealthy[1]})"
+                break
+    if problem is None:
         return
-    k = int(np.argmax(bad))
-    x64 = bool(jax.config.read("jax_enable_x64"))
     hint = (
         "report the record to the jaxins developers"
-        if x64
-        else "JAX runs in float32 here (JAXINS_X64=0, or JAX imported with x64 off): run in float64"
+        if core.attitude_P.dtype == np.float64
+        else "the filters ran in float32 (JAXINS_X64=0, or a program that did not call "
+        "jaxins.enable_float64()): run in float64"
     )
     raise ValueError(
-        f"the filters' states became non-finite at t = {t[k] - t[0]:.4g} s (sample {k + 1} of "
-        f"{t.size}), so no result can be given; {hint}"
+        f"{problem} at t = {t[k] - t[0]:.4g} s (sample {k + 1} of {t.size}), so no result "
+        f"can be given; {hint}"
     )
 
 
@@ -1315,7 +1442,7 @@ def reconstruct(
     core = jax.tree.map(np.asarray, jax.block_until_ready(core))
     summary = {k: np.asarray(v) for k, v in summary.items()}
     timing["run"] = time.perf_counter() - clock
-    _check_finite(core, np.asarray(prep.inputs.t))
+    _check_health(core, np.asarray(prep.inputs.t))
     values, sigma, notes = results_from_summary(prep, summary)
     rejected = np.isfinite(np.asarray(prep.inputs.depth)) & ~np.asarray(core.depth_accepted)
     if prep.has_depth and rejected.any():
@@ -1365,18 +1492,19 @@ def _trajectory(recon: Reconstruction) -> dict[str, np.ndarray]:
     long_axis = prep.settings.long_axis
     t = np.asarray(prep.inputs.t)
     x, P = core.translation_x, core.translation_P
-    q, P_q = core.attitude_x[:, :4], core.attitude_P[:, :4, :4]
+    qs, vel, pos, z = att.ATTITUDE_STATE.quaternion, _T.velocity, _T.position, _T.depth
+    q, P_q = core.attitude_x[:, qs], core.attitude_P[:, qs, qs]
     R, incl, incl_s, _ = attitude_track(jnp.asarray(q), jnp.asarray(P_q), long_axis=long_axis)
     R = np.asarray(R)
-    v_n = np.einsum("nij,nj->ni", R, x[:, 3:6])
-    P_vn = R @ P[:, 3:6, 3:6] @ np.swapaxes(R, 1, 2)
+    v_n = np.einsum("nij,nj->ni", R, x[:, vel])
+    P_vn = R @ P[:, vel, vel] @ np.swapaxes(R, 1, 2)
     cols: dict[str, np.ndarray] = {"t": t}
-    pos_s = np.sqrt(np.diagonal(P[:, :3, :3], axis1=1, axis2=2))
+    pos_s = np.sqrt(np.diagonal(P[:, pos, pos], axis1=1, axis2=2))
     for i, name in enumerate("xyz"):
-        cols[name] = x[:, i]
+        cols[name] = x[:, pos][:, i]
         cols[name + "_sigma"] = pos_s[:, i]
     if prep.has_depth:
-        cols["depth"], cols["depth_sigma"] = -x[:, 2], pos_s[:, 2]
+        cols["depth"], cols["depth_sigma"] = -x[:, z], pos_s[:, z - pos.start]
     else:
         cols["depth"] = cols["depth_sigma"] = np.full(t.shape, np.nan)
     vel_s = np.sqrt(np.diagonal(P_vn, axis1=1, axis2=2))

@@ -28,6 +28,7 @@ import numpy as np
 from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 
+from jaxins.attitude import ATTITUDE_STATE
 from jaxins.reconstruct import Reconstruction
 
 __all__ = ["FIGURES", "figures", "mark_events", "save_figures"]
@@ -147,18 +148,21 @@ def _biases(recon: Reconstruction) -> Figure:
     core, prep = recon.core, recon.prepared
     t = np.asarray(prep.inputs.t) - float(prep.inputs.t[0])
     x, P = core.attitude_x, core.attitude_P
-    ten = x.shape[1] == 10
+    layout = ATTITUDE_STATE
+    ten = layout.has_accel_bias(x)
     fig = Figure(figsize=(9, 6 if ten else 3.5), layout="tight")
     axes = np.atleast_1d(fig.subplots(2 if ten else 1, 1, sharex=True))
     colours = ("tab:orange", "tab:green", "tab:blue")
     sig = np.sqrt(np.maximum(np.diagonal(P, axis1=1, axis2=2), 0.0))
+    gyro, gyro_s = x[:, layout.gyro_bias] * _DEG, sig[:, layout.gyro_bias] * _DEG
     for i, axis in enumerate("xyz"):
-        _band(axes[0], t, x[:, 4 + i] * _DEG, sig[:, 4 + i] * _DEG, colours[i], f"gyro {axis}")
+        _band(axes[0], t, gyro[:, i], gyro_s[:, i], colours[i], f"gyro {axis}")
     axes[0].set_ylabel("gyro bias (°/s)")
     if ten:
         mg = 1e3 / prep.settings.g
+        accel, accel_s = x[:, layout.accel_bias] * mg, sig[:, layout.accel_bias] * mg
         for i, axis in enumerate("xyz"):
-            _band(axes[1], t, x[:, 7 + i] * mg, sig[:, 7 + i] * mg, colours[i], f"accel {axis}")
+            _band(axes[1], t, accel[:, i], accel_s[:, i], colours[i], f"accel {axis}")
         axes[1].set_ylabel("accelerometer bias (mg)")
     axes[-1].set_xlabel("t (s)")
     for i, ax in enumerate(axes):

@@ -19,6 +19,9 @@ from dataclasses import dataclass, field, replace
 
 import numpy as np
 
+#: the body axes a pile's long axis (tip to head) can lie along
+LONG_AXES = ("x", "y", "z", "-x", "-y", "-z")
+
 __all__ = ["ImuRecord"]
 
 

@@ -36,13 +36,11 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-import jax.numpy as jnp
 import numpy as np
 from jaxtyping import Float
 
-from jaxins import quaternion
 from jaxins._errors import RecordError
-from jaxins.record import ImuRecord
+from jaxins.record import LONG_AXES, ImuRecord
 
 __all__ = [
     "ACCEL_UNITS",
@@ -1086,10 +1084,8 @@ def describe(
     force and gyro, |f|/g, and the tilt from gravity for ``long_axis``: inclination θ and
     spin ψ in degrees, ψ None when θ is below 0.01°) and ``warnings``.
     """
-    if long_axis not in quaternion.LONG_AXES:
-        raise RecordError(
-            f"long axis must be one of {', '.join(quaternion.LONG_AXES)}, not {long_axis!r}."
-        )
+    if long_axis not in LONG_AXES:
+        raise RecordError(f"long axis must be one of {', '.join(LONG_AXES)}, not {long_axis!r}.")
     t, n = record.t, record.n
     steps = np.diff(t)
     positive = steps[steps > 0]
@@ -1122,7 +1118,9 @@ def describe(
     f_rest = record.accel[in_rest].mean(axis=0)
     w_rest = record.gyro[in_rest].mean(axis=0)
     norms = np.linalg.norm(record.accel[in_rest], axis=1)
-    q_rest = jnp.asarray(_rest_quaternion(f_rest))
+    from jaxins import quaternion  # JAX only here: reading a record needs none
+
+    q_rest = _rest_quaternion(f_rest)
     theta = float(quaternion.inclination(q_rest, long_axis))
     psi = float(quaternion.euler_from_quaternion(q_rest, long_axis)[2])
     rest = {

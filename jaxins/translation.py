@@ -22,16 +22,37 @@ from jaxtyping import Array, ArrayLike, Bool, Float
 
 from jaxins import quaternion as quat
 from jaxins.ekf import EKFParams, MeasurementParams
+from jaxins.noise_levels import NOISE_PROPERTIES
+
+#: the declared noise levels of this block (:mod:`jaxins.noise_levels`), the builder's defaults
+_LEVELS = NOISE_PROPERTIES.translation
 
 __all__ = [
+    "TRANSLATION_STATE",
     "DepthMeasurement",
     "TranslationDynamics",
     "TranslationInput",
+    "TranslationLayout",
     "ZeroVelocityMeasurement",
     "translation_params",
 ]
 
 STANDARD_GRAVITY = 9.80665
+
+
+class TranslationLayout(NamedTuple):
+    """Where each part of the translation block's state lies: position (navigation frame,
+    m, z up), velocity (body axes, m/s) and residual accelerometer biases (body axes, m/s²);
+    ``depth`` is the index of the vertical position (depth = ``-x[depth]``)."""
+
+    position: slice = slice(0, 3)
+    velocity: slice = slice(3, 6)
+    accel_bias: slice = slice(6, 9)
+    depth: int = 2
+
+
+#: the translation block's state layout
+TRANSLATION_STATE = TranslationLayout()
 
 
 class TranslationInput(NamedTuple):
@@ -130,11 +151,11 @@ def translation_params(
     position_sigma0: float = 0.01,
     velocity_sigma0: float = 0.01,
     accel_bias_sigma0: float = 0.005 * STANDARD_GRAVITY,
-    position_noise: float = 1e-3,
-    accel_noise_density: float = 0.0006 * STANDARD_GRAVITY,
-    accel_bias_walk: float = 1e-4,
-    depth_sigma: float = 1.6,
-    zupt_sigma: float = 0.01,
+    position_noise: float = _LEVELS.position_noise.default,
+    accel_noise_density: float = _LEVELS.accel_noise_density.default,
+    accel_bias_walk: float = _LEVELS.accel_bias_walk.default,
+    depth_sigma: float = _LEVELS.depth_sigma.default,
+    zupt_sigma: float = _LEVELS.zupt_sigma.default,
     g: float = STANDARD_GRAVITY,
     nis_gate: float = math.inf,
     depth_gate: float | None = None,

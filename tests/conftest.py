@@ -5,11 +5,14 @@ from __future__ import annotations
 from collections.abc import Callable
 from pathlib import Path
 
+import jax
 import numpy as np
 import pytest
 
-import jaxins  # noqa: F401  (enables float64 before any test builds JAX arrays)
 from jaxins.record import ImuRecord
+
+# the tests run in float64, set here: importing jaxins changes no numerics
+jax.config.update("jax_enable_x64", True)
 
 G = 9.80665
 SHARED = Path(__file__).resolve().parents[1].parent / "shared"

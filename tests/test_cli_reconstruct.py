@@ -188,7 +188,7 @@ def test_bad_params_file_exits_two(tmp_path, capsys):
     params.write_text(json.dumps({"format": "jaxins-params/1", "attitude": {"bogus": 1.0}}))
     code, out, err = run(capsys, path, "--params", params)
     assert code == 2 and out == ""
-    assert "unknown attitude parameter 'bogus'" in err
+    assert "unknown parameter 'bogus'" in err
     code, _, err = run(capsys, path, "--depth-sigma", "-1")
     assert code == 2 and "--depth-sigma (depth-gauge σ per sample) must be a positive number" in err
 

@@ -70,17 +70,25 @@ def test_json_output_and_params_file(tuned, capsys):
 
 
 def test_params_file_is_what_reconstruct_reads(tuned):
-    """The shared format: ``jaxins reconstruct --params`` reads the same values."""
-    reconstruct = pytest.importorskip("jaxins.reconstruct")
+    """The shared format: ``jaxins reconstruct --params`` reads the same values with the one
+    reader, and the reconstruction runs them."""
+    from jaxins import reconstruct
+    from jaxins.cli.reconstruct import register, settings_from_args
+
     _, _, out = tuned
     if not out.exists():
         pytest.skip("needs test_json_output_and_params_file first")
-    attitude, translation = reconstruct.read_params_file(out)
     back = read_params_file(out)
-    assert attitude == pytest.approx(back.attitude)
-    assert translation == pytest.approx(back.translation)
+    import argparse
+
+    parser = argparse.ArgumentParser()
+    register(parser.add_subparsers())
+    args = parser.parse_args(["reconstruct", "record.csv", "--params", str(out)])
+    settings = settings_from_args(args)
+    assert dict(settings.attitude) == pytest.approx(back.attitude)
+    assert dict(settings.translation) == pytest.approx(back.translation)
     # what tuning finds is plausible by the one validator's ranges: no note
-    settings = reconstruct.ReconstructSettings(attitude=attitude, translation=translation)
+    assert isinstance(settings, reconstruct.ReconstructSettings)
     assert settings.parameter_notes() == []
 
 

@@ -10,22 +10,26 @@ import math
 import pytest
 
 from jaxins import attitude as att
+from jaxins import noise_levels as nl
 from jaxins import translation as tr
 from jaxins.cli import main
 from jaxins.parameter_properties import PROPERTIES, check_parameter
+from jaxins.params_file import read_params_file
 from jaxins.reconstruct import (
-    _ATTITUDE_DEFAULTS,
-    _TRANSLATION_DEFAULTS,
+    ATTITUDE_OPTIONS,
     ATTITUDE_TUNABLE,
+    TRANSLATION_OPTIONS,
     TRANSLATION_TUNABLE,
     ReconstructSettings,
 )
-from tuning.params_file import read_params_file
 
 
 def test_every_tunable_name_is_declared_and_its_defaults_are_plausible():
     assert set(ATTITUDE_TUNABLE) | set(TRANSLATION_TUNABLE) == set(PROPERTIES)
-    builders = {**_TRANSLATION_DEFAULTS, **_ATTITUDE_DEFAULTS}
+    builders = {
+        k: v for k, v in {**TRANSLATION_OPTIONS, **ATTITUDE_OPTIONS}.items() if v is not None
+    }
+    builders.update({e.name: e.properties.default for e in nl.entries()})
     for builder in (att.attitude_params, tr.translation_params):
         for name, p in inspect.signature(builder).parameters.items():
             if name in PROPERTIES and isinstance(p.default, float):

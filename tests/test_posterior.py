@@ -164,6 +164,7 @@ def test_walkers_are_sharded_over_several_devices():
     code = """
 import numpy as np, jax, jax.numpy as jnp
 import jaxins
+jaxins.enable_float64()
 from tuning import posterior
 assert len(jax.devices()) == 2, jax.devices()
 ev = posterior.VectorizedLogProb(lambda t: -0.5 * jnp.sum(t * t), workers=4)

@@ -17,6 +17,7 @@ from jaxins import quaternion as quat
 from jaxins import reconstruct as rc
 from jaxins import simulate as sim
 from jaxins.ekf import EKFParams, MeasurementParams
+from jaxins.params_file import read_params_file
 from jaxins.record import ImuRecord
 
 G = 9.80665
@@ -298,7 +299,8 @@ def test_params_file(tmp_path):
             }
         )
     )
-    attitude, translation = rc.read_params_file(good)
+    params = read_params_file(good)
+    attitude, translation = params.attitude, params.translation
     assert attitude == {"accel_sigma": 0.07, "gyro_bias_walk": 2e-5}
     assert translation == {"depth_sigma": 1.2}
     record, _ = launch(5)
@@ -308,12 +310,12 @@ def test_params_file(tmp_path):
     np.testing.assert_allclose(np.asarray(prep.translation.measurements[0].R), [[1.44]])
     bad = tmp_path / "bad.json"
     bad.write_text(json.dumps({"format": "jaxins-params/1", "attitude": {"q0": [1, 0, 0, 0]}}))
-    with pytest.raises(ValueError, match="unknown attitude parameter 'q0'"):
-        rc.read_params_file(bad)
+    with pytest.raises(ValueError, match="unknown parameter 'q0'"):
+        read_params_file(bad)
     wrong = tmp_path / "wrong.json"
     wrong.write_text(json.dumps({"attitude": {}}))
-    with pytest.raises(ValueError, match="not a jaxins-params/1 file"):
-        rc.read_params_file(wrong)
+    with pytest.raises(ValueError, match="not a jaxins-params/2 file"):
+        read_params_file(wrong)
 
 
 def test_memory_is_checked_up_front_with_an_interval_that_fits(runs):

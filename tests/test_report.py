@@ -13,7 +13,6 @@ import pytest
 import scipy.optimize
 import scipy.stats
 
-import jaxins  # noqa: F401
 from jaxins import simulate as sim
 from jaxins.cli import main
 from jaxins.records import write_record
@@ -55,30 +54,42 @@ def small_report(launch, params_file):
     )
 
 
-def test_predictive_at_the_optimum_equals_the_reconstruction(small_report):
-    r = small_report
-    recon = r.reconstruction
-    prep = recon.prepared
-    blocks = r.blocks
+def _predict_at(blocks, prep, u_a, u_t):
+    """The report's predictive (one sample) at ``u_a``, ``u_t`` on the launch problem
+    ``prep``."""
+    fixed = tuple(
+        {k: jnp.asarray(v) for k, v in blocks[b].parameters.fixed_values().items()}
+        for b in ("attitude", "translation")
+    )
     static = {
-        "layouts": tuple(report._free_only(blocks[b].parameters).layout() for b in blocks),
+        "layouts": tuple(blocks[b].parameters.layout() for b in ("attitude", "translation")),
         "smoothed": True,
         "subtract": True,
         "long_axis": "z",
     }
-    out = report._predict_batch(
-        jnp.asarray(blocks["attitude"].center[None]),
-        jnp.asarray(blocks["translation"].center[None]),
-        prep.attitude,
-        prep.translation,
+    return report._predict_batch(
+        jnp.asarray(u_a[None]),
+        jnp.asarray(u_t[None]),
+        fixed,
+        (prep.attitude, prep.translation),
         prep.inputs,
         prep.summary_args(),
         **static,
     )
-    means, sigmas = np.asarray(out[0][0]), np.asarray(out[1][0])
-    for j, key in enumerate(report.QUANTITIES):
-        assert means[j] == pytest.approx(recon.values[key], abs=1e-9)
-        assert sigmas[j] == pytest.approx(recon.sigma[key], rel=1e-7)
+
+
+def test_predictive_at_the_optimum_equals_the_reconstruction(small_report, launch):
+    r = small_report
+    recon = r.reconstruction
+    blocks = r.blocks
+    # on the reconstruction's own launch problem, and on the one the likelihoods sampled
+    tuned = tune_setup(launch[0], r.settings.tune).prepared
+    for prep in (recon.prepared, tuned):
+        out = _predict_at(blocks, prep, blocks["attitude"].center, blocks["translation"].center)
+        means, sigmas = np.asarray(out[0][0]), np.asarray(out[1][0])
+        for j, key in enumerate(report.QUANTITIES):
+            assert means[j] == pytest.approx(recon.values[key], abs=1e-9)
+            assert sigmas[j] == pytest.approx(recon.sigma[key], rel=1e-9)
 
 
 def test_intervals_are_ordered_and_near_the_reconstruction(small_report, launch):
@@ -165,7 +176,7 @@ def test_cli_report_json_html_and_progress(launch_csv, params_file, tmp_path, ca
     assert json.loads((out / "report.json").read_text())["source"] == str(path)
     # the walkers started at the tuned optimum
     assert doc["optimum"]["attitude"]["accel_sigma"] == pytest.approx(
-        result.attitude.builder_kwargs()["accel_sigma"], rel=1e-9
+        result.attitude.file_values()["accel_sigma"], rel=1e-9
     )
 
 
@@ -192,7 +203,7 @@ def test_cli_bad_params_file(launch_csv, tmp_path, capsys):
     bad = tmp_path / "bad.json"
     bad.write_text('{"format": "something else"}')
     assert main(["report", str(csv), "--params", str(bad)]) == 2
-    assert "is not a jaxins-params/1 file" in capsys.readouterr().err
+    assert "is not a jaxins-params/2 file" in capsys.readouterr().err
     assert main(["report", str(tmp_path / "missing.csv")]) == 2
 
 
@@ -223,7 +234,7 @@ def test_posterior_concentrates_on_the_truth_as_the_record_grows():
         samples = result.samples[:, 0]
         widths.append(samples.std())
         errors.append(abs(samples.mean() - math.log(truth.accel_sigma)) / samples.std())
-        rest = int(likelihood.rest_mask(record).sum())
+        rest = int(np.asarray(setup.prepared.inputs.rest).sum())
         widths[-1] *= math.sqrt(rest)
     # σ·√n roughly constant (within 40 %), i.e. the width fell as 1/√n
     assert widths[1] == pytest.approx(widths[0], rel=0.4)

@@ -7,10 +7,9 @@ Records (all simulated with :mod:`jaxins.simulate`, quantisation off):
 
 * **bench**: 30 s static at 50 Hz, body x up, tilted 2°; gyro angle random walk 3 °/√h
   (a noisy MEMS gyro, so that its white noise is visible in the tilt the accelerometer sees)
-  and accelerometer 0.0002 g/√Hz; attitude block tuned from the builders' defaults (gyro
-  6 times too small, accelerometer 4 times too large); and once more from the Allan
-  references with the initial gyro biases free (with them free from the far-off defaults a
-  start can stall on the edge of the bounds, which the start comparison reports).
+  and accelerometer 0.0002 g/√Hz; attitude block tuned from the declared defaults (gyro
+  6 times too small, accelerometer 4 times too large); and once more from the levels
+  measured at rest with the gyro-bias walk free per axis.
 * **launch**: 30 s at 50 Hz, release at 8 s (defaults of :class:`LaunchConfig` otherwise),
   accelerometer 0.0004 g/√Hz, depth gauge 0.5 m at 10 Hz; both blocks tuned from the
   defaults (accelerometer density 1.5 times, gauge 3.2 times too large), from two starts
@@ -27,27 +26,25 @@ import numpy as np
 import pytest
 import scipy.stats
 
-import jaxins  # noqa: F401
 from jaxins import attitude as att
+from jaxins import noise_levels as nl
 from jaxins import simulate as sim
 from jaxins import translation as tr
 from tuning import (
     FitOptions,
     TuneSettings,
     attitude_parameters,
-    attitude_problem,
     chi2_interval,
     finite_difference_gradient,
     fit_block,
     nis_summary,
     params_document,
     read_params_file,
-    reference_values,
-    rest_mask,
     smoothed_attitude,
+    translation_block,
     translation_parameters,
-    translation_problem,
     tune,
+    tune_setup,
     write_params_file,
 )
 from tuning.optimize import Evaluator, _fd_hessians
@@ -79,7 +76,7 @@ def bench_bias_fit(bench):
     settings = TuneSettings(
         block="attitude",
         start="allan",
-        free={"attitude": ("gyro_noise_density", "accel_sigma", "gyro_bias0")},
+        per_axis={"attitude": ("gyro_bias_walk",)},
         fit=FitOptions(start_factors=(1.0, 3.0)),
     )
     return tune(record, settings)
@@ -130,22 +127,16 @@ def test_bench_attitude_recovers_gyro_and_accel_noise(bench, bench_fit):
 
 def test_unobservable_directions_stay_at_their_prior(bench, bench_fit, bench_bias_fit):
     """Body x is vertical: its gyro bias never shows in the tilt, so the likelihood is flat in
-    its initial value and the posterior is the prior (value and width).  The gyro-bias random
-    walk (zero in the truth) is not identified either and stays inside the bounds."""
-    record, truth = bench
+    the random walk of that bias and the posterior is the prior (value and width, one
+    decade).  The tied gyro-bias walk (zero in the truth) is not identified either and stays
+    inside the bounds."""
     fit = bench_bias_fit.attitude
     assert fit.agree
-    prior = math.radians(0.5)  # the builder's gyro_bias_sigma0, the prior of gyro_bias0
-    reference = record.gyro.mean(axis=0)  # the rest is the whole record
-    assert fit.stderr_u["gyro_bias0[x]"] == pytest.approx(prior, rel=0.02)
-    assert not fit.identified["gyro_bias0[x]"]
-    assert abs(fit.values["gyro_bias0[x]"] - reference[0]) < 0.1 * prior
-    # the horizontal ones carry information (the likelihood of a prior mean has the
-    # prior's own width, so the posterior narrows by about √2)
-    for axis in "yz":
-        assert fit.stderr_u[f"gyro_bias0[{axis}]"] < 0.8 * prior
-        i = "xyz".index(axis)
-        assert abs(fit.values[f"gyro_bias0[{axis}]"] - truth.gyro_bias[i]) < 2 * prior
+    label = "gyro_bias_walk[x]"
+    assert fit.stderr_u[label] == pytest.approx(nl.DECADE, rel=0.05)
+    assert not fit.identified[label]
+    i = fit.labels.index(label)
+    assert abs(fit.u[i] - fit.parameters.reference[i]) < 0.2 * nl.DECADE
     fit = bench_fit.attitude
     assert not fit.identified["gyro_bias_walk"]
     assert not fit.at_bound["gyro_bias_walk"]
@@ -159,9 +150,8 @@ def test_launch_translation_recovers_accel_and_depth_noise(launch, launch_fit):
     assert fit.info["zupt_updates"] > 500 and fit.info["depth_updates"] > 200
     _check_recovered(fit, "accel_noise_density", truth.accel_vrw)
     _check_recovered(fit, "depth_sigma", truth.depth_sigma)
-    # the attitude block on the launch: its accelerometer noise, from the rests only
+    # the attitude block on the launch: its accelerometer noise, from outside the launch
     _check_recovered(launch_fit.attitude, "accel_sigma", truth.accel_sigma)
-    assert launch_fit.attitude.info["gravity"] == "rest"
     assert launch_fit.attitude.info["gravity_updates"] < 0.9 * len(truth.t)
 
 
@@ -179,10 +169,9 @@ def test_nis_flags_the_hand_set_defaults(launch, launch_fit):
     """The check can fail: with the builders' default accelerometer σ (about twice the truth
     here) the gravity NIS is far below its χ² interval."""
     record, truth = launch
-    rest = rest_mask(record)
-    pa = attitude_parameters(values=reference_values(record, rest, start="defaults")["attitude"])
-    problem = attitude_problem(record, pa, rest=rest)
-    _, forward = smoothed_attitude(problem, pa.reference)
+    problem = tune_setup(record, TuneSettings(block="attitude", start="defaults")).attitude
+    pa = problem.parameters
+    _, _, forward = smoothed_attitude(problem, pa.reference)
     (gravity,) = nis_summary(problem, pa.reference, filtered=forward)
     assert pa.fixed_values()["accel_sigma"][0] > 1.8 * truth.accel_sigma
     assert gravity.mean < gravity.lower and not gravity.consistent
@@ -196,11 +185,8 @@ def test_starts_agree_and_disagreement_is_reported(bench_fit, launch_fit, launch
         assert spread < 0.05
     # two steps from starts a factor 3 apart do not reach one optimum
     record, _ = launch
-    rest = rest_mask(record)
-    pa = attitude_parameters(values=reference_values(record, rest, start="defaults")["attitude"])
-    short = fit_block(
-        attitude_problem(record, pa, rest=rest), FitOptions(max_steps=2, cycle_steps=2)
-    )
+    problem = tune_setup(record, TuneSettings(block="attitude", start="defaults")).attitude
+    short = fit_block(problem, FitOptions(max_steps=2, cycle_steps=2))
     assert not short.agree
     assert not all(s.successful for s in short.starts)
 
@@ -212,14 +198,9 @@ def test_starts_agree_and_disagreement_is_reported(bench_fit, launch_fit, launch
 @pytest.fixture(scope="module")
 def problems(launch, launch_fit):
     record, _ = launch
-    rest = rest_mask(record)
-    refs = reference_values(record, rest, start="defaults")
-    pa = attitude_parameters(values=refs["attitude"])
-    pa_problem = attitude_problem(record, pa, rest=rest)
-    states, _ = smoothed_attitude(pa_problem, pa.reference)
-    pt = translation_parameters(values=refs["translation"])
-    pt_problem = translation_problem(record, pt, states, rest=rest)
-    return pa_problem, pt_problem
+    setup = tune_setup(record, TuneSettings(start="defaults"))
+    pt_problem, _ = translation_block(setup, setup.attitude.parameters.reference)
+    return setup.attitude, pt_problem
 
 
 def test_gradient_matches_finite_differences(problems):
@@ -272,25 +253,33 @@ def test_laplace_hessian_matches_second_differences(problems):
 
 
 def test_tied_parameters_reproduce_the_builders():
+    """The tuning layout writes the declared levels where the builders put the same scalars:
+    ``Q = diag(σ²)``, ``R = σ² I``."""
     q0 = att.level_quaternion(jnp.array([0.1, -0.2, 9.8]))
     kw = dict(gyro_noise_density=2e-4, gyro_bias_walk=3e-6, accel_sigma=0.05, accel_bias_walk=2e-6)
     target = att.attitude_params(q0=q0, accel_bias=True, **kw)
     base = att.attitude_params(q0=q0, accel_bias=True)
     pa = attitude_parameters(values=kw, free=("gyro_noise_density", "accel_sigma"))
-    applied = pa.apply(base, pa.reference)
+    applied = nl.apply_attitude_levels(base, pa.levels(pa.reference))
     np.testing.assert_allclose(applied.Q, target.Q, rtol=1e-12)
     np.testing.assert_allclose(applied.measurements[0].R, target.measurements[0].R, rtol=1e-12)
-    assert pa.builder_kwargs(pa.reference) == pytest.approx(kw)
-    kwt = dict(position_noise=2e-3, accel_noise_density=4e-3, depth_sigma=0.7, zupt_sigma=1e-3)
+    assert {k: pa.file_values(pa.reference)[k] for k in kw} == pytest.approx(kw)
+    kwt = dict(
+        position_noise=2e-3,
+        accel_noise_density=4e-3,
+        accel_bias_walk=5e-5,
+        depth_sigma=0.7,
+        zupt_sigma=1e-3,
+    )
     target = tr.translation_params(zupt=True, **kwt)
     pt = translation_parameters(values=kwt)
-    applied = pt.apply(tr.translation_params(zupt=True), pt.reference)
+    applied = nl.apply_translation_levels(tr.translation_params(zupt=True), pt.levels(pt.reference))
     np.testing.assert_allclose(applied.Q, target.Q, rtol=1e-12)
     for a, b in zip(applied.measurements, target.measurements, strict=True):
         np.testing.assert_allclose(a.R, b.R, rtol=1e-12)
 
 
-def test_per_axis_layout_labels_prior_and_rms():
+def test_per_axis_layout_labels_prior_and_file_values():
     pa = attitude_parameters(
         per_axis=("accel_sigma",),
         values={"accel_sigma": (0.01, 0.02, 0.04)},
@@ -310,10 +299,10 @@ def test_per_axis_layout_labels_prior_and_rms():
     shifted[3] += 1.0
     assert float(pa.log_prior(shifted)) == pytest.approx(-0.5 / 0.25)
     base = att.attitude_params(q0=jnp.array([1.0, 0, 0, 0]), accel_bias=True)
-    R = pa.apply(base, u).measurements[0].R
+    R = nl.apply_attitude_levels(base, pa.levels(u)).measurements[0].R
     np.testing.assert_allclose(np.diag(R), [1e-4, 4e-4, 16e-4])
-    # the file holds the tied level with the same total variance
-    assert pa.builder_kwargs(u)["accel_sigma"] == pytest.approx(math.sqrt((1 + 4 + 16) / 3) / 100)
+    # the params file holds the per-axis values themselves
+    assert pa.file_values(u)["accel_sigma"] == pytest.approx([0.01, 0.02, 0.04])
     # the layout (what is compiled) does not depend on the values
     other = attitude_parameters(per_axis=("accel_sigma",), prior_sd={"accel_sigma": 2.0})
     assert other.layout() == pa.layout() and other != pa
@@ -324,6 +313,8 @@ def test_parameter_errors_are_one_sentence():
         attitude_parameters(free=("depth_sigma",))
     with pytest.raises(ValueError, match="accelerometer-bias states"):
         attitude_parameters(accel_bias=False, free=("accel_bias_walk",))
+    with pytest.raises(ValueError, match="needs depth samples"):
+        translation_parameters(depth=False, free=("depth_sigma",))
     with pytest.raises(ValueError, match="positive"):
         translation_parameters(values={"depth_sigma": -1.0})
     with pytest.raises(ValueError, match="tied"):
@@ -332,16 +323,25 @@ def test_parameter_errors_are_one_sentence():
         translation_parameters(per_axis=("depth_sigma",))
 
 
-def test_reference_values_are_the_allan_white_noise(bench):
+def test_references_are_the_levels_measured_at_rest(bench):
+    """``start="allan"``: the white noises the reconstruction measures at the rests (here
+    the whole static record), with the narrower prior; ``start="defaults"``: the declared
+    defaults."""
     record, truth = bench
-    rest = rest_mask(record)
-    assert rest.mean() > 0.95
-    refs = reference_values(record, rest, start="allan")
-    assert refs["attitude"]["accel_sigma"] == pytest.approx(truth.accel_sigma, rel=0.05)
-    assert refs["attitude"]["gyro_noise_density"] == pytest.approx(truth.gyro_arw, rel=0.05)
-    assert refs["translation"]["accel_noise_density"] == pytest.approx(truth.accel_vrw, rel=0.05)
-    np.testing.assert_allclose(refs["attitude"]["gyro_bias0"], record.gyro.mean(axis=0))
-    assert "accel_sigma" not in reference_values(record, rest, start="defaults")["attitude"]
+    setup = tune_setup(record, TuneSettings(block="attitude"))
+    prep = setup.prepared
+    assert np.asarray(prep.inputs.rest).mean() > 0.95
+    levels = prep.levels
+    assert levels.attitude.accel_sigma[0] == pytest.approx(truth.accel_sigma, rel=0.05)
+    assert levels.attitude.gyro_noise_density[0] == pytest.approx(truth.gyro_arw, rel=0.05)
+    assert levels.translation.accel_noise_density[0] == pytest.approx(truth.accel_vrw, rel=0.05)
+    assert prep.level_sources["attitude.accel_sigma"] == "record"
+    p = {q.name: q for q in setup.attitude.parameters.parameters}
+    assert p["accel_sigma"].prior_sd == 0.25 and p["gyro_bias_walk"].prior_sd == nl.DECADE
+    defaults = tune_setup(record, TuneSettings(block="attitude", start="defaults")).prepared
+    declared = nl.NOISE_PROPERTIES.attitude.accel_sigma.default
+    assert defaults.levels.attitude.accel_sigma[0] == declared
+    assert defaults.level_sources["attitude.accel_sigma"] == "given"
 
 
 def test_chi2_interval_matches_scipy():
@@ -361,8 +361,8 @@ def test_params_file_round_trip(tmp_path, launch_fit):
     doc = write_params_file(path, launch_fit, source="launch.csv")
     assert json.loads(path.read_text()) == doc
     back = read_params_file(path)
-    assert back.attitude == pytest.approx(launch_fit.attitude.builder_kwargs())
-    assert back.translation == pytest.approx(launch_fit.translation.builder_kwargs())
+    assert back.attitude == pytest.approx(launch_fit.attitude.file_values())
+    assert back.translation == pytest.approx(launch_fit.translation.file_values())
     t = launch_fit.translation
     assert back.translation["depth_sigma"] == pytest.approx(t.values["depth_sigma"])
     assert back.stderr["translation"]["depth_sigma"] == pytest.approx(t.stderr["depth_sigma"])
@@ -373,18 +373,19 @@ def test_params_file_round_trip(tmp_path, launch_fit):
     # every entry is a keyword the builders accept
     att.attitude_params(q0=jnp.array([1.0, 0, 0, 0]), accel_bias=True, **back.attitude)
     tr.translation_params(zupt=True, **back.translation)
-    assert params_document(launch_fit)["format"] == "jaxins-params/1"
+    assert params_document(launch_fit)["format"] == "jaxins-params/2"
 
 
 @pytest.mark.parametrize(
     ("content", "message"),
     [
         ("not json", "not valid JSON"),
-        ('{"format": "other"}', "not a jaxins-params/1 file"),
-        ('{"format": "jaxins-params/1", "attitude": {"q0": 1}}', "unknown parameter"),
+        ('{"format": "other"}', "not a jaxins-params/2 file"),
+        ('{"format": "jaxins-params/2", "attitude": {"q0": 1}}', "unknown parameter"),
         ('{"format": "jaxins-params/1", "translation": {"depth_sigma": -1}}', "positive"),
-        ('{"format": "jaxins-params/1", "attitude": {"accel_sigma": "x"}}', "a number"),
-        ('{"format": "jaxins-params/1", "extra": {}}', "unknown entries"),
+        ('{"format": "jaxins-params/2", "attitude": {"accel_sigma": "x"}}', "a number"),
+        ('{"format": "jaxins-params/2", "attitude": {"accel_sigma": [1, 2]}}', "one number or 3"),
+        ('{"format": "jaxins-params/2", "extra": {}}', "unknown entries"),
     ],
 )
 def test_params_file_rejects_bad_files(tmp_path, content, message):
@@ -392,3 +393,19 @@ def test_params_file_rejects_bad_files(tmp_path, content, message):
     path.write_text(content)
     with pytest.raises(ValueError, match=message):
         read_params_file(path)
+
+
+def test_params_file_of_the_first_format_still_reads(tmp_path):
+    """``jaxins-params/1`` files (one number per level, per-axis values in
+    ``meta.per_axis``) read with their per-axis values restored."""
+    path = tmp_path / "old.json"
+    doc = {
+        "format": "jaxins-params/1",
+        "attitude": {"accel_sigma": 0.0216, "gyro_noise_density": 1e-4},
+        "translation": {"depth_sigma": 0.5},
+        "meta": {"per_axis": {"attitude": {"accel_sigma": [0.01, 0.02, 0.03]}}},
+    }
+    path.write_text(json.dumps(doc))
+    back = read_params_file(path)
+    assert back.attitude == {"accel_sigma": [0.01, 0.02, 0.03], "gyro_noise_density": 1e-4}
+    assert back.translation == {"depth_sigma": 0.5}

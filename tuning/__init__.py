@@ -3,14 +3,15 @@
 The paper ends on "the filter demands a careful tuning, in this case, changing the process
 noise covariance".  This package turns that knob into an estimate:
 
-* :mod:`tuning.parameters`: which noise levels are free, tied or fixed; the unconstrained
-  log-σ coordinates; the priors that keep unobservable directions in place.
-* :mod:`tuning.likelihood`: each block's innovation log-likelihood from
-  :func:`jaxins.ekf.filter` (``store="final"``), its gating, NIS consistency.
+* :mod:`tuning.parameters`: which noise levels (:mod:`jaxins.noise_levels`) are free, tied
+  or fixed; the unconstrained log-σ coordinates; the priors that keep unobservable
+  directions in place.
+* :mod:`tuning.likelihood`: each block's innovation log-likelihood, the reconstruction's own
+  forward pass on the launch problem of :func:`jaxins.reconstruct.prepare`; NIS consistency.
 * :mod:`tuning.optimize`: BFGS (optimistix) from several starts, Laplace standard errors,
   :func:`tune` for a whole record.
-* :mod:`tuning.params_file`: the shared ``jaxins-params/1`` file that ``jaxins reconstruct
-  --params`` reads.
+* :mod:`tuning.params_file`: the params file of a tuning result (the format, its one reader
+  and writer are :mod:`jaxins.params_file`).
 * :mod:`tuning.posterior`: emcee over the same log posterior, vectorised over the walkers.
 * :mod:`tuning.report`: the posterior predictive of the final tilt, depth and penetration
   (``jaxins report``), rendered by :mod:`tuning.report_html`.
@@ -22,22 +23,19 @@ depth σ m per gauge sample, ZUPT σ m/s, position noise m/√s.
 
 from __future__ import annotations
 
-import jaxins  # noqa: F401  (float64 before any array is built)
 from tuning.likelihood import (
+    MEASUREMENTS,
     BlockData,
     BlockProblem,
     NisSummary,
-    RestSettings,
     attitude_problem,
     chi2_interval,
+    gated_updates,
     log_likelihood,
     log_posterior,
     nis_summary,
-    reference_values,
-    rest_mask,
     smoothed_attitude,
     translation_problem,
-    vertical_bias_sigma,
 )
 from tuning.optimize import (
     IDENTIFIED_RATIO,
@@ -56,16 +54,14 @@ from tuning.optimize import (
     tune_setup,
 )
 from tuning.parameters import (
-    ATTITUDE_TERMS,
     DEFAULT_FREE,
-    TRANSLATION_TERMS,
+    TERMS,
     Parameter,
     ParameterSet,
     attitude_parameters,
     translation_parameters,
 )
 from tuning.params_file import (
-    FILE_NAMES,
     FORMAT,
     ParamsFile,
     params_document,
@@ -74,12 +70,11 @@ from tuning.params_file import (
 )
 
 __all__ = [
-    "ATTITUDE_TERMS",
     "DEFAULT_FREE",
-    "FILE_NAMES",
     "FORMAT",
     "IDENTIFIED_RATIO",
-    "TRANSLATION_TERMS",
+    "MEASUREMENTS",
+    "TERMS",
     "BlockData",
     "BlockFit",
     "BlockProblem",
@@ -89,7 +84,6 @@ __all__ = [
     "Parameter",
     "ParameterSet",
     "ParamsFile",
-    "RestSettings",
     "StartResult",
     "TuneResult",
     "TuneSettings",
@@ -100,19 +94,17 @@ __all__ = [
     "chi2_interval",
     "finite_difference_gradient",
     "fit_block",
+    "gated_updates",
     "log_likelihood",
     "log_posterior",
     "nis_summary",
     "params_document",
     "read_params_file",
-    "reference_values",
-    "rest_mask",
     "smoothed_attitude",
     "translation_block",
     "translation_parameters",
     "translation_problem",
     "tune",
     "tune_setup",
-    "vertical_bias_sigma",
     "write_params_file",
 ]

@@ -1,5 +1,5 @@
 """The innovation (prediction-error) log-likelihood of each filter block, differentiable in
-the unconstrained tuning parameters.
+the unconstrained tuning parameters, on the launch problem the reconstruction runs.
 
 For a filter whose model is right, the innovations ``ν_k = z_k - h(x⁻_k)`` are independent
 Gaussians with covariance ``S_k = H P⁻ Hᵀ + R`` (eqs. 6 to 8), so the log-likelihood of the
@@ -8,29 +8,26 @@ record given the noise levels is the sum, over the updates made, of
 (``store="final"`` keeps nothing else); ``jax.grad`` differentiates it through the
 ``lax.scan``.
 
-**Gating** (what enters the likelihood), chosen so that the likelihood is a smooth function
-of the parameters and the launch's non-stationary phases do not dominate it:
+**One model.** The problems are built from :func:`jaxins.reconstruct.prepare`, and the
+likelihood is the forward pass that ``jaxins reconstruct`` runs
+(:func:`jaxins.reconstruct.attitude_filter`, :func:`jaxins.reconstruct.translation_filter`):
+the same events and rests, priors, gravity rows (outside the launch, where
+``| |f| - g |`` is below the gravity gate; the pile's own acceleration, not sensor noise, is
+the error of the tilt measurement inside it, PAPER-NOTES item 5), depth samples and
+zero-velocity updates at the rests.  The gyro is integrated through the whole launch, so the
+rest after the launch tests the prediction across it.
 
-* attitude block: the gravity reading is used only at the *rests* (NaN rows elsewhere,
-  ``gravity="rest"``, the default): during the fall and the penetration the pile's own
-  acceleration, not sensor noise, is the error of the tilt measurement (PAPER-NOTES item 5),
-  and near terminal velocity ``| |f| - g |`` is small although the reading is not gravity.
-  ``gravity="gate"`` uses every sample with ``| |f| - g | < gravity_gate`` instead.  Both
-  masks depend on the data only, so they are constants of the likelihood.  At the rests no
-  ``| |f| - g |`` gate is applied on top: it would cut the tails of the accelerometer's own
-  noise and bias its σ low (seen on launches with σ ≈ 0.14 m/s² per sample against the
-  reconstruction's 0.3 m/s² gate: tuned 1 to 4 % low, 3 to 6 standard errors).  The gyro
-  is integrated through the whole launch, so the rest after the launch tests the prediction
-  across it.
-* translation block: the depth gauge everywhere, zero-velocity updates (ZUPTs) at the rests.
-* no innovation gate (``nis_gate = inf``): a gate that depends on the parameters makes the
-  likelihood discontinuous (an update switches off where its NIS crosses the gate).
-* the rests come from :func:`jaxins.rest.detect_rest` with strict settings scaled to the
-  sensor's noise (:class:`RestSettings`).
+**Gates open.** The one difference: the innovation gates (``nis_gate``, ``depth_gate``) are
+open here, because a gate that depends on the parameters makes the likelihood discontinuous
+(an update switches off where its NIS crosses the gate, as the optimiser's trial points at a
+third of a level do).  Where the reconstruction's gates reject nothing at the tuned levels
+(the bundled launch), the two log-likelihoods are the same number
+(``tests/test_launch_problem.py``); :func:`gated_updates` counts the updates they would
+reject.
 
 **The translation block** is fitted conditionally on its inputs: the RTS-smoothed attitude of
 the attitude block (at its tuned parameters), with the attitude block's accelerometer-bias
-estimate removed from the specific force (:func:`translation_problem`).  The cascade is open
+estimate removed from the specific force (as the reconstruction does).  The cascade is open
 loop (the paper's Figure 2), so the two blocks' likelihoods are fitted one after the other.
 """
 
@@ -40,187 +37,36 @@ import math
 from dataclasses import dataclass
 from functools import partial
 from statistics import NormalDist
-from typing import Any, Literal, NamedTuple
+from typing import Any, NamedTuple
 
 import jax
 import jax.numpy as jnp
 import numpy as np
-from jaxtyping import Array, Bool, Float, PyTree
+from jaxtyping import Array, Float
 
 from jaxins import attitude as att
 from jaxins import cascade, ekf
-from jaxins import rest as rest_mod
-from jaxins import translation as tr
-from jaxins.noise_model import sigma_to_white
-from jaxins.record import ImuRecord
+from jaxins import noise_levels as nl
+from jaxins import reconstruct as rc
 from tuning.parameters import ParameterSet
 
 __all__ = [
+    "MEASUREMENTS",
     "BlockData",
     "BlockProblem",
     "NisSummary",
-    "RestSettings",
     "attitude_problem",
     "chi2_interval",
+    "gated_updates",
     "log_likelihood",
     "log_posterior",
     "nis_summary",
-    "reference_values",
-    "rest_mask",
     "smoothed_attitude",
     "translation_problem",
-    "vertical_bias_sigma",
 ]
 
-STANDARD_GRAVITY = 9.80665
-EARTH_RATE = 7.2921159e-5  # rad/s
-
-
-@dataclass(frozen=True)
-class RestSettings:
-    """Rest detection for tuning (:func:`jaxins.rest.detect_rest`): strict, so that only
-    samples that are really still enter the gravity and zero-velocity updates.
-
-    Attributes:
-        gyro_threshold: largest ``|ω|`` at rest, rad/s; None: ``0.02 + 6 σ_ω`` with
-            ``σ_ω`` the gyro's per-sample noise (robust, from the median absolute first
-            difference), so that a noisy gyro at rest is not taken for motion.
-        accel_threshold: largest ``| |f| - g |`` at rest, m/s²; None: ``0.3 + 6 σ_f``.
-        window: the thresholds must hold over this centred window, s.
-        min_duration: shorter rests are ignored, s.
-    """
-
-    gyro_threshold: float | None = None
-    accel_threshold: float | None = None
-    window: float = 0.5
-    min_duration: float = 2.0
-
-
-def _robust_sigma(x: np.ndarray) -> float:
-    """Per-sample noise σ of the noisiest axis from the median absolute first difference
-    (``MAD / 0.6745 / √2``), which motion in a minority of the samples does not move."""
-    d = np.diff(np.asarray(x, dtype=float), axis=0)
-    if d.shape[0] < 2:
-        return 0.0
-    mad = np.median(np.abs(d - np.median(d, axis=0)), axis=0)
-    return float(np.max(mad) / 0.6745 / math.sqrt(2.0))
-
-
-def rest_mask(
-    record: ImuRecord, *, g: float = STANDARD_GRAVITY, settings: RestSettings | None = None
-) -> Bool[np.ndarray, " n"]:
-    """The samples at rest (see :class:`RestSettings`)."""
-    s = RestSettings() if settings is None else settings
-    gyro_threshold = s.gyro_threshold
-    if gyro_threshold is None:
-        gyro_threshold = 0.02 + 6.0 * _robust_sigma(record.gyro)
-    accel_threshold = s.accel_threshold
-    if accel_threshold is None:
-        accel_threshold = 0.3 + 6.0 * _robust_sigma(record.accel)
-    return rest_mod.detect_rest(
-        record.t,
-        record.gyro,
-        record.accel,
-        g=g,
-        gyro_threshold=gyro_threshold,
-        accel_threshold=accel_threshold,
-        window=s.window,
-        min_duration=s.min_duration,
-    )
-
-
-def _white_sigma(x: np.ndarray, rows: np.ndarray) -> np.ndarray | None:
-    """Per-sample σ per column from consecutive pairs both in ``rows``: the Allan variance at
-    the shortest τ (eq. 22 with clusters of one sample), ``½ ⟨(y_{k+1} - y_k)²⟩``, which a
-    constant level (bias, gravity, a hanging depth) does not affect."""
-    pairs = rows[1:] & rows[:-1]
-    if pairs.sum() < 20:
-        return None
-    d = np.diff(x, axis=0)[pairs]
-    return np.sqrt(0.5 * np.mean(d * d, axis=0))
-
-
-def reference_values(
-    record: ImuRecord,
-    rest: Bool[np.ndarray, " n"],
-    *,
-    start: Literal["allan", "defaults"] = "allan",
-) -> dict[str, dict[str, Any]]:
-    """Data-based reference values of both blocks (SI units), keyed like the builders.
-
-    Always: the initial gyro-bias estimate ``gyro_bias0`` = the gyro's mean over the first
-    rest (rad/s; the state's prior is centred there, as in the reconstruction).  With
-    ``start="allan"`` also the white-noise levels from the Allan variance at the shortest τ
-    over the rests: gyro ``N = σ/√fs`` (``gyro_noise_density``), accelerometer ``σ``
-    (``accel_sigma``, per sample) and ``N`` (``accel_noise_density``), depth gauge ``σ``
-    (``depth_sigma``, per gauge sample), each tied over the axes as the root mean square;
-    and the ZUPT's ``zupt_sigma = N √dt``, the velocity change one accelerometer sample's
-    noise makes (a pile really at rest has no velocity at all, so the likelihood bounds
-    ``zupt_sigma`` only from above; below this level its prior decides).
-    With ``start="defaults"`` (or too little rest) the builders' defaults stand.
-    """
-    rest = np.asarray(rest, dtype=bool)
-    out: dict[str, dict[str, Any]] = {"attitude": {}, "translation": {}}
-    runs = rest_mod.intervals(rest)
-    if runs:
-        a, b = runs[0]
-        out["attitude"]["gyro_bias0"] = tuple(float(v) for v in record.gyro[a:b].mean(axis=0))
-    if start == "defaults":
-        return out
-    if start != "allan":
-        raise ValueError(f"start must be 'allan' or 'defaults', got {start!r}")
-    fs = record.sample_rate
-    gyro = _white_sigma(record.gyro, rest)
-    accel = _white_sigma(record.accel, rest)
-    for what, sigma, option in (
-        ("gyro", gyro, "attitude.gyro_noise_density"),
-        ("accelerometer", accel, "attitude.accel_sigma"),
-    ):
-        if sigma is not None and not np.all(sigma > 0):
-            raise ValueError(
-                f"the {what} reads the same value on consecutive samples throughout the rests "
-                "(no noise at all), so its white-noise level cannot be measured from the "
-                f"record: give one with --set {option}=VALUE, or use --start defaults"
-            )
-    if gyro is not None:
-        out["attitude"]["gyro_noise_density"] = float(
-            sigma_to_white(float(np.sqrt(np.mean(gyro**2))), fs)
-        )
-    if accel is not None:
-        sigma_a = float(np.sqrt(np.mean(accel**2)))
-        out["attitude"]["accel_sigma"] = sigma_a
-        out["translation"]["accel_noise_density"] = float(sigma_to_white(sigma_a, fs))
-        out["translation"]["zupt_sigma"] = float(sigma_to_white(sigma_a, fs)) / math.sqrt(fs)
-    if record.depth is not None:
-        finite = np.isfinite(record.depth)
-        depth = _white_sigma(record.depth[finite][:, None], rest[finite])
-        if depth is not None:
-            out["translation"]["depth_sigma"] = float(depth[0])
-    return out
-
-
-def vertical_bias_sigma(record: ImuRecord, rest: Bool[np.ndarray, " n"]) -> float | None:
-    """Prior σ (rad/s) of the gyro bias along the vertical when its estimate is the gyro's
-    mean over the first rest: that mean's own σ, ``σ_ω / √n``, and the Earth's rate (which
-    the mean also holds), in quadrature.  None without a rest long enough.
-
-    Gravity never sees that component, so with the datasheet σ (0.5 °/s) the heading
-    variance grows as ``σ² t²`` to tens of rad² over a 10-minute record; the 10-state
-    block's log-likelihood then stops being a smooth function of the noise levels (jumps of
-    1 to 3 in log-likelihood for 0.5 % changes of the gyro noise density on
-    ``data/bench.csv``), which defeats the optimiser and the finite-difference Hessian.  The
-    reconstruction sets the same prior.
-    """
-    runs = rest_mod.intervals(np.asarray(rest, dtype=bool))
-    if not runs:
-        return None
-    a, b = runs[0]
-    rows = np.zeros(record.n, dtype=bool)
-    rows[a:b] = True
-    sigma = _white_sigma(record.gyro, rows)
-    if sigma is None:
-        return None
-    return float(math.sqrt(np.mean(sigma**2) / (b - a) + EARTH_RATE**2))
+#: each block's measurement models, in the filter's order, with their dimensions
+MEASUREMENTS = {"attitude": (("gravity", 3),), "translation": (("depth", 1), ("zupt", 3))}
 
 
 # ------------------------------------------------------------------------------------------
@@ -230,14 +76,18 @@ def vertical_bias_sigma(record: ImuRecord, rest: Bool[np.ndarray, " n"]) -> floa
 class BlockData(NamedTuple):
     """The arrays of one block's likelihood (a pytree passed to the jitted functions).
 
-    ``tuning`` holds the parameter set's numbers: ``fixed`` (every parameter's value per
-    axis), ``reference`` and ``prior_sd`` (per coordinate of ``u``).
+    ``inputs``: the record's arrays (:class:`jaxins.reconstruct.CoreInputs`); ``base``: the
+    block's parameters from :func:`jaxins.reconstruct.prepare`, gates open; ``attitude_x``,
+    ``attitude_P0``: for the translation block, the smoothed attitude states and their first
+    covariance (empty for the attitude block); ``tuning`` holds the parameter set's numbers:
+    ``fixed`` (every level per axis), ``reference`` and ``prior_sd`` (per coordinate of
+    ``u``).
     """
 
-    t: Float[Array, " n"]
-    inputs: PyTree
-    observations: tuple[Float[Array, "n _"], ...]
+    inputs: rc.CoreInputs
     base: ekf.EKFParams
+    attitude_x: Float[Array, "n da"]
+    attitude_P0: Float[Array, "da da"]
     tuning: dict
 
 
@@ -251,41 +101,53 @@ def _tuning_arrays(parameters: ParameterSet) -> dict:
 
 @dataclass(frozen=True)
 class BlockProblem:
-    """One block's likelihood: the static models and parameter layout, and the data.
+    """One block's likelihood: the parameter layout, the data and (static) whether the
+    attitude block's accelerometer bias is subtracted before the translation block.
 
-    ``parameters`` maps the unconstrained vector ``u`` into ``data.base``
-    (:meth:`tuning.parameters.ParameterSet.apply`).  ``info`` records the gating.
+    ``parameters`` maps the unconstrained vector ``u`` to the block's noise levels
+    (:meth:`tuning.parameters.ParameterSet.levels`).  ``info`` records the updates used.
     """
 
     parameters: ParameterSet
-    dynamics: Any
-    measurements: tuple
     data: BlockData
     info: dict
+    subtract_bias: bool = True
+
+    @property
+    def block(self) -> str:
+        return self.parameters.block
 
     @property
     def spec(self) -> tuple:
-        """The hashable static part (for ``jax.jit``'s static arguments): the parameters'
-        layout and the models."""
-        return (self.parameters.layout(), self.dynamics, self.measurements)
+        """The hashable static part (for ``jax.jit``'s static arguments)."""
+        return (self.parameters.layout(), self.subtract_bias)
+
+
+def _open_gates(params: ekf.EKFParams) -> ekf.EKFParams:
+    return params._replace(
+        measurements=tuple(m._replace(nis_gate=jnp.inf) for m in params.measurements)
+    )
 
 
 def _params(u: Array, data: BlockData, layout: ParameterSet) -> ekf.EKFParams:
-    return layout.apply(data.base, u, data.tuning["fixed"])
+    levels = layout.levels(u, data.tuning["fixed"])
+    if layout.block == "attitude":
+        return nl.apply_attitude_levels(data.base, levels)
+    return nl.apply_translation_levels(data.base, levels)
+
+
+def _run(params: ekf.EKFParams, data: BlockData, spec: tuple, store: str) -> ekf.FilterResult:
+    layout, subtract = spec
+    if layout.block == "attitude":
+        return rc.attitude_filter(params, data.inputs, store=store)
+    run, _ = rc.translation_filter(
+        params, data.inputs, data.attitude_x, data.attitude_P0, subtract_bias=subtract, store=store
+    )
+    return run
 
 
 def _loglik(u: Array, data: BlockData, spec: tuple) -> Array:
-    layout, dynamics, measurements = spec
-    result = ekf.filter(
-        dynamics,
-        measurements,
-        _params(u, data, layout),
-        data.t,
-        data.inputs,
-        data.observations,
-        store="final",
-    )
-    return result.loglik
+    return _run(_params(u, data, spec[0]), data, spec, "final").loglik
 
 
 def _log_posterior(u: Array, data: BlockData, spec: tuple) -> Array:
@@ -303,202 +165,91 @@ def log_posterior(problem: BlockProblem, u: Float[Array, " k"]) -> Float[Array, 
     return _log_posterior(jnp.asarray(u, dtype=float), problem.data, problem.spec)
 
 
-@partial(jax.jit, static_argnames=("accel_bias",))
-def _attitude_base(q0, gyro_bias0, kw, *, accel_bias: bool) -> ekf.EKFParams:
-    return att.attitude_params(
-        q0=q0, gyro_bias0=gyro_bias0, accel_bias=accel_bias, nis_gate=math.inf, **kw
-    )
+def _gates(params: ekf.EKFParams) -> tuple[float, ...]:
+    """The reconstruction's innovation gates, per measurement model (NIS; inf: none)."""
+    return tuple(float(m.nis_gate) for m in params.measurements)
 
 
-def _first_rest(rest: np.ndarray, n: int, fs: float) -> slice:
-    runs = rest_mod.intervals(rest)
-    if runs:
-        return slice(*runs[0])
-    return slice(0, max(2, min(n, round(fs))))
+def _info(prep: rc.Prepared) -> dict[str, Any]:
+    inputs = prep.inputs
+    return {
+        "rest_samples": int(np.asarray(inputs.rest).sum()),
+        "samples": int(inputs.t.shape[0]),
+    }
 
 
-def attitude_problem(
-    record: ImuRecord,
-    parameters: ParameterSet,
-    *,
-    rest: Bool[np.ndarray, " n"],
-    gravity: Literal["rest", "gate"] = "rest",
-    gravity_gate: float | None = None,
-    g: float = STANDARD_GRAVITY,
-    tilt_sigma0: float = math.radians(3.0),
-    gyro_bias_sigma0: float = math.radians(0.5),
-    vertical_bias_sigma0: float | None = None,
-    accel_bias_sigma0: float = 0.005 * STANDARD_GRAVITY,
-) -> BlockProblem:
-    """The attitude block's likelihood on ``record`` (gyro rad/s, specific force m/s²).
-
-    The initial attitude is levelled on the mean specific force over the first rest (the
-    first second when there is none), heading 0 (the navigation x axis is defined by it, so
-    ``heading_sigma0 = 0``); the prior σ of tilt, gyro biases and accelerometer biases are
-    the arguments.  ``vertical_bias_sigma0`` (rad/s): the prior σ of the gyro-bias component
-    along the vertical at the start (the up direction of the level specific force), instead
-    of ``gyro_bias_sigma0`` (see :func:`vertical_bias_sigma`; give it when the initial
-    bias is the rest mean).  Gravity enters as described in the module docstring; ``gravity="rest"``
-    with no rest in the record falls back to the gate.  ``gravity_gate`` (m/s²): None gives
-    no gate at the rests and 0.3 m/s² with ``gravity="gate"``.
-    """
+def attitude_problem(prep: rc.Prepared, parameters: ParameterSet) -> BlockProblem:
+    """The attitude block's likelihood on a prepared record: its parameters, gravity rows and
+    priors are the reconstruction's (:func:`jaxins.reconstruct.prepare`), the noise levels
+    ``parameters``'."""
     if parameters.block != "attitude":
         raise ValueError("attitude_problem needs the attitude block's parameters")
-    rest = np.asarray(rest, dtype=bool)
-    if rest.shape != (record.n,):
-        raise ValueError("the rest mask must have one entry per sample")
-    if gravity not in ("rest", "gate"):
-        raise ValueError(f"gravity must be 'rest' or 'gate', got {gravity!r}")
-    used = gravity if (gravity == "gate" or rest.any()) else "gate"
-    if gravity_gate is None:
-        gravity_gate = math.inf if used == "rest" else 0.3
-    accel = np.asarray(record.accel, dtype=float)
-    accel_obs = np.where(rest[:, None], accel, np.nan) if used == "rest" else accel
-    level = accel[_first_rest(rest, record.n, record.sample_rate)].mean(axis=0)
-    q0 = att.level_quaternion(level)
-    values = {p.name: p.value for p in parameters.parameters}
-    kw = dict(
-        tilt_sigma0=tilt_sigma0,
-        heading_sigma0=0.0,
-        gyro_bias_sigma0=gyro_bias_sigma0,
-        accel_bias_sigma0=accel_bias_sigma0,
-        g=g,
-        gravity_gate=gravity_gate,
-    )
-    base = _attitude_base(
-        q0,
-        jnp.asarray(values.get("gyro_bias0", (0.0, 0.0, 0.0)), dtype=float),
-        {k: jnp.asarray(v, dtype=float) for k, v in kw.items()},
-        accel_bias=parameters.accel_bias,
-    )
-    if vertical_bias_sigma0 is not None:
-        up = level / np.linalg.norm(level)
-        block = gyro_bias_sigma0**2 * np.eye(3)
-        block += (vertical_bias_sigma0**2 - gyro_bias_sigma0**2) * np.outer(up, up)
-        base = base._replace(P0=base.P0.at[4:7, 4:7].set(jnp.asarray(block)))
-    dynamics, measurements = cascade.attitude_models()
-    near_g = np.abs(np.linalg.norm(accel, axis=1) - g) <= gravity_gate
-    gravity_rows = (rest & near_g) if used == "rest" else near_g
+    states = prep.attitude.x0.shape[0]
+    if att.ATTITUDE_STATE.has_accel_bias(prep.attitude.x0) != parameters.accel_bias:
+        raise ValueError("the parameters and the prepared record differ in the attitude states")
+    gravity = np.isfinite(np.asarray(prep.inputs.gravity)).all(axis=1)
+    empty = jnp.zeros((0, 0))
     data = BlockData(
-        t=jnp.asarray(record.t),
-        inputs=jnp.asarray(record.gyro, dtype=float),
-        observations=(jnp.asarray(accel_obs),),
-        base=base,
-        tuning=_tuning_arrays(parameters),
+        prep.inputs, _open_gates(prep.attitude), empty, empty, _tuning_arrays(parameters)
     )
     info = {
-        "gravity": used,
-        "gravity_gate": gravity_gate,
-        "gravity_updates": int(gravity_rows.sum()),
-        "rest_samples": int(rest.sum()),
-        "samples": record.n,
-        "states": 10 if parameters.accel_bias else 7,
-        "vertical_bias_sigma0": vertical_bias_sigma0,
+        **_info(prep),
+        "gravity_updates": int(gravity.sum()),
+        "states": states,
+        "gates": _gates(prep.attitude),
     }
-    return BlockProblem(parameters, dynamics, measurements, data, info)
+    return BlockProblem(parameters, data, info)
+
+
+def translation_problem(
+    prep: rc.Prepared,
+    parameters: ParameterSet,
+    attitude_x: Float[Array, "n da"],
+    attitude_P0: Float[Array, "da da"],
+) -> BlockProblem:
+    """The translation block's likelihood on a prepared record, conditional on the attitude
+    states ``attitude_x`` (smoothed) and their first covariance ``attitude_P0``
+    (:func:`smoothed_attitude`): the reconstruction's translation block
+    (:func:`jaxins.reconstruct.translation_filter`), depth updates where the gauge has a
+    sample, ZUPTs at the rests."""
+    if parameters.block != "translation":
+        raise ValueError("translation_problem needs the translation block's parameters")
+    s = prep.settings
+    data = BlockData(
+        prep.inputs,
+        _open_gates(prep.translation),
+        jnp.asarray(attitude_x),
+        jnp.asarray(attitude_P0),
+        _tuning_arrays(parameters),
+    )
+    info = {
+        **_info(prep),
+        "depth_updates": int(np.isfinite(np.asarray(prep.inputs.depth)).sum()),
+        "zupt_updates": int(np.asarray(prep.inputs.rest).sum()),
+        "gates": _gates(prep.translation),
+    }
+    subtract = s.subtract_accel_bias and s.accel_bias_states
+    return BlockProblem(parameters, data, info, subtract_bias=subtract)
 
 
 @partial(jax.jit, static_argnames=("spec",))
-def _smoothed(u: Array, data: BlockData, spec: tuple) -> tuple[Array, ekf.FilterResult]:
-    layout, dynamics, measurements = spec
-    params = _params(u, data, layout)
-    result = ekf.filter(
-        dynamics, measurements, params, data.t, data.inputs, data.observations, store="full"
-    )
+def _smoothed(u: Array, data: BlockData, spec: tuple) -> tuple[Array, Array, ekf.FilterResult]:
+    params = _params(u, data, spec[0])
+    result = _run(params, data, spec, "full")
+    dynamics, _ = cascade.attitude_models()
     smoothed = ekf.smooth(dynamics, result)
-    return smoothed.x, result._replace(P_prior=jnp.zeros(0), transition=None)
+    return smoothed.x, smoothed.P[0], result._replace(P_prior=jnp.zeros(0), transition=None)
 
 
 def smoothed_attitude(
     problem: BlockProblem, u: Float[Array, " k"]
-) -> tuple[Float[Array, "n d"], ekf.FilterResult]:
-    """RTS-smoothed attitude states at ``u`` and the forward run (its prior covariances and
-    transition matrices dropped), for the translation block's inputs and for NIS."""
-    if problem.parameters.block != "attitude":
+) -> tuple[Float[Array, "n d"], Float[Array, "d d"], ekf.FilterResult]:
+    """RTS-smoothed attitude states at ``u``, their first covariance, and the forward run
+    (its prior covariances and transition matrices dropped), for the translation block's
+    inputs and for NIS."""
+    if problem.block != "attitude":
         raise ValueError("smoothed_attitude needs the attitude block's problem")
     return _smoothed(jnp.asarray(u, dtype=float), problem.data, problem.spec)
-
-
-@partial(jax.jit, static_argnames=("depth", "zupt"))
-def _translation_base(position0, position_sigma0, kw, *, depth: bool, zupt: bool):
-    return tr.translation_params(
-        position0=position0,
-        position_sigma0=position_sigma0,
-        nis_gate=math.inf,
-        depth=depth,
-        zupt=zupt,
-        **kw,
-    )
-
-
-def translation_problem(
-    record: ImuRecord,
-    parameters: ParameterSet,
-    attitude_states: Float[Array, "n d"],
-    *,
-    rest: Bool[np.ndarray, " n"],
-    g: float = STANDARD_GRAVITY,
-    subtract_accel_bias: bool = True,
-    velocity_sigma0: float = 0.01,
-    accel_bias_sigma0: float | None = None,
-) -> BlockProblem:
-    """The translation block's likelihood, conditional on the attitude states (smoothed).
-
-    Inputs: :func:`jaxins.cascade.translation_input` with the attitude block's accelerometer
-    biases (10-state) removed from the specific force first (``subtract_accel_bias``), so
-    the translation block's own bias states hold only the residual.  Initial position: depth
-    from the first gauge sample with a loose prior σ (10 times the reference gauge σ), at
-    rest (``velocity_sigma0``, m/s).  Depth updates where the gauge has a sample, ZUPTs at
-    the rests (as :class:`tuning.parameters.ParameterSet` says: ``depth``/``zupt``).
-    """
-    if parameters.block != "translation":
-        raise ValueError("translation_problem needs the translation block's parameters")
-    rest = np.asarray(rest, dtype=bool)
-    if parameters.depth and record.depth is None:
-        raise ValueError("the record has no depth channel; tune the translation block without it")
-    states = jnp.asarray(attitude_states)
-    accel = jnp.asarray(record.accel, dtype=float)
-    if subtract_accel_bias and states.shape[1] == 10:
-        accel = accel - states[:, 7:10]
-    inputs = cascade.translation_input(jnp.asarray(record.gyro), accel, states)
-    values = {p.name: p.value for p in parameters.parameters}
-    depth_ref = float(np.max(np.atleast_1d(values.get("depth_sigma", 1.6))))
-    d0 = 0.0
-    if record.depth is not None and np.isfinite(record.depth).any():
-        d0 = float(record.depth[np.flatnonzero(np.isfinite(record.depth))[0]])
-    kw = dict(velocity_sigma0=velocity_sigma0, g=g)
-    if accel_bias_sigma0 is not None:
-        kw["accel_bias_sigma0"] = accel_bias_sigma0
-    base = _translation_base(
-        jnp.array([0.0, 0.0, -d0]),
-        jnp.asarray(10.0 * depth_ref),
-        {k: jnp.asarray(v, dtype=float) for k, v in kw.items()},
-        depth=parameters.depth,
-        zupt=parameters.zupt,
-    )
-    dynamics, measurements = cascade.translation_models(
-        depth=parameters.depth, zupt=parameters.zupt
-    )
-    observations = []
-    if parameters.depth:
-        observations.append(jnp.asarray(record.depth, dtype=float)[:, None])
-    if parameters.zupt:
-        observations.append(cascade.zero_velocity_observations(rest, dtype=accel.dtype))
-    data = BlockData(
-        t=jnp.asarray(record.t),
-        inputs=inputs,
-        observations=tuple(observations),
-        base=base,
-        tuning=_tuning_arrays(parameters),
-    )
-    info = {
-        "depth_updates": 0 if record.depth is None else int(np.isfinite(record.depth).sum()),
-        "zupt_updates": int(rest.sum()) if parameters.zupt else 0,
-        "rest_samples": int(rest.sum()),
-        "samples": record.n,
-        "subtract_accel_bias": bool(subtract_accel_bias and states.shape[1] == 10),
-    }
-    return BlockProblem(parameters, dynamics, measurements, data, info)
 
 
 # ------------------------------------------------------------------------------------------
@@ -540,27 +291,9 @@ class NisSummary(NamedTuple):
         return bool(self.lower <= self.mean <= self.upper)
 
 
-_MEASUREMENT_NAMES = {
-    "GravityMeasurement": "gravity",
-    "MagnetometerMeasurement": "magnetometer",
-    "DepthMeasurement": "depth",
-    "ZeroVelocityMeasurement": "zupt",
-}
-
-
 @partial(jax.jit, static_argnames=("spec",))
 def _nis(u: Array, data: BlockData, spec: tuple):
-    layout, dynamics, measurements = spec
-    params = _params(u, data, layout)
-    result = ekf.filter(
-        dynamics,
-        measurements,
-        params,
-        data.t,
-        data.inputs,
-        data.observations,
-        store="marginal",
-    )
+    result = _run(_params(u, data, spec[0]), data, spec, "marginal")
     return tuple((info.nis, info.accepted) for info in result.measurements)
 
 
@@ -580,16 +313,32 @@ def nis_summary(
         per_model = [(i.nis, i.accepted) for i in filtered.measurements]
     else:
         per_model = _nis(jnp.asarray(u, dtype=float), problem.data, problem.spec)
-    names = [
-        _MEASUREMENT_NAMES.get(type(m).__name__, type(m).__name__) for m in problem.measurements
-    ]
     out = []
-    for name, (nis, accepted), z in zip(names, per_model, problem.data.observations, strict=True):
+    for (name, m), (nis, accepted) in zip(MEASUREMENTS[problem.block], per_model, strict=True):
         nis = np.asarray(nis)
         accepted = np.asarray(accepted, dtype=bool)
         count = int(accepted.sum())
-        dof = count * int(z.shape[1])
+        dof = count * m
         mean = float(nis[accepted].sum() / dof) if dof else math.nan
         lo, hi = chi2_interval(dof, probability)
         out.append(NisSummary(name, count, dof, mean, lo, hi, probability))
+    return out
+
+
+def gated_updates(
+    problem: BlockProblem, u: Float[Array, " k"], *, filtered: ekf.FilterResult | None = None
+) -> dict[str, int]:
+    """Per measurement model, how many updates the reconstruction's innovation gates would
+    reject at ``u``: those whose NIS in the likelihood's run (gates open) exceeds the gate.
+    All 0 means that ``jaxins reconstruct`` at these levels runs this very likelihood.
+    ``filtered``: a forward run at ``u`` already made."""
+    if filtered is not None:
+        per_model = [(i.nis, i.accepted) for i in filtered.measurements]
+    else:
+        per_model = _nis(jnp.asarray(u, dtype=float), problem.data, problem.spec)
+    out = {}
+    for (name, _), (nis, used), gate in zip(
+        MEASUREMENTS[problem.block], per_model, problem.info["gates"], strict=True
+    ):
+        out[name] = int((np.asarray(used, dtype=bool) & (np.asarray(nis) > gate)).sum())
     return out

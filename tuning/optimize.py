@@ -51,6 +51,7 @@ columns) run on a thread pool, one per core.
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import os
 import threading
@@ -69,24 +70,24 @@ import optimistix as optx
 from jaxtyping import Array, Float
 
 from jaxins import ekf
+from jaxins import noise_levels as nl
+from jaxins import reconstruct as rc
+from jaxins.precision import float64_enabled
+from jaxins.reconstruct import ReconstructSettings
 from jaxins.record import ImuRecord
 from tuning.likelihood import (
     BlockProblem,
     NisSummary,
-    RestSettings,
     _log_posterior,
     attitude_problem,
+    gated_updates,
     nis_summary,
-    reference_values,
-    rest_mask,
     smoothed_attitude,
     translation_problem,
-    vertical_bias_sigma,
 )
 from tuning.parameters import ParameterSet, attitude_parameters, translation_parameters
 
 __all__ = [
-    "ALLAN_MEASURED",
     "IDENTIFIED_RATIO",
     "BlockFit",
     "Evaluator",
@@ -105,12 +106,9 @@ __all__ = [
 ]
 
 #: a parameter counts as identified when its standard error from the likelihood alone is
-#: below this fraction of a decade (ln 10; for an initial bias: of its prior σ), i.e. the
+#: below this fraction of a decade (ln 10), i.e. the
 #: record pins a noise level to within a factor of about 1.8
 IDENTIFIED_RATIO = 0.25
-
-#: levels whose reference ``start="allan"`` measures on the record (white noise)
-ALLAN_MEASURED = ("gyro_noise_density", "accel_sigma", "accel_noise_density", "depth_sigma")
 
 
 @dataclass(frozen=True)
@@ -439,34 +437,22 @@ class BlockFit(NamedTuple):
     seconds_per_evaluation: float
     info: dict
 
-    def builder_kwargs(self) -> dict[str, float]:
-        """The block's noise levels at the optimum as scalar builder keywords."""
-        return self.parameters.builder_kwargs(self.u)
+    def file_values(self) -> dict[str, float | list[float]]:
+        """Every level of the block at the optimum, for the params file (one number, or one
+        per axis for a level tuned per axis; SI units)."""
+        return self.parameters.file_values(self.u)
 
-    def builder_stderr(self) -> dict[str, float]:
-        """Delta-method standard errors of :meth:`builder_kwargs` (free ones only)."""
-        free = {p.name for p in self.parameters.free}
-        if not free:
-            return {}
-
-        def kwargs(u):
-            values = self.parameters.values(u)
-            return {
-                n: jnp.sqrt(jnp.mean(v**2))
-                for n, v in values.items()
-                if n in free and self.parameters.terms[n].kind == "log"
-            }
-
-        J = jax.jacfwd(kwargs)(jnp.asarray(self.u))
-        return {
-            n: float(np.sqrt(np.asarray(j) @ self.covariance @ np.asarray(j))) for n, j in J.items()
-        }
+    def file_stderr(self) -> dict[str, float | list[float]]:
+        """The free levels' standard errors in SI units (delta method), nested like
+        :meth:`file_values`."""
+        out: dict[str, list[float]] = {}
+        for label in self.labels:
+            out.setdefault(label.partition("[")[0], []).append(self.stderr[label])
+        return {n: v[0] if len(v) == 1 else v for n, v in out.items()}
 
 
 def _starts(parameters: ParameterSet, factors: Sequence[float]) -> np.ndarray:
-    ref = parameters.reference
-    is_log = np.array([k == "log" for k in parameters.kinds], dtype=bool)
-    return np.stack([ref + np.where(is_log, math.log(f), 0.0) for f in factors])
+    return np.stack([parameters.reference + math.log(f) for f in factors])
 
 
 def fit_block(
@@ -573,12 +559,7 @@ def _fit(problem, parameters, ev, opts, t0) -> BlockFit:
     positive = w > 1e-12 * max(float(np.max(np.abs(w))), 1e-300)
     se_lik = np.sqrt((V[:, positive] ** 2) @ (1.0 / w[positive]))
     se_lik[np.any(np.abs(V[:, ~positive]) > 1e-6, axis=1)] = np.inf
-    scale = np.array(
-        [
-            math.log(10.0) if kd == "log" else sd
-            for kd, sd in zip(parameters.kinds, prior_sd, strict=True)
-        ]
-    )
+    scale = math.log(10.0)
 
     distance = np.max(np.abs(us - u_best) / np.maximum(se_u, 1e-300), axis=1)
     agree = bool(np.all(distance < opts.agree_tol) and np.all(lp_best - lps < opts.agree_logpost))
@@ -588,16 +569,14 @@ def _fit(problem, parameters, ev, opts, t0) -> BlockFit:
     edge = (u_best <= lower + 1e-3 * half) | (u_best >= upper - 1e-3 * half)
     i = 0
     for p in parameters.free:
-        term = parameters.terms[p.name]
-        width = parameters._width(p)
         v = np.asarray(values_u[p.name])
-        for j in range(width):
+        for j in range(1 if not p.per_axis else v.size):
             label = labels[i]
             value = float(v[j])
             values[label] = value
             stderr_u[label] = float(se_u[i])
-            stderr[label] = float(abs(value) * se_u[i]) if term.kind == "log" else float(se_u[i])
-            identified[label] = bool(se_lik[i] < IDENTIFIED_RATIO * scale[i])
+            stderr[label] = float(value * se_u[i])
+            identified[label] = bool(se_lik[i] < IDENTIFIED_RATIO * scale)
             at_bound[label] = bool(edge[i])
             i += 1
     fit_starts = tuple(
@@ -642,54 +621,62 @@ class TuneSettings:
     Attributes:
         block: ``"attitude"``, ``"translation"`` or ``"both"`` (attitude first; the
             translation block's inputs then come from the tuned attitude).
-        start: reference values: ``"allan"`` (white-noise levels from the record's rests,
-            :func:`tuning.likelihood.reference_values`) or ``"defaults"`` (the builders').
-        accel_bias: the 10-state attitude block (accelerometer biases as states).
-        gravity: ``"rest"`` or ``"gate"`` (see :mod:`tuning.likelihood`).
-        gravity_gate: ``| |f| - g |`` gate of the gravity reading, m/s² (None: none at the
-            rests, 0.3 with ``gravity="gate"``).
-        g: gravity, m/s².
-        rest: rest detection.
+        start: reference values of the levels the record measures (the white noises,
+            :class:`jaxins.noise_levels.NoiseProperties.measured`): ``"allan"`` (their white
+            noise at the rests, as the reconstruction measures them) or ``"defaults"`` (the
+            declared defaults).
+        model: the launch problem: events, priors, gates, states, the levels given
+            (:class:`jaxins.reconstruct.ReconstructSettings`; the reconstruction with the
+            same settings runs the model tuned here).
         free: per block, the names to estimate (None: :data:`tuning.parameters.DEFAULT_FREE`).
         per_axis: per block, names tuned per axis instead of tied.
-        values: per block, reference values overriding ``start``'s.
+        values: per block, reference values overriding ``start``'s (and ``model``'s).
         prior_sd: per block, prior standard deviations.
         allan_prior_sd: prior standard deviation (of the natural log) of the white-noise
-            levels that ``start="allan"`` measured on the record (:data:`ALLAN_MEASURED`),
-            instead of one decade: the Allan variance at the shortest τ over thousands of
-            samples at rest pins them to about 1 %, and 0.25 leaves room for what it does
-            not see.  Without it the gyro white noise, which a launch's likelihood does not
-            identify (standard error of its log about 1.1), wanders off the Allan value
-            (on ``data/launch.csv`` to a third of it).
-        subtract_accel_bias: remove the attitude block's accelerometer-bias estimate from
-            the translation block's specific force.
+            levels measured on the record, instead of one decade: the Allan variance at the
+            shortest τ over thousands of samples at rest pins them to about 1 %, and 0.25
+            leaves room for what it does not see.  Without it the gyro white noise, which a
+            launch's likelihood does not identify (standard error of its log about 1.1),
+            wanders off the measured value (on ``data/launch.csv`` to a third of it).
         nis: also compute the NIS consistency of each measurement at the optimum.
         fit: optimiser options.
     """
 
     block: Literal["attitude", "translation", "both"] = "both"
     start: Literal["allan", "defaults"] = "allan"
-    accel_bias: bool = True
-    gravity: Literal["rest", "gate"] = "rest"
-    gravity_gate: float | None = None
-    g: float = 9.80665
-    rest: RestSettings = field(default_factory=RestSettings)
+    model: ReconstructSettings = field(default_factory=ReconstructSettings)
     free: Mapping[str, Sequence[str] | None] = field(default_factory=dict)
     per_axis: Mapping[str, Sequence[str]] = field(default_factory=dict)
     values: Mapping[str, Mapping[str, float | Sequence[float]]] = field(default_factory=dict)
     prior_sd: Mapping[str, Mapping[str, float]] = field(default_factory=dict)
     allan_prior_sd: float = 0.25
-    subtract_accel_bias: bool = True
     nis: bool = False
     fit: FitOptions = field(default_factory=FitOptions)
 
     def __post_init__(self) -> None:
         if self.block not in ("attitude", "translation", "both"):
             raise ValueError(f"block must be attitude, translation or both, got {self.block!r}")
+        if self.start not in ("allan", "defaults"):
+            raise ValueError(f"start must be 'allan' or 'defaults', got {self.start!r}")
         for what in ("free", "per_axis", "values", "prior_sd"):
             for key in getattr(self, what):
                 if key not in ("attitude", "translation"):
                     raise ValueError(f"{what}: unknown block {key!r}")
+
+    def reconstruct_settings(self) -> ReconstructSettings:
+        """The model with the reference values in it: :attr:`values` over the model's given
+        levels, and with ``start="defaults"`` the declared default of every level the record
+        would measure and nobody gave."""
+        given = {b: dict(getattr(self.model, b)) for b in nl.BLOCKS}
+        for block, values in self.values.items():
+            given[block].update(values)
+        if self.start == "defaults":
+            for e in nl.entries():
+                if e.properties.measured and e.name not in given[e.block]:
+                    given[e.block][e.name] = e.properties.default
+        return dataclasses.replace(
+            self.model, attitude=given["attitude"], translation=given["translation"]
+        )
 
 
 class TuneResult(NamedTuple):
@@ -704,6 +691,11 @@ class TuneResult(NamedTuple):
         problems: the blocks' likelihoods (``"attitude"`` always; ``"translation"`` when it
             was tuned, its inputs from the smoothed attitude at the attitude optimum), for
             sampling their posteriors (:mod:`tuning.posterior`).
+        prepared: the launch problem they were built on (:func:`jaxins.reconstruct.prepare`).
+        gated: with ``settings.nis``, per block and measurement, the updates the
+            reconstruction's innovation gates would reject at the optimum
+            (:func:`tuning.likelihood.gated_updates`; all 0: its log-likelihood is the
+            tuned one).
     """
 
     attitude: BlockFit | None
@@ -713,6 +705,8 @@ class TuneResult(NamedTuple):
     seconds: float
     settings: TuneSettings
     problems: dict[str, BlockProblem]
+    prepared: rc.Prepared
+    gated: dict[str, dict[str, int]] | None = None
 
     @property
     def fits(self) -> tuple[BlockFit, ...]:
@@ -723,40 +717,85 @@ class TuneSetup(NamedTuple):
     """What a record gives the fit before any filter runs (:func:`tune_setup`).
 
     Attributes:
-        rest: the samples at rest.
+        prepared: the launch problem (:func:`jaxins.reconstruct.prepare` of the record with
+            :meth:`TuneSettings.reconstruct_settings`).
         attitude: the attitude block's likelihood.
         translation: the translation block's parameters (None when it is not tuned); its
             likelihood needs the attitude at the attitude block's values
             (:func:`translation_block`).
     """
 
-    rest: np.ndarray
+    prepared: rc.Prepared
     attitude: BlockProblem
     translation: ParameterSet | None
 
+    @property
+    def rest(self) -> np.ndarray:
+        """The samples at rest (zero-velocity updates)."""
+        return np.asarray(self.prepared.inputs.rest)
+
+
+def _references(prep: rc.Prepared, s: TuneSettings) -> tuple[dict, dict]:
+    """Per block, the reference values (the levels the problem runs) and the prior
+    standard deviations (:attr:`TuneSettings.allan_prior_sd` for levels measured on the
+    record, the user's where given)."""
+    levels = nl.levels_to_mapping(prep.levels)
+    priors: dict[str, dict[str, float]] = {b: {} for b in nl.BLOCKS}
+    for e in nl.entries():
+        if prep.level_sources[f"{e.block}.{e.name}"] == "record":
+            priors[e.block][e.name] = s.allan_prior_sd
+    for block in nl.BLOCKS:
+        priors[block].update(s.prior_sd.get(block, {}))
+    return levels, priors
+
+
+def _require_noise(prep: rc.Prepared) -> None:
+    """Refuse a reference measured on a channel that has no noise at the rests (every axis
+    must change between consecutive samples there): its level would be the quantisation
+    floor, not a measurement."""
+    rest = np.asarray(prep.inputs.rest)
+    pairs = rest[1:] & rest[:-1]
+    if pairs.sum() < 20:
+        return
+    for what, x, option in (
+        ("gyro", prep.inputs.gyro, "attitude.gyro_noise_density"),
+        ("accelerometer", prep.inputs.accel, "attitude.accel_sigma"),
+    ):
+        if prep.level_sources[option] != "record":
+            continue
+        moves = np.any(np.diff(np.asarray(x), axis=0)[pairs] != 0, axis=0)
+        if not moves.all():
+            raise ValueError(
+                f"the {what} reads the same value on consecutive samples throughout the rests "
+                "(no noise at all), so its white-noise level cannot be measured from the "
+                f"record: give one with --set {option}=VALUE, or use --start defaults"
+            )
+
 
 def tune_setup(record: ImuRecord, settings: TuneSettings | None = None) -> TuneSetup:
-    """Rests, reference values, priors and the attitude block's likelihood of ``record``."""
+    """The launch problem, reference values, priors and the attitude block's likelihood of
+    ``record``."""
     s = TuneSettings() if settings is None else settings
+    if not float64_enabled():
+        # a launch's log-likelihood is of order 1e4 to 1e5: float32 resolves it to 0.01 or
+        # worse, coarser than the optimiser's steps and the Hessian's differences
+        raise ValueError(
+            "tuning needs float64, and JAX runs in float32 here: call "
+            "jaxins.enable_float64() before building any array"
+        )
     if record.n < 20:
         raise ValueError("the record is too short to tune on (fewer than 20 samples)")
-    rest = rest_mask(record, g=s.g, settings=s.rest)
-    refs = reference_values(record, rest, start=s.start)
-    # levels the Allan analysis measured get its narrower prior, unless the user set one
-    priors: dict[str, dict[str, float]] = {}
-    for block in ("attitude", "translation"):
-        measured = {n for n in refs[block] if n in ALLAN_MEASURED}
-        refs[block].update(s.values.get(block, {}))
-        priors[block] = {n: s.allan_prior_sd for n in measured - set(s.values.get(block, {}))}
-        priors[block].update(s.prior_sd.get(block, {}))
+    prep = rc.prepare(record, s.reconstruct_settings())
+    _require_noise(prep)
+    refs, priors = _references(prep, s)
+    rest = bool(np.asarray(prep.inputs.rest).any())
     want_translation = s.block in ("translation", "both")
-    depth = record.depth is not None and bool(np.isfinite(record.depth).any())
-    if want_translation and not depth and not rest.any():
+    if want_translation and not prep.has_depth and not rest:
         raise ValueError(
             "the translation block has nothing to fit: the record has no depth and no rest"
         )
     pa = attitude_parameters(
-        accel_bias=s.accel_bias,
+        accel_bias=prep.settings.accel_bias_states,
         free=s.free.get("attitude") if s.block != "translation" else (),
         per_axis=s.per_axis.get("attitude", ()),
         values=refs["attitude"],
@@ -766,47 +805,25 @@ def tune_setup(record: ImuRecord, settings: TuneSettings | None = None) -> TuneS
     pt = None
     if want_translation:
         pt = translation_parameters(
-            depth=depth,
-            zupt=bool(rest.any()),
+            depth=prep.has_depth,
+            zupt=rest,
             free=s.free.get("translation"),
             per_axis=s.per_axis.get("translation", ()),
             values=refs["translation"],
             prior_sd=priors["translation"],
         )
-    # the vertical gyro bias: its prior is the rest mean's σ when the estimate is that mean
-    from_rest = "gyro_bias0" not in s.values.get("attitude", {})
-    problem_a = attitude_problem(
-        record,
-        pa,
-        rest=rest,
-        gravity=s.gravity,
-        gravity_gate=s.gravity_gate,
-        g=s.g,
-        vertical_bias_sigma0=vertical_bias_sigma(record, rest) if from_rest else None,
-    )
-    return TuneSetup(rest, problem_a, pt)
+    return TuneSetup(prep, attitude_problem(prep, pa), pt)
 
 
 def translation_block(
-    record: ImuRecord,
-    setup: TuneSetup,
-    u_attitude: Float[np.ndarray, " k"],
-    settings: TuneSettings | None = None,
+    setup: TuneSetup, u_attitude: Float[np.ndarray, " k"]
 ) -> tuple[BlockProblem, ekf.FilterResult]:
     """The translation block's likelihood, its inputs from the RTS-smoothed attitude at
     ``u_attitude``, and that attitude run (for its NIS)."""
-    s = TuneSettings() if settings is None else settings
     if setup.translation is None:
         raise ValueError("the setup has no translation block")
-    states, forward = smoothed_attitude(setup.attitude, u_attitude)
-    problem = translation_problem(
-        record,
-        setup.translation,
-        states,
-        rest=setup.rest,
-        g=s.g,
-        subtract_accel_bias=s.subtract_accel_bias,
-    )
+    states, P0, forward = smoothed_attitude(setup.attitude, u_attitude)
+    problem = translation_problem(setup.prepared, setup.translation, states, P0)
     return problem, forward
 
 
@@ -823,18 +840,22 @@ def tune(record: ImuRecord, settings: TuneSettings | None = None) -> TuneResult:
     problem_a, pt = setup.attitude, setup.translation
     fit_a = fit_block(problem_a, s.fit) if s.block in ("attitude", "both") else None
     u_a = fit_a.u if fit_a is not None else problem_a.parameters.reference
-    nis: dict[str, list[NisSummary]] | None = {} if s.nis else None
-    fit_t = None
+    fit_t, forward = None, None
     problems = {"attitude": problem_a}
+    optimum = {"attitude": u_a}
     if pt is not None:
-        problem_t, forward = translation_block(record, setup, u_a, s)
+        problem_t, forward = translation_block(setup, u_a)
         fit_t = fit_block(problem_t, s.fit)
         problems["translation"] = problem_t
-        if nis is not None:
-            nis["attitude"] = nis_summary(problem_a, u_a, filtered=forward)
-            nis["translation"] = nis_summary(problem_t, fit_t.u)
-    elif nis is not None:
-        nis["attitude"] = nis_summary(problem_a, u_a)
+        optimum["translation"] = fit_t.u
+    nis: dict[str, list[NisSummary]] | None = None
+    gated: dict[str, dict[str, int]] | None = None
+    if s.nis:
+        nis, gated = {}, {}
+        for name, problem in problems.items():
+            run = forward if name == "attitude" else None
+            nis[name] = nis_summary(problem, optimum[name], filtered=run)
+            gated[name] = gated_updates(problem, optimum[name], filtered=run)
     return TuneResult(
         attitude=fit_a,
         translation=fit_t,
@@ -843,4 +864,6 @@ def tune(record: ImuRecord, settings: TuneSettings | None = None) -> TuneResult:
         seconds=time.perf_counter() - t0,
         settings=s,
         problems=problems,
+        prepared=setup.prepared,
+        gated=gated,
     )

@@ -45,12 +45,15 @@ import numpy as np
 from jax.scipy.special import ndtr
 from jaxtyping import Array, Float
 
+from jaxins import attitude as att
 from jaxins import reconstruct as rc
+from jaxins import translation as tr
+from jaxins.noise_levels import NoiseLevels, apply_noise_levels
 from jaxins.record import ImuRecord
 from tuning.likelihood import BlockProblem, _log_posterior
 from tuning.optimize import TuneSettings, translation_block, tune, tune_setup
 from tuning.parameters import ParameterSet
-from tuning.params_file import ParamsFile
+from tuning.params_file import MODEL_SETTINGS, ParamsFile
 from tuning.posterior import (
     MIN_AUTOCORR_TIMES,
     Interval,
@@ -92,8 +95,8 @@ class ReportSettings:
         draws_per_sample: draws from each sample's Gaussian in the predictive mixture.
         seed: seeds the walkers' start, emcee and the predictive draws.
         workers: threads for the walkers and the predictive batches (default: the cores).
-        tune: how the optimum and the likelihoods are set up.
-        reconstruct: the reconstruction's settings (tolerance, long axis, ...).
+        tune: how the optimum and the likelihoods are set up; its ``model`` is the launch
+            problem that is tuned, sampled and reconstructed (tolerance, long axis, ...).
     """
 
     walkers: int = 32
@@ -104,7 +107,6 @@ class ReportSettings:
     seed: int = 0
     workers: int | None = None
     tune: TuneSettings = field(default_factory=TuneSettings)
-    reconstruct: rc.ReconstructSettings = field(default_factory=rc.ReconstructSettings)
 
     def __post_init__(self) -> None:
         for name in ("walkers", "steps", "predictive", "draws_per_sample"):
@@ -115,6 +117,11 @@ class ReportSettings:
             raise ValueError("min_autocorr_times must be positive")
         if self.tune.block != "both":
             raise ValueError("the report samples both blocks; tune settings must have block='both'")
+
+    @property
+    def reconstruct(self) -> rc.ReconstructSettings:
+        """The launch problem's settings (``tune.model``)."""
+        return self.tune.model
 
 
 class BlockPosterior(NamedTuple):
@@ -144,9 +151,7 @@ class BlockPosterior(NamedTuple):
 
     def values(self) -> np.ndarray:
         """The retained samples as levels (``exp`` of the log coordinates), SI units."""
-        kinds = np.array([k == "log" for k in self.parameters.kinds])
-        s = self.posterior.samples
-        return np.where(kinds, np.exp(s), s)
+        return np.exp(self.posterior.samples)
 
 
 class Predictive(NamedTuple):
@@ -186,7 +191,7 @@ class PosteriorReport(NamedTuple):
         blocks: the two blocks' posteriors.
         predictive: the posterior predictive.
         reconstruction: the reconstruction at the optimum (events, trajectory).
-        optimum: the levels at the optimum, per block (builder keywords, SI units).
+        optimum: the levels at the optimum, per block (as in a params file, SI units).
         source: where the optimum came from (``"tuned"`` or the params file's path).
         warnings: why the result is not :attr:`trustworthy`, one sentence each.
         timing: seconds per stage.
@@ -198,7 +203,7 @@ class PosteriorReport(NamedTuple):
     blocks: dict[str, BlockPosterior]
     predictive: Predictive
     reconstruction: rc.Reconstruction
-    optimum: dict[str, dict[str, float]]
+    optimum: dict[str, dict[str, float | list[float]]]
     source: str
     warnings: tuple[str, ...]
     timing: dict[str, float]
@@ -258,7 +263,8 @@ class PosteriorReport(NamedTuple):
 
 
 def _settings_from_params(params: ParamsFile, base: TuneSettings) -> TuneSettings:
-    """The tune settings a params file was written with (its ``meta``), over ``base``."""
+    """The tune settings a params file was written with (its ``meta``), over ``base``: the
+    free and per-axis levels, their priors, the start and the launch problem's settings."""
     meta = params.meta
     s = meta.get("settings", {}) if isinstance(meta.get("settings"), dict) else {}
     free: dict[str, tuple[str, ...]] = {}
@@ -269,10 +275,8 @@ def _settings_from_params(params: ParamsFile, base: TuneSettings) -> TuneSetting
             name = label.split("[")[0]
             if name not in names:
                 names.append(name)
-            if "[" in label:
-                per_axis.setdefault(block, ())
-                if name not in per_axis[block]:
-                    per_axis[block] = (*per_axis[block], name)
+            if "[" in label and name not in per_axis.get(block, ()):
+                per_axis[block] = (*per_axis.get(block, ()), name)
         free[block] = tuple(names)
     prior_sd: dict[str, dict[str, float]] = {}
     for block, sds in (meta.get("prior_sd") or {}).items():
@@ -282,40 +286,31 @@ def _settings_from_params(params: ParamsFile, base: TuneSettings) -> TuneSetting
         "per_axis": per_axis or base.per_axis,
         "prior_sd": prior_sd or base.prior_sd,
     }
-    for key, attr in (
-        ("start", "start"),
-        ("accel_bias_states", "accel_bias"),
-        ("gravity", "gravity"),
-        ("gravity_gate", "gravity_gate"),
-        ("g", "g"),
-        ("subtract_accel_bias", "subtract_accel_bias"),
-        ("allan_prior_sd", "allan_prior_sd"),
-    ):
+    for key in ("start", "allan_prior_sd"):
         if key in s:
-            replace[attr] = s[key]
+            replace[key] = s[key]
+    model = {k: v for k, v in (s.get("model") or {}).items() if k in MODEL_SETTINGS}
+    options = s.get("model_options") or {}
+    replace["model"] = dataclasses.replace(
+        base.model,
+        **model,
+        attitude={**dict(options.get("attitude") or {}), **base.model.attitude},
+        translation={**dict(options.get("translation") or {}), **base.model.translation},
+    )
     return dataclasses.replace(base, **replace)
 
 
 def _center_from_params(parameters: ParameterSet, params: ParamsFile, block: str) -> np.ndarray:
-    """``u`` at the params file's levels (per-axis levels from ``meta.per_axis``)."""
-    values = getattr(params, block)
-    per_axis = (params.meta.get("per_axis") or {}).get(block, {})
+    """``u`` at the params file's levels."""
+    values = params.levels[block]
     u = []
     for p in parameters.free:
-        term = parameters.terms[p.name]
-        if term.kind != "log":
-            raise ValueError(
-                f"the params file frees {p.name}, an initial state; the report samples noise "
-                "levels only"
-            )
-        if p.per_axis:
-            if p.name not in per_axis:
-                raise ValueError(f"the params file has no per-axis values of {p.name}")
-            u += list(np.log(np.asarray(per_axis[p.name], dtype=float)))
-        else:
-            if p.name not in values:
-                raise ValueError(f"the params file has no {block} value of {p.name}")
-            u.append(math.log(values[p.name]))
+        if p.name not in values:
+            raise ValueError(f"the params file has no {block} value of {p.name}")
+        v = np.broadcast_to(
+            np.asarray(values[p.name], dtype=float), (parameters.terms[p.name].size,)
+        )
+        u += list(np.log(v if p.per_axis else v[:1]))
     return np.asarray(u, dtype=float)
 
 
@@ -331,30 +326,27 @@ def _start_covariance(problem: BlockProblem, params: ParamsFile, block: str) -> 
 # the predictive
 
 
-def _free_only(parameters: ParameterSet) -> ParameterSet:
-    """The free parameters alone, laid out for the reconstruction's blocks (depth and ZUPT
-    measurements both present)."""
-    return dataclasses.replace(parameters, parameters=parameters.free, depth=True, zupt=True)
-
-
 @partial(jax.jit, static_argnames=("layouts", "smoothed", "subtract", "long_axis"))
-def _predict_batch(u_a, u_t, attitude, translation, inputs, summary_args, **static):
+def _predict_batch(u_a, u_t, fixed, prep_params, inputs, summary_args, **static):
     layout_a, layout_t = static["layouts"]
+    attitude, translation = prep_params
 
     def one(ua, ut):
-        pa = layout_a.apply(attitude, ua)
-        pt = layout_t.apply(translation, ut)
+        levels = NoiseLevels(layout_a.levels(ua, fixed[0]), layout_t.levels(ut, fixed[1]))
+        pa, pt = apply_noise_levels(attitude, translation, levels)
         core = rc.reconstruct_core(
             pa, pt, inputs, smoothed=static["smoothed"], subtract_bias=static["subtract"]
         )
         summary = rc.summarize_core(core, inputs, *summary_args, long_axis=static["long_axis"])
+        q = att.ATTITUDE_STATE.quaternion
         _, incl, incl_s, _ = rc.attitude_track(
-            core.attitude_x[:, :4], core.attitude_P[:, :4, :4], long_axis=static["long_axis"]
+            core.attitude_x[:, q], core.attitude_P[:, q, q], long_axis=static["long_axis"]
         )
         scalars = jnp.stack([summary[k] for k in QUANTITIES])
         sigmas = jnp.stack([summary[k + "_sigma"] for k in QUANTITIES])
-        depth = -core.translation_x[:, 2]
-        depth_s = jnp.sqrt(core.translation_P[:, 2, 2])
+        z = tr.TRANSLATION_STATE.depth
+        depth = -core.translation_x[:, z]
+        depth_s = jnp.sqrt(core.translation_P[:, z, z])
         deg = 180.0 / math.pi
         return scalars, sigmas, depth, depth_s, incl * deg, incl_s * deg
 
@@ -398,10 +390,14 @@ def _predictive(
         replace = samples.shape[0] < m
         picks.append(samples[rng.choice(samples.shape[0], m, replace=replace)])
     s = prep.settings
+    fixed = tuple(
+        {k: jnp.asarray(v) for k, v in blocks[name].parameters.fixed_values().items()}
+        for name in ("attitude", "translation")
+    )
     static = {
         "layouts": (
-            _free_only(blocks["attitude"].parameters).layout(),
-            _free_only(blocks["translation"].parameters).layout(),
+            blocks["attitude"].parameters.layout(),
+            blocks["translation"].parameters.layout(),
         ),
         "smoothed": s.smoothed,
         "subtract": s.subtract_accel_bias and s.accel_bias_states,
@@ -420,8 +416,8 @@ def _predictive(
         out = _predict_batch(
             jnp.asarray(ua),
             jnp.asarray(ut),
-            prep.attitude,
-            prep.translation,
+            fixed,
+            (prep.attitude, prep.translation),
             prep.inputs,
             prep.summary_args(),
             **static,
@@ -565,6 +561,7 @@ def posterior_report(
         tuned = tune(record, s.tune)
         fits = {"attitude": tuned.attitude, "translation": tuned.translation}
         problems = tuned.problems
+        prep = tuned.prepared
         centers = {k: np.asarray(f.u) for k, f in fits.items()}
         covs = {k: _covariance(f.covariance, f.u.size) for k, f in fits.items()}
         source = "tuned"
@@ -572,13 +569,12 @@ def posterior_report(
         tell("setting up the likelihoods at the params file's levels")
         tune_settings = _settings_from_params(params, s.tune)
         setup = tune_setup(record, tune_settings)
+        prep = setup.prepared
         if setup.translation is None:
             raise ValueError("the record gives the translation block nothing to sample")
         problems = {"attitude": setup.attitude}
         centers = {"attitude": _center_from_params(setup.attitude.parameters, params, "attitude")}
-        problems["translation"], _ = translation_block(
-            record, setup, centers["attitude"], tune_settings
-        )
+        problems["translation"], _ = translation_block(setup, centers["attitude"])
         centers["translation"] = _center_from_params(setup.translation, params, "translation")
         covs = {k: _start_covariance(problems[k], params, k) for k in problems}
         s = dataclasses.replace(s, tune=tune_settings)
@@ -599,7 +595,7 @@ def posterior_report(
         timing[f"sample_{name}"] = time.perf_counter() - clock
 
     clock = time.perf_counter()
-    optimum = {name: b.parameters.builder_kwargs(b.center) for name, b in blocks.items()}
+    optimum = {name: b.parameters.file_values(b.center) for name, b in blocks.items()}
     rs = dataclasses.replace(
         s.reconstruct,
         attitude={**s.reconstruct.attitude, **optimum["attitude"]},
@@ -607,7 +603,8 @@ def posterior_report(
     )
     tell("reconstructing the launch at the optimum")
     recon = rc.reconstruct(record, rs)
-    predictive = _predictive(recon.prepared, blocks, s, tell)
+    # the same launch problem as the likelihoods sampled (only the levels differ)
+    predictive = _predictive(prep, blocks, s, tell)
     timing["predictive"] = time.perf_counter() - clock
 
     intervals: dict[str, Interval | None] = {}

@@ -104,6 +104,10 @@ def _one_sentence(error: BaseException) -> str:
 def main(argv: Sequence[str] | None = None) -> int:
     parser = build_parser()
     args = parser.parse_args(argv)
+    if os.environ.get("JAXINS_X64", "1") != "0":
+        from jaxins.precision import enable_float64
+
+        enable_float64()
     _enable_compilation_cache()
     try:
         return int(args.func(args) or 0)

@@ -9,8 +9,7 @@ from __future__ import annotations
 import argparse
 
 from jaxins._errors import RecordError
-from jaxins.quaternion import LONG_AXES
-from jaxins.record import ImuRecord
+from jaxins.record import LONG_AXES, ImuRecord
 from jaxins.records import (
     ACCEL_UNITS,
     CANONICAL_COLUMNS,

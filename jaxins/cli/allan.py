@@ -21,15 +21,17 @@ import json
 import math
 import os
 from dataclasses import dataclass
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from jaxins import allan, noise_model
 from jaxins._errors import RecordError
 from jaxins._json import json_ready
 from jaxins.cli._options import add_record_options, record_from_args
 from jaxins.record import ImuRecord
+
+if TYPE_CHECKING:  # the analysis modules load in run(), so that --help starts fast
+    from jaxins import allan, noise_model
 
 __all__ = ["CHANNELS", "analyse_record", "register", "run"]
 
@@ -105,6 +107,8 @@ def _series(
     record: ImuRecord, name: str, *, resample: bool, drop_nan: bool
 ) -> tuple[np.ndarray, float, int, bool]:
     """The uniformly sampled samples of channel ``name``: (y, fs, NaN dropped, resampled)."""
+    from jaxins import allan
+
     t = record.t
     if name == "depth":
         if record.depth is None:
@@ -159,6 +163,8 @@ def analyse_record(
     drop_nan: bool = False,
 ) -> dict[str, ChannelAnalysis]:
     """Allan curve and noise fit of each channel of ``record`` (SI units)."""
+    from jaxins import allan, noise_model
+
     if channels is None:
         channels = tuple(c for c in CHANNELS if c != "depth")
         if record.depth is not None and record.depth_samples >= 3:
@@ -184,6 +190,8 @@ def analyse_record(
 
 def _covariances(analyses: dict[str, ChannelAnalysis]) -> dict[str, Any]:
     """R_a, R_t (eqs. 23, 24) and the bias random-walk Q from the fitted terms."""
+    from jaxins import noise_model
+
     out: dict[str, Any] = {"R_a": None, "R_t": None, "Q_gyro_bias": None, "Q_accel_bias": None}
     acc = [analyses.get(c) for c in ("ax", "ay", "az")]
     dep = analyses.get("depth")
@@ -238,6 +246,8 @@ def _require_static(record, g: float) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
+    from jaxins import noise_model
+
     record = record_from_args(args)
     if not args.interval:
         _require_static(record, args.g)

@@ -21,40 +21,37 @@ from jaxins.cli._options import add_long_axis_option, add_record_options, record
 
 __all__ = ["parse_seabed_depth", "register", "run", "settings_from_args"]
 
-# (option, block, parameter name, help)
-_TUNING = (
-    ("--gyro-noise-density", "attitude", "gyro_noise_density", "gyro white noise, rad/s/√Hz"),
-    ("--gyro-bias-walk", "attitude", "gyro_bias_walk", "gyro-bias random walk, rad/s/√s"),
-    ("--accel-sigma", "attitude", "accel_sigma", "accelerometer per-sample σ, m/s²"),
-    (
-        "--accel-noise-density",
-        "translation",
-        "accel_noise_density",
-        "accelerometer white noise (velocity random walk), m/s²/√Hz",
-    ),
-    (
-        "--accel-bias-walk",
-        "attitude",
-        "accel_bias_walk",
-        "accelerometer-bias random walk, m/s²/√s (both blocks)",
-    ),
+# the model options that are not noise levels: (option, blocks, parameter name, help)
+_MODEL_OPTIONS = (
     (
         "--gravity-gate",
-        "attitude",
+        ("attitude",),
         "gravity_gate",
-        "use gravity only where | |f| - g | is below this, m/s² (default 0.3)",
+        "use gravity only where | |f| - g | is below this, m/s² (default: 0.3 or 5 times "
+        "the accelerometer's noise at rest, whichever is larger)",
     ),
-    ("--nis-gate", "attitude", "nis_gate", "innovation (NIS) gate on every update (both blocks)"),
-    ("--depth-sigma", "translation", "depth_sigma", "depth-gauge σ per sample, m"),
+    (
+        "--nis-gate",
+        ("attitude", "translation"),
+        "nis_gate",
+        "innovation (NIS) gate on every update (both blocks)",
+    ),
     (
         "--depth-gate",
-        "translation",
+        ("translation",),
         "depth_gate",
         "innovation (NIS) gate on the depth updates (default 25, 5σ; inf: none)",
     ),
-    ("--zupt-sigma", "translation", "zupt_sigma", "zero-velocity update σ, m/s (default 0.01)"),
-    ("--position-noise", "translation", "position_noise", "position process noise, m/√s"),
 )
+
+
+def _level_options() -> tuple[tuple[str, tuple[str, ...], str, str], ...]:
+    """The noise-level options, generated from the declaration
+    (:func:`jaxins.noise_levels.noise_options`), then the model options."""
+    from jaxins.noise_levels import noise_options
+
+    levels = tuple((o.flag, o.blocks, o.name, o.help) for o in noise_options())
+    return levels + _MODEL_OPTIONS
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
@@ -77,7 +74,9 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     out.add_argument("--no-figures", action="store_true", help="do not draw the figures")
     model = parser.add_argument_group("model")
     model.add_argument(
-        "--params", metavar="FILE", help="tuned parameters (jaxins-params/1, from jaxins tune)"
+        "--params",
+        metavar="FILE",
+        help="tuned noise levels (a jaxins-params file, from jaxins tune)",
     )
     model.add_argument(
         "--filtered", action="store_true", help="report the forward filter, not the smoother"
@@ -98,7 +97,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     model.add_argument(
         "--accel-range", type=float, metavar="G", help="accelerometer range in g (saturation)"
     )
-    for option, _block, name, text in _TUNING:
+    for option, _blocks, name, text in _level_options():
         model.add_argument(option, type=float, dest=name, default=None, help=text)
     site = parser.add_argument_group("site and pile")
     site.add_argument(
@@ -138,21 +137,20 @@ def settings_from_args(args: argparse.Namespace):
     """:class:`jaxins.reconstruct.ReconstructSettings` from the parsed options (the tuned
     file first, then the options given on the command line)."""
     from jaxins.parameter_properties import check_parameter
-    from jaxins.reconstruct import ReconstructSettings, read_params_file
+    from jaxins.params_file import read_params_file
+    from jaxins.reconstruct import ReconstructSettings
 
-    attitude: dict[str, float] = {}
-    translation: dict[str, float] = {}
+    given: dict[str, dict] = {"attitude": {}, "translation": {}}
     if args.params:
-        attitude, translation = read_params_file(args.params)
-    for _option, block, name, _text in _TUNING:
+        given = read_params_file(args.params).levels
+    for option, blocks, name, _text in _level_options():
         value = getattr(args, name)
         if value is None:
             continue
-        check_parameter(name, value, where=f"--{name.replace('_', '-')}")
-        (attitude if block == "attitude" else translation)[name] = value
-        # the same quantity in the other block
-        if name in ("accel_bias_walk", "nis_gate"):
-            translation[name] = value
+        check_parameter(name, value, where=option)
+        for block in blocks:
+            given[block][name] = value
+    attitude, translation = given["attitude"], given["translation"]
     if args.accel_range is not None and not (args.accel_range > 0):
         raise ValueError(f"--accel-range must be positive, got {args.accel_range}")
     seabed, seabed_sd = None, 0.0

@@ -36,7 +36,9 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     add_consistency_option(parser)
     add_long_axis_option(parser)
     parser.add_argument(
-        "--params", metavar="FILE", help="tuned parameters (jaxins-params/1) as the start"
+        "--params",
+        metavar="FILE",
+        help="tuned noise levels (a jaxins-params file, from jaxins tune) as the start",
     )
     parser.add_argument("--walkers", type=int, default=32, help="emcee walkers (default 32)")
     parser.add_argument(
@@ -100,9 +102,9 @@ class _Bar:
 
 
 def run(args: argparse.Namespace) -> int:
+    from jaxins.params_file import read_params_file
     from jaxins.reconstruct import ReconstructSettings
     from tuning.optimize import TuneSettings
-    from tuning.params_file import read_params_file
     from tuning.report import ReportSettings, posterior_report
     from tuning.report_html import write_html
 
@@ -123,12 +125,13 @@ def run(args: argparse.Namespace) -> int:
         min_autocorr_times=args.min_tau,
         predictive=args.predictive,
         seed=args.seed,
-        tune=TuneSettings(g=args.g),
-        reconstruct=ReconstructSettings(
-            long_axis=args.long_axis,
-            g=args.g,
-            tolerance_deg=args.tolerance,
-            accept_inconsistent=args.accept_inconsistent,
+        tune=TuneSettings(
+            model=ReconstructSettings(
+                long_axis=args.long_axis,
+                g=args.g,
+                tolerance_deg=args.tolerance,
+                accept_inconsistent=args.accept_inconsistent,
+            )
         ),
     )
     say(f"reading {args.record}")

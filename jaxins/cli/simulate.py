@@ -10,9 +10,7 @@ import argparse
 import dataclasses
 import os
 
-from jaxins import simulate as sim
-from jaxins.quaternion import LONG_AXES
-from jaxins.records import write_record
+from jaxins.record import LONG_AXES
 
 __all__ = ["register", "run"]
 
@@ -52,6 +50,9 @@ def _set(values: dict, name: str, value) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
+    from jaxins import simulate as sim
+    from jaxins.records import write_record
+
     if args.digits < 3 or args.digits > 17:
         raise ValueError("--digits must be between 3 and 17")
     rate = args.rate if args.rate is not None else (100.0 if args.kind == "launch" else 50.0)

@@ -4,12 +4,13 @@ likelihood (BFGS, several starts, Laplace standard errors).
 Prints, per block, each free level's reference, tuned value, standard error (SI and of the
 natural log) and whether the record identifies it, the log-likelihood before and after,
 iterations, evaluations, the gradient norm at the end and whether the starts agreed.
-``--out FILE`` writes the ``jaxins-params/1`` file that ``jaxins reconstruct --params FILE``
-reads; ``--json`` prints one JSON object instead of the text, with the keys ``params`` and
-``stderr`` (``{block: {name: value}}``, SI units: rad/s/√Hz, rad/s/√s, m/s², m/s²/√Hz,
-m/s²/√s, m, m/s, m/√s), ``stderr_log``, ``identified``, ``loglik_before``,
+``--out FILE`` writes the params file (``jaxins-params/2``) that ``jaxins reconstruct
+--params FILE`` reads; ``--json`` prints one JSON object instead of the text, with the keys
+``params`` and ``stderr`` (``{block: {name: value}}``, SI units: rad/s/√Hz, rad/s/√s,
+m/s², m/s²/√Hz, m/s²/√s, m, m/s, m/√s), ``stderr_log``, ``identified``, ``loglik_before``,
 ``loglik_after`` and ``iterations`` (summed over the blocks), ``grad_norm`` (largest),
-``seconds``, ``blocks`` (the details per block) and ``out``.
+``seconds``, ``blocks`` (the details per block), ``gated_at_optimum`` (with ``--nis``) and
+``out``.
 """
 
 from __future__ import annotations
@@ -22,7 +23,7 @@ from typing import Any
 
 from jaxins._json import json_ready
 from jaxins.cli._checks import add_consistency_option, screened_record
-from jaxins.cli._options import add_record_options, record_from_args
+from jaxins.cli._options import add_long_axis_option, add_record_options, record_from_args
 from jaxins.parameter_properties import PROPERTIES, check_parameter
 
 __all__ = ["register", "run"]
@@ -38,6 +39,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     )
     add_record_options(parser)
     add_consistency_option(parser)
+    add_long_axis_option(parser)
     group = parser.add_argument_group("tuning")
     group.add_argument(
         "--block",
@@ -92,15 +94,17 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     group.add_argument("--starts", type=int, default=3, help="number of starts, 1 to 5 (default 3)")
     group.add_argument("--max-steps", type=int, default=80, help="BFGS steps per start")
     group.add_argument(
-        "--gravity",
-        choices=("rest", "gate"),
-        default="rest",
-        help="attitude block: gravity at the rests only (default) or wherever the gate allows",
-    )
-    group.add_argument(
         "--gravity-gate",
         type=float,
-        help="| |f| - g | gate, m/s^2 (default: none at the rests, 0.3 with --gravity gate)",
+        metavar="M_S2",
+        help="the launch problem's gravity gate, as for jaxins reconstruct: use gravity only "
+        "where | |f| - g | is below this, m/s^2 (default: 0.3 or 5 times the accelerometer's "
+        "noise at rest, whichever is larger)",
+    )
+    group.add_argument(
+        "--gravity-in-motion",
+        action="store_true",
+        help="also read gravity during the launch where the gravity gate allows",
     )
     group.add_argument(
         "--seven-state",
@@ -147,6 +151,7 @@ def _assignments(items: list[str], option: str) -> dict[str, dict[str, float]]:
 
 
 def _settings(args: argparse.Namespace):
+    from jaxins.reconstruct import ReconstructSettings
     from tuning.optimize import FitOptions, TuneSettings
     from tuning.parameters import DEFAULT_FREE
 
@@ -166,13 +171,23 @@ def _settings(args: argparse.Namespace):
     for item in args.per_axis:
         block, name = _split(item, "--per-axis")
         per_axis.setdefault(block, []).append(name)
+    options = {}
+    if args.gravity_gate is not None:
+        check_parameter("gravity_gate", args.gravity_gate, where="--gravity-gate")
+        options["gravity_gate"] = args.gravity_gate
+    model = ReconstructSettings(
+        long_axis=args.long_axis,
+        g=args.g,
+        accel_bias_states=not args.seven_state,
+        subtract_accel_bias=not args.seven_state,
+        gravity_in_motion=args.gravity_in_motion,
+        accept_inconsistent=args.accept_inconsistent,
+        attitude=options,
+    )
     return TuneSettings(
         block=args.block,
         start=args.start,
-        accel_bias=not args.seven_state,
-        gravity=args.gravity,
-        gravity_gate=args.gravity_gate,
-        g=args.g,
+        model=model,
         free=free,
         per_axis=per_axis,
         values=_assignments(args.set, "--set"),
@@ -213,8 +228,8 @@ def _block_json(fit) -> dict[str, Any]:
         "seconds": fit.seconds,
         "compile_seconds": fit.compile_seconds,
         "seconds_per_evaluation": fit.seconds_per_evaluation,
-        "file_values": fit.builder_kwargs(),
-        "gating": fit.info,
+        "file_values": fit.file_values(),
+        "updates": {k: v for k, v in fit.info.items() if k != "gates"},
     }
 
 
@@ -235,8 +250,7 @@ def _print_text(record, result, out: str | None) -> None:
     for fit in result.fits:
         info = fit.info
         if fit.block == "attitude":
-            how = f"{info['states']} states, gravity {info['gravity']}: "
-            how += f"{info['gravity_updates']} updates"
+            how = f"{info['states']} states, gravity {info['gravity_updates']} updates"
         else:
             how = f"depth {info['depth_updates']} updates, ZUPT {info['zupt_updates']} updates"
         print(f"\n{fit.block} block ({how})")
@@ -271,6 +285,15 @@ def _print_text(record, result, out: str | None) -> None:
                     f"  {block:<12} {s.measurement:<8} {s.mean:.4f} in [{s.lower:.4f}, "
                     f"{s.upper:.4f}] over {s.count} updates: {flag}"
                 )
+    for block, counts in (result.gated or {}).items():
+        for measurement, count in counts.items():
+            if count:
+                print(
+                    f"note: at the tuned levels the reconstruction's innovation gate would "
+                    f"reject {count} {block} {measurement} updates, so its log-likelihood is "
+                    "not the tuned one",
+                    file=sys.stderr,
+                )
     if out:
         print(f"\nwrote {out}")
     print(f"total {result.seconds:.1f} s")
@@ -301,6 +324,8 @@ def run(args: argparse.Namespace) -> int:
             "blocks": {f.block: _block_json(f) for f in result.fits},
             "out": args.out,
         }
+        if result.gated is not None:
+            doc["gated_at_optimum"] = result.gated
         if result.nis is not None:
             doc["nis"] = {
                 block: [s._asdict() | {"consistent": s.consistent} for s in summaries]
