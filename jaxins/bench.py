@@ -263,8 +263,11 @@ class _CacheEvents:
 _CACHE_EVENTS: _CacheEvents | None = None
 
 
-def _timed(fn: Callable, args: tuple, repeat: int) -> dict[str, float]:
-    """Trace, compile (each timed apart), run once, then the best of ``repeat`` runs."""
+def _timed(
+    fn: Callable, args: tuple, repeat: int, advance: Callable[[float, str], None]
+) -> dict[str, float]:
+    """Trace, compile (each timed apart), run once, then the best of ``repeat`` runs;
+    ``advance`` gets the fraction of those steps done."""
     global _CACHE_EVENTS
     if _CACHE_EVENTS is None:
         _CACHE_EVENTS = _CacheEvents()
@@ -277,13 +280,17 @@ def _timed(fn: Callable, args: tuple, repeat: int) -> dict[str, float]:
     compiled = lowered.compile()
     done = time.perf_counter()
     events.active = False
+    runs = max(1, repeat)
+    advance(1 / (runs + 2), "compiled")
     jax.block_until_ready(compiled(*args))
     best = best_cpu = math.inf
-    for _ in range(max(1, repeat)):
+    for i in range(runs):
+        advance((i + 2) / (runs + 2), f"run {i + 1} of {runs}")
         start_run, start_cpu = time.perf_counter(), time.process_time()
         jax.block_until_ready(compiled(*args))
         best = min(best, time.perf_counter() - start_run)
         best_cpu = min(best_cpu, time.process_time() - start_cpu)
+    advance(1.0, f"best of {runs} runs {best:.3g} s")
     return {
         "trace_s": traced - start,
         "compile_s": done - traced,
@@ -313,6 +320,8 @@ def benchmark(
     repeat: int = 3,
     peer: bool = True,
     seed: int = 0,
+    stage: Callable[[str, str], None] | None = None,
+    advance: Callable[[float, str], None] | None = None,
 ) -> dict[str, Any]:
     """Run the benchmark and return its results (a JSON-ready dict).
 
@@ -324,6 +333,8 @@ def benchmark(
         repeat: timed runs after the first, the best counts.
         peer: run the filterpy peer (needs filterpy); when False its keys are None.
         seed: sensor-noise seed of the simulated launch.
+        stage: called before each stage with its name and one sentence.
+        advance: called as a stage advances with the fraction done and a detail.
 
     Returns:
         ``attitude_samples_per_s``, ``translation_samples_per_s`` (after compilation),
@@ -340,6 +351,9 @@ def benchmark(
         raise ValueError("samples and peer_samples must be at least 2, repeat at least 1")
     peer_samples = min(peer_samples, samples)
     grad_samples = samples if grad_samples is None else grad_samples
+    stage = stage or (lambda _name, _what: None)
+    advance = advance or (lambda _fraction, _detail: None)
+    stage("simulating", f"simulating a launch of {max(samples, grad_samples)} samples")
     build = time.perf_counter()
     inputs = bench_inputs(max(samples, grad_samples), seed=seed)
     build_s = time.perf_counter() - build
@@ -365,14 +379,18 @@ def benchmark(
     def arrays(n):
         return tuple(jnp.asarray(a[:n]) for a in (inputs.t, inputs.gyro, inputs.accel))
 
-    att = _timed(attitude, (p_att, *arrays(samples)), repeat)
+    stage("attitude", f"timing the attitude filter over {samples} samples")
+    att = _timed(attitude, (p_att, *arrays(samples)), repeat, advance)
     states = np.concatenate([inputs.q_true, np.zeros((inputs.n, 3))], axis=1)[:samples]
     u = cascade.translation_input(inputs.gyro[:samples], inputs.accel[:samples], states)
+    stage("translation", f"timing the translation filter over {samples} samples")
     tra = _timed(translation, (p_tra, arrays(samples)[0], u, jnp.asarray(inputs.depth[:samples])),
-                 repeat)  # fmt: skip
+                 repeat, advance)  # fmt: skip
     diff = (p_att.Q, p_att.measurements[0].R, p_att.x0, p_att.P0)
-    fwd = _timed(loglik, (diff, *arrays(grad_samples)), repeat)
-    grad = _timed(jax.grad(loglik), (diff, *arrays(grad_samples)), repeat)
+    stage("likelihood", f"timing the log-likelihood over {grad_samples} samples")
+    fwd = _timed(loglik, (diff, *arrays(grad_samples)), repeat, advance)
+    stage("gradient", f"timing its gradient (jax.grad) over {grad_samples} samples")
+    grad = _timed(jax.grad(loglik), (diff, *arrays(grad_samples)), repeat, advance)
 
     result: dict[str, Any] = {
         "samples": samples,
@@ -405,6 +423,7 @@ def benchmark(
         "repeat": repeat,
     }
     if peer:
+        stage("filterpy", f"running the filterpy peer over {peer_samples} samples")
         head = inputs.head(peer_samples)
         start = time.perf_counter()
         xs_peer, ps_peer = filterpy_attitude(p_att, head.t, head.gyro, head.accel)

@@ -183,3 +183,37 @@ def test_xla_loop_options_change_no_result(tmp_path):
     assert a.keys() == b.keys() and len(a) > 10
     for key, value in a.items():
         assert b[key] == pytest.approx(value, rel=1e-9, abs=1e-12), key
+
+
+def test_float32_smoother_on_a_long_record_is_healthy_or_refused(tmp_path):
+    """``JAXINS_X64=0 jaxins reconstruct`` (float32 throughout) of a 2e5-sample static record
+    (33 minutes at 100 Hz, the smoother over all of it): either every covariance is healthy
+    and the tilt lies within 3σ of the truth, or the command stops with one sentence that
+    says to run in float64; never exit 0 with a wrong answer."""
+    from _scripts import load_experiment
+
+    from jaxins.records import write_record
+
+    record, truth_deg, visible_deg = load_experiment("long_records").static_record(200_000, 3)
+    path = tmp_path / "long.npz"
+    write_record(path, record)
+    env = {**os.environ, "JAXINS_X64": "0", "JAXINS_CACHE_DIR": "off"}
+    argv = ["reconstruct", str(path), "--json", "--no-figures", "--out", str(tmp_path / "out")]
+    done = subprocess.run(
+        [sys.executable, "-m", "jaxins.cli", *argv],
+        env=env,
+        capture_output=True,
+        text=True,
+        timeout=600,
+        cwd=ROOT,
+    )
+    if done.returncode == 0:
+        out = json.loads(done.stdout)
+        tilt, sigma = out["final_inclination_deg"], out["sigma"]["final_inclination_deg"]
+        # the accelerometer bias makes a tilt of visible_deg indistinguishable at rest: the
+        # estimate lies between it and the truth, within 3σ of either
+        assert min(abs(tilt - truth_deg), abs(tilt - visible_deg)) < 3 * sigma, (tilt, sigma)
+    else:
+        lines = done.stderr.strip().splitlines()
+        assert done.returncode == 2 and "float64" in lines[-1], done.stderr
+        assert "Traceback" not in done.stderr

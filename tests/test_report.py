@@ -168,7 +168,11 @@ def test_cli_report_json_html_and_progress(launch_csv, params_file, tmp_path, ca
     for key in ("final_inclination_deg", "final_depth_m", "penetration_m"):
         assert set(doc[key]) == {"median", "lo68", "hi68", "lo95", "hi95"}
     assert 0 <= doc["p_inclination_over_tolerance"] <= 1
-    assert "steps" in captured.err and "[" in captured.err  # the progress bar
+    # one line as each stage starts and ends (stderr is not a terminal here: no live line)
+    for stage in ("tuning", "attitude chain", "translation chain", "predictive", "writing"):
+        assert f"jaxins report: {stage} done in " in captured.err, stage
+    assert "jaxins report: sampling the attitude block's noise levels" in captured.err
+    assert "\r" not in captured.err
     assert "walker by walker" in captured.err
     html = (out / "report.html").read_text()
     assert html.count("data:image/png;base64,") == len(report_html.FIGURES)
@@ -366,3 +370,23 @@ def test_report_html_in_a_real_browser(small_report, tmp_path):
         check=True,
     )
     assert shot.stat().st_size > 10_000
+
+
+def test_live_progress_estimates_the_time_left_from_the_stopping_rule(capsys, monkeypatch):
+    """The live line's fraction is the chain's length in τ against ``--min-tau`` (not the
+    step budget), and the time left is elapsed × (1 − f) / f."""
+    from jaxins.cli import _progress
+
+    assert report.chain_fraction(100, 2000, 4.0, 50.0) == pytest.approx(0.5)
+    assert report.chain_fraction(100, 2000, math.nan, 50.0) == pytest.approx(0.05)
+    assert report.chain_fraction(300, 2000, 4.0, 50.0) == 1.0
+    clock = iter([0.0, 0.0, 10.0, 20.0, 30.0])
+    monkeypatch.setattr(_progress.time, "perf_counter", lambda: next(clock))
+    stages = _progress.Stages("jaxins report", live=True)
+    stages.start("attitude chain", "sampling")
+    stages.update(0.25, "100 steps")
+    stages.finish()
+    err = capsys.readouterr().err
+    assert "jaxins report: sampling\n" in err
+    assert "[######..................]  25 %  10 s, about 30 s left  100 steps" in err
+    assert "attitude chain done in 20 s" in err

@@ -70,6 +70,7 @@ __all__ = [
     "PosteriorReport",
     "Predictive",
     "ReportSettings",
+    "chain_fraction",
     "posterior_report",
     "sample_block",
 ]
@@ -380,7 +381,7 @@ def _predictive(
     prep: rc.Prepared,
     blocks: Mapping[str, BlockPosterior],
     settings: ReportSettings,
-    say: Callable[[str], None],
+    progress: Callable[[float, str], None],
 ) -> Predictive:
     rng = np.random.default_rng(settings.seed + 17)
     m = settings.predictive
@@ -424,10 +425,13 @@ def _predictive(
         )
         return [np.asarray(o)[: batch - short] for o in out]
 
-    say(f"pushing {m} posterior samples through the filters and smoothers")
     parts = [run(0)]  # compiles once, before the threads start
+    progress(len(parts) / len(starts), f"{min(batch, m)} of {m} samples")
     with ThreadPoolExecutor(workers) as pool:
-        parts += list(pool.map(run, starts[1:]))
+        for part in pool.map(run, starts[1:]):
+            parts.append(part)
+            done = min(batch * len(parts), m)
+            progress(len(parts) / len(starts), f"{done} of {m} samples")
     means, sigmas, depth, depth_s, incl, incl_s = (
         np.concatenate([p[j] for p in parts]) for j in range(6)
     )
@@ -484,11 +488,12 @@ def sample_block(
     center: np.ndarray,
     covariance: np.ndarray,
     settings: ReportSettings,
-    progress: Callable[[str, int, int, float], None] | None = None,
+    progress: Callable[[float, str], None] | None = None,
 ) -> BlockPosterior:
     """Sample one block's log posterior with emcee (:func:`tuning.posterior.sample_posterior`),
     the walkers drawn from ``N(center, covariance)``, after timing the vectorised
-    log-probability against walker-by-walker calls on half an ensemble."""
+    log-probability against walker-by-walker calls on half an ensemble.  ``progress`` gets
+    the fraction done by the stopping rule (:func:`chain_fraction`) and a detail."""
     evaluate = VectorizedLogProb(
         partial(_log_posterior, spec=problem.spec), (problem.data,), workers=settings.workers
     )
@@ -506,7 +511,7 @@ def sample_block(
             steps=settings.steps,
             min_autocorr_times=settings.min_autocorr_times,
             seed=settings.seed,
-            progress=None if progress is None else partial(progress, name),
+            progress=None if progress is None else partial(_chain_progress, progress, settings),
         )
     finally:
         evaluate.close()
@@ -519,6 +524,26 @@ def sample_block(
         speedup=speedup,
         info=problem.info,
     )
+
+
+def chain_fraction(done: int, steps: int, tau: float, min_autocorr_times: float) -> float:
+    """How far a chain is towards its end: the larger of its length against the most steps
+    and its length in autocorrelation times against the length that stops it (0 before the
+    first estimate of τ)."""
+    by_tau = done / (min_autocorr_times * tau) if math.isfinite(tau) and tau > 0 else 0.0
+    return min(1.0, max(done / steps, by_tau))
+
+
+def _chain_progress(
+    progress: Callable[[float, str], None],
+    settings: ReportSettings,
+    done: int,
+    steps: int,
+    tau: float,
+) -> None:
+    fraction = chain_fraction(done, steps, tau, settings.min_autocorr_times)
+    length = f", {done / tau:.0f} of {settings.min_autocorr_times:.0f} τ" if tau > 0 else ""
+    progress(fraction, f"{done} steps{length}")
 
 
 def _covariance(cov: np.ndarray, k: int) -> np.ndarray:
@@ -537,8 +562,8 @@ def posterior_report(
     *,
     params: ParamsFile | None = None,
     params_source: str | None = None,
-    say: Callable[[str], None] | None = None,
-    progress: Callable[[str, int, int, float], None] | None = None,
+    say: Callable[[str, str], None] | None = None,
+    progress: Callable[[float, str], None] | None = None,
 ) -> PosteriorReport:
     """The posterior report of ``record`` (see the module docstring).
 
@@ -548,16 +573,18 @@ def posterior_report(
         params: a params file (``jaxins tune --out``): its levels are the optimum and its
             standard errors the walkers' spread; without it the record is tuned first.
         params_source: the params file's path, for the report.
-        say: called with one sentence before each stage.
-        progress: called after every emcee step with the block, steps done, the most steps
-            and the latest autocorrelation time.
+        say: called before each stage with its name (``tuning``, ``attitude chain``,
+            ``translation chain``, ``predictive``) and one sentence.
+        progress: called as the current stage advances with the fraction done (by its
+            stopping rule) and a short detail.
     """
     s = ReportSettings() if settings is None else settings
-    tell = say or (lambda _m: None)
+    tell = say or (lambda _stage, _m: None)
+    advance = progress or (lambda _f, _d: None)
     timing: dict[str, float] = {}
     clock = time.perf_counter()
     if params is None:
-        tell("tuning the noise levels of both blocks (the posterior's starting point)")
+        tell("tuning", "tuning the noise levels of both blocks (the posterior's starting point)")
         tuned = tune(record, s.tune)
         fits = {"attitude": tuned.attitude, "translation": tuned.translation}
         problems = tuned.problems
@@ -566,7 +593,7 @@ def posterior_report(
         covs = {k: _covariance(f.covariance, f.u.size) for k, f in fits.items()}
         source = "tuned"
     else:
-        tell("setting up the likelihoods at the params file's levels")
+        tell("tuning", "setting up the likelihoods at the params file's levels")
         tune_settings = _settings_from_params(params, s.tune)
         setup = tune_setup(record, tune_settings)
         prep = setup.prepared
@@ -589,9 +616,9 @@ def posterior_report(
 
     blocks = {}
     for name in ("attitude", "translation"):
-        tell(f"sampling the {name} block's noise levels ({s.walkers} walkers)")
+        tell(f"{name} chain", f"sampling the {name} block's noise levels ({s.walkers} walkers)")
         clock = time.perf_counter()
-        blocks[name] = sample_block(name, problems[name], centers[name], covs[name], s, progress)
+        blocks[name] = sample_block(name, problems[name], centers[name], covs[name], s, advance)
         timing[f"sample_{name}"] = time.perf_counter() - clock
 
     clock = time.perf_counter()
@@ -601,10 +628,14 @@ def posterior_report(
         attitude={**s.reconstruct.attitude, **optimum["attitude"]},
         translation={**s.reconstruct.translation, **optimum["translation"]},
     )
-    tell("reconstructing the launch at the optimum")
+    tell(
+        "predictive",
+        f"reconstructing the launch at the optimum and pushing {s.predictive} posterior "
+        "samples through the filters and smoothers",
+    )
     recon = rc.reconstruct(record, rs)
     # the same launch problem as the likelihoods sampled (only the levels differ)
-    predictive = _predictive(prep, blocks, s, tell)
+    predictive = _predictive(prep, blocks, s, advance)
     timing["predictive"] = time.perf_counter() - clock
 
     intervals: dict[str, Interval | None] = {}

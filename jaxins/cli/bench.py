@@ -47,6 +47,11 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     )
     parser.add_argument("--seed", type=int, default=0, help="sensor-noise seed (default 0)")
     parser.add_argument("--json", action="store_true", help="print one JSON object")
+    parser.add_argument(
+        "--no-progress",
+        action="store_true",
+        help="no live progress line (one line per stage is always written to stderr)",
+    )
     parser.set_defaults(func=run)
 
 
@@ -142,7 +147,9 @@ def run(args: argparse.Namespace) -> int:
     if not args.all_cores:
         _pin_one_core()
     from jaxins.bench import benchmark
+    from jaxins.cli._progress import Stages, live_progress
 
+    stages = Stages("jaxins bench", live=live_progress(args.no_progress))
     result = benchmark(
         samples=args.samples,
         peer_samples=args.peer_samples,
@@ -150,6 +157,9 @@ def run(args: argparse.Namespace) -> int:
         repeat=args.repeat,
         peer=not args.no_peer,
         seed=args.seed,
+        stage=stages.start,
+        advance=stages.update,
     )
+    stages.finish()
     print(json.dumps(result) if args.json else _table(result))
     return 0

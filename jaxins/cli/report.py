@@ -5,7 +5,10 @@ through the smoothers (:mod:`tuning.report`) and writes a self-contained ``repor
 (figures embedded) and ``report.json`` to ``--out``.  ``--json`` prints the intervals
 (``final_inclination_deg``, ``final_depth_m``, ``penetration_m``, each with ``median``,
 ``lo68``, ``hi68``, ``lo95``, ``hi95``), ``p_inclination_over_tolerance`` and the
-diagnostics.  Progress (a bar while sampling) goes to stderr.
+diagnostics.  Progress goes to stderr: one line as each stage (tuning, each block's chain,
+the predictive, writing) starts and ends, and, on a terminal, a live line with the elapsed
+and the estimated remaining time (from the chain's length in autocorrelation times against
+``--min-tau``).
 """
 
 from __future__ import annotations
@@ -14,12 +17,12 @@ import argparse
 import json
 import math
 import os
-import sys
 import time
 
 from jaxins._json import json_ready
 from jaxins.cli._checks import add_consistency_option, screened_record
 from jaxins.cli._options import add_long_axis_option, add_record_options, record_from_args
+from jaxins.cli._progress import Stages, live_progress
 
 __all__ = ["register", "run"]
 
@@ -63,42 +66,12 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     parser.add_argument("--seed", type=int, default=0, help="random seed")
     parser.add_argument("--out", default="jaxins-out", metavar="DIR", help="output folder")
     parser.add_argument("--json", action="store_true", help="print one JSON object on stdout")
-    parser.add_argument("--no-progress", action="store_true", help="no progress bar")
+    parser.add_argument(
+        "--no-progress",
+        action="store_true",
+        help="no live progress line (one line per stage is always written to stderr)",
+    )
     parser.set_defaults(func=run)
-
-
-class _Bar:
-    """A one-line progress bar on stderr (redrawn at most 10 times a second); a new block
-    starts a new line, :meth:`end` closes the line when one is open."""
-
-    def __init__(self):
-        self.last = 0.0
-        self.began = time.perf_counter()
-        self.block: str | None = None
-
-    def __call__(self, block: str, done: int, steps: int, tau: float) -> None:
-        now = time.perf_counter()
-        if block != self.block:
-            self.end()
-            self.block, self.began = block, now
-        if now - self.last < 0.1 and done < steps:
-            return
-        self.last = now
-        width = 30
-        filled = int(width * done / steps)
-        lengths = "" if not math.isfinite(tau) else f"  τ≈{tau:.1f}, {done / tau:.0f} τ"
-        # sys.stderr looked up on each write: it may have been replaced since (pytest)
-        sys.stderr.write(
-            f"\r  {block:<11} [{'#' * filled}{'.' * (width - filled)}] {done}/{steps} steps"
-            f"{lengths}  {now - self.began:.0f} s   "
-        )
-        sys.stderr.flush()
-
-    def end(self) -> None:
-        if self.block is not None:
-            sys.stderr.write("\n")
-            sys.stderr.flush()
-            self.block = None
 
 
 def run(args: argparse.Namespace) -> int:
@@ -108,9 +81,8 @@ def run(args: argparse.Namespace) -> int:
     from tuning.report import ReportSettings, posterior_report
     from tuning.report_html import write_html
 
-    def say(message: str) -> None:
-        print(f"jaxins report: {message}", file=sys.stderr, flush=True)
-
+    stages = Stages("jaxins report", live=live_progress(args.no_progress))
+    say = stages.say
     for name in ("walkers", "steps", "predictive"):
         if getattr(args, name) < 1:
             raise ValueError(f"--{name} must be at least 1, got {getattr(args, name)}")
@@ -134,31 +106,29 @@ def run(args: argparse.Namespace) -> int:
             )
         ),
     )
-    say(f"reading {args.record}")
+    stages.start("reading", f"reading {args.record}")
     record = screened_record(record_from_args(args), args, say)
-    bar = None if args.no_progress else _Bar()
-
-    def tell(message: str) -> None:
-        if bar is not None:
-            bar.end()
-        say(message)
-
-    began = time.perf_counter()
     report = posterior_report(
-        record, settings, params=params, params_source=args.params, say=tell, progress=bar
+        record,
+        settings,
+        params=params,
+        params_source=args.params,
+        say=stages.start,
+        progress=stages.update,
     )
-    if bar is not None:
-        bar.end()
+    stages.finish()
     for warning in report.warnings:
         say(f"warning: {warning}")
     for note in report.notes:
         say(f"note: {note}")
+    stages.start("writing", f"writing report.html and report.json to {args.out}")
     os.makedirs(args.out, exist_ok=True)
     doc = json_ready(report.to_json())
     with open(os.path.join(args.out, "report.json"), "w", encoding="utf-8") as handle:
         json.dump(doc, handle, indent=2, allow_nan=False)
         handle.write("\n")
     path = write_html(report, args.out, record_name=os.path.basename(args.record))
+    stages.finish()
     for name, b in report.blocks.items():
         sp = b.speedup
         say(
@@ -169,7 +139,7 @@ def run(args: argparse.Namespace) -> int:
             f"against {sp['walker_by_walker_s'] * 1e3:.0f} ms walker by walker "
             f"({sp['speedup']:.2f}x, {sp['workers']} threads)"
         )
-    say(f"wrote {path} and report.json in {time.perf_counter() - began:.0f} s")
+    say(f"wrote {path} and report.json in {time.perf_counter() - stages.total:.0f} s")
     if args.json:
         print(json.dumps(doc, allow_nan=False))
     else:
