@@ -34,12 +34,12 @@ from jaxtyping import ArrayLike, Bool, Float
 from jaxins import impact as impact_mod
 from jaxins import quaternion as quat
 from jaxins import rest as rest_mod
+from jaxins.rest import robust_noise
 
 __all__ = [
     "LaunchEvents",
     "axial_specific_force",
     "detect_events",
-    "robust_noise",
     "saturated_samples",
 ]
 
@@ -127,19 +127,6 @@ def axial_specific_force(
     """Specific force along the pile's long axis, ``f_b · e_long`` (m/s²)."""
     e_long = quat.long_axis_matrix(long_axis)[:, 2]
     return np.asarray(accel, dtype=float) @ e_long
-
-
-def robust_noise(x: Float[ArrayLike, "n ..."]) -> float:
-    """Per-sample white-noise σ of ``x`` from its first differences, ``1.4826 MAD / √2``.
-
-    The differences cancel slow motion and the median ignores the few steps at events, so
-    over a launch record this is the sensor's noise.  For an array with several columns the
-    median over all of them is used.
-    """
-    d = np.diff(np.asarray(x, dtype=float), axis=0).ravel()
-    if d.size == 0:
-        return 0.0
-    return float(1.4826 * np.median(np.abs(d - np.median(d))) / math.sqrt(2.0))
 
 
 def saturated_samples(

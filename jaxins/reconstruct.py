@@ -60,6 +60,7 @@ from jaxins import cascade, consistency, ekf, noise_levels
 from jaxins import events as events_mod
 from jaxins import outliers as outliers_mod
 from jaxins import quaternion as quat
+from jaxins import rest as rest_mod
 from jaxins import translation as tr
 from jaxins.noise_levels import AttitudeNoise, NoiseLevels, TranslationNoise
 from jaxins.parameter_properties import check_parameter
@@ -74,14 +75,19 @@ __all__ = [
     "CoreInputs",
     "CoreResult",
     "Prepared",
+    "Problem",
     "ReconstructSettings",
     "Reconstruction",
     "attitude_track",
     "available_memory",
+    "build_problem",
     "check_gaps",
+    "check_health",
     "check_memory",
     "cross_covariance_to_final",
     "format_probability",
+    "format_value",
+    "measure_noise",
     "memory_needed",
     "prepare",
     "probability_over",
@@ -91,6 +97,7 @@ __all__ = [
     "summarize_core",
     "summary_markdown",
     "tip_and_seabed",
+    "write_columns",
     "write_trajectory",
 ]
 
@@ -660,18 +667,9 @@ class Prepared:
         record: the record.
         settings: the settings used.
         events: what :func:`jaxins.events.detect_events` found.
-        attitude: the attitude block's parameters.
-        translation: the translation block's parameters (depth, then ZUPT).
-        levels: the noise levels in them (:mod:`jaxins.noise_levels`; other levels give
-            other parameters through :meth:`with_levels`).
-        level_sources: where each level came from, keyed ``"block.name"``: ``"given"``,
-            ``"record"`` (measured at the rests) or ``"default"``.
-        inputs: the core's inputs.
-        noise: the noise levels used (SI units): ``accel_sigma`` (per sample),
-            ``accel_noise`` (the accelerometer's own per-sample noise at the rests, for the
-            σ of the peak deceleration),
-            ``gyro_sigma`` (per sample), ``depth_sigma``, ``rate_hz`` and where each came
-            from (``*_source``: ``"record"``, ``"given"`` or ``"default"``).
+        problem: the cascade's parameters and inputs (:class:`Problem`; its fields are
+            also properties of this object: ``attitude``, ``translation``, ``levels``,
+            ``level_sources``, ``inputs``, ``noise``).
         has_depth: the record has depth samples.
         outliers: the isolated outliers excluded (:mod:`jaxins.outliers`).
         consistency: the physical consistency checks that ran
@@ -681,15 +679,34 @@ class Prepared:
     record: ImuRecord
     settings: ReconstructSettings
     events: events_mod.LaunchEvents
-    attitude: ekf.EKFParams
-    translation: ekf.EKFParams
-    levels: NoiseLevels
-    level_sources: dict[str, str]
-    inputs: CoreInputs
-    noise: dict[str, Any]
+    problem: Problem
     has_depth: bool
     outliers: outliers_mod.Outliers
     consistency: tuple[consistency.Finding, ...]
+
+    @property
+    def attitude(self) -> ekf.EKFParams:
+        return self.problem.attitude
+
+    @property
+    def translation(self) -> ekf.EKFParams:
+        return self.problem.translation
+
+    @property
+    def levels(self) -> NoiseLevels:
+        return self.problem.levels
+
+    @property
+    def level_sources(self) -> dict[str, str]:
+        return self.problem.level_sources
+
+    @property
+    def inputs(self) -> CoreInputs:
+        return self.problem.inputs
+
+    @property
+    def noise(self) -> dict[str, Any]:
+        return self.problem.noise
 
     @property
     def problems(self) -> tuple[str, ...]:
@@ -770,7 +787,7 @@ def _noise(x: np.ndarray, rows: np.ndarray, floor: float) -> float:
     Over the rests (``rows``, when at least 20 pairs of consecutive samples are there) it is
     the standard deviation of the differences of consecutive samples over √2, which ignores
     a constant level and is efficient; otherwise the robust estimate of
-    :func:`jaxins.events.robust_noise` over the whole series.  Never below the quantisation
+    :func:`jaxins.rest.robust_noise` over the whole series.  Never below the quantisation
     step's σ (``lsb / √12``).
     """
     x = np.asarray(x, dtype=float).reshape(x.shape[0], -1)
@@ -779,7 +796,7 @@ def _noise(x: np.ndarray, rows: np.ndarray, floor: float) -> float:
     if pairs.sum() >= 20:
         sigma = float(np.sqrt(np.mean(np.square(d[pairs] - d[pairs].mean(axis=0)))) / math.sqrt(2))
     else:
-        sigma = events_mod.robust_noise(x)
+        sigma = rest_mod.robust_noise(x)
     steps = np.abs(d).ravel()
     steps = steps[steps > 0]
     lsb = float(steps.min()) if steps.size else 0.0
@@ -862,11 +879,14 @@ def check_gaps(t: np.ndarray, ev: events_mod.LaunchEvents) -> None:
     )
 
 
-def _measure_noise(
+def measure_noise(
     gyro: np.ndarray, accel: np.ndarray, depth: np.ndarray, rest: np.ndarray
 ) -> dict[str, float | None]:
-    """The record's own white noise per sample at the rests, per channel (rad/s, m/s², m;
-    the depth None with fewer than 10 gauge samples): the measured levels and the priors."""
+    """The record's own white noise per sample at the rests, per channel: ``"gyro"`` (rad/s),
+    ``"accel"`` (m/s²), ``"depth"`` (m; None with fewer than 10 gauge samples): the
+    measured levels and the priors.  Over the rests (``rest``, with at least 20 pairs of
+    consecutive samples) it is the σ of consecutive differences over √2, elsewhere a robust
+    estimate over the whole series, never below the quantisation step's σ."""
     finite = np.isfinite(depth)
     measured: dict[str, float | None] = {
         "gyro": _noise(gyro, rest, 1e-7),
@@ -892,37 +912,25 @@ def _model_options(
     return a_kw, t_kw
 
 
-def _attitude_prior(
-    ev: events_mod.LaunchEvents,
-    t: np.ndarray,
+def _gyro_bias_prior(
     gyro: np.ndarray,
     accel: np.ndarray,
     rest: np.ndarray,
     measured: Mapping[str, float | None],
-    a_kw: dict[str, Any],
-) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """The attitude block's prior from the rests: the mean specific force to level on (over
-    the rest before release, the whole static record, or the first 10 samples with a wide
-    tilt σ written into ``a_kw``), the gyro biases' mean over the rests and their prior
-    covariance, (rad/s)²."""
-    if ev.rest_before is not None:
-        level_rows = rest & ((t - t[0]) < ev.rest_before[1])
-    elif ev.static:
-        level_rows = rest
-    else:
-        level_rows = np.zeros(t.shape[0], dtype=bool)
-        level_rows[: min(10, t.shape[0])] = True
-        a_kw["tilt_sigma0"] = max(a_kw["tilt_sigma0"], math.radians(20.0))
+    a_kw: Mapping[str, Any],
+) -> tuple[np.ndarray, np.ndarray]:
+    """The gyro biases' prior from the rests: their mean rate there and its covariance,
+    (rad/s)²; without a rest, zero with the datasheet σ."""
     sigma_h = a_kw["gyro_bias_sigma0"]
     if not rest.any():
-        return accel[level_rows].mean(axis=0), np.zeros(3), sigma_h**2 * np.eye(3)
+        return np.zeros(3), sigma_h**2 * np.eye(3)
     up = accel[rest].mean(axis=0)
     up = up / np.linalg.norm(up)
     # the rest mean fixes the bias along the vertical, which gravity never sees: its σ is
     # that of the mean of the record's gyro noise, whatever level the filter then uses
     sigma_v = math.sqrt(measured["gyro"] ** 2 / rest.sum() + EARTH_RATE**2)
     bias_block = sigma_h**2 * np.eye(3) + (sigma_v**2 - sigma_h**2) * np.outer(up, up)
-    return accel[level_rows].mean(axis=0), gyro[rest].mean(axis=0), bias_block
+    return gyro[rest].mean(axis=0), bias_block
 
 
 def _depth_prior(depth: np.ndarray, measured: Mapping[str, float | None]) -> tuple[float, float]:
@@ -935,8 +943,105 @@ def _depth_prior(depth: np.ndarray, measured: Mapping[str, float | None]) -> tup
     return float(depth[finite][0]), max(10.0 * gauge, 1.0)
 
 
+class Problem(NamedTuple):
+    """The cascade's parameters and inputs for one record (:func:`build_problem`).
+
+    Attributes:
+        attitude, translation: the blocks' parameters (gravity; depth then ZUPT).
+        levels: the noise levels in them (:mod:`jaxins.noise_levels`; other levels give
+            other parameters through :meth:`Prepared.with_levels`).
+        level_sources: where each level came from, keyed ``"block.name"``: ``"given"``,
+            ``"record"`` (measured at the rests) or ``"default"``.
+        inputs: the core's inputs.
+        noise: the noise levels used (SI units): ``accel_sigma`` (per sample),
+            ``accel_noise`` (the accelerometer's own per-sample noise at the rests, for the
+            σ of the peak deceleration), ``gyro_sigma`` (per sample), ``depth_sigma``,
+            ``rate_hz`` and where each came from (``*_source``: ``"record"``, ``"given"`` or
+            ``"default"``).
+    """
+
+    attitude: ekf.EKFParams
+    translation: ekf.EKFParams
+    levels: NoiseLevels
+    level_sources: dict[str, str]
+    inputs: CoreInputs
+    noise: dict[str, Any]
+
+
+def build_problem(
+    record: ImuRecord,
+    settings: ReconstructSettings,
+    *,
+    rest: Bool[np.ndarray, " n"],
+    gravity_rows: Bool[np.ndarray, " n"],
+    level_rows: Bool[np.ndarray, " n"] | None,
+    at_rest_start: bool,
+    zupt_rows: Bool[np.ndarray, " n"] | None = None,
+) -> Problem:
+    """The one builder of the cascade for any record, given where it is at rest.
+
+    ``rest``: the samples at rest (zero-velocity updates; the noise levels and the gyro-bias
+    prior are measured there); ``gravity_rows``: the samples whose specific force the
+    attitude block may read as gravity (the gravity gate and any NIS gate apply on top);
+    ``level_rows``: the samples to level the initial attitude on, or None for the first 10
+    with a wide (20°) tilt prior; ``at_rest_start``: the record starts at rest (velocity
+    prior 0.01 m/s, else 30 m/s); ``zupt_rows``: the zero-velocity updates (default
+    ``rest``).  :func:`prepare` (launches) and :func:`jaxins.track.track` (any record) call
+    it.
+    """
+    s = settings
+    t = np.asarray(record.t, dtype=float)
+    gyro = np.asarray(record.gyro, dtype=float)
+    accel = np.asarray(record.accel, dtype=float)
+    n = t.shape[0]
+    depth = np.full(n, np.nan) if record.depth is None else np.asarray(record.depth, dtype=float)
+    rate = record.sample_rate
+    measured = measure_noise(gyro, accel, depth, rest)
+    levels, sources = _levels(s, measured, rate)
+    a_kw, t_kw = _model_options(s, measured)
+    noise: dict[str, Any] = {
+        "rate_hz": rate,
+        "accel_sigma": _rms(levels.attitude.accel_sigma),
+        "accel_noise": measured["accel"],
+        "gyro_sigma": _rms(levels.attitude.gyro_noise_density) * math.sqrt(rate),
+        "depth_sigma": _rms(levels.translation.depth_sigma),
+        **{k: v for k, v in sources.items() if k in _SOURCES},
+    }
+    if level_rows is None:
+        level_rows = np.zeros(n, dtype=bool)
+        level_rows[: min(10, n)] = True
+        a_kw["tilt_sigma0"] = max(a_kw["tilt_sigma0"], math.radians(20.0))
+    gyro_bias0, bias_block = _gyro_bias_prior(gyro, accel, rest, measured, a_kw)
+    d0, sigma_z0 = _depth_prior(depth, measured)
+    pa, pt = _build_params(
+        accel[level_rows].mean(axis=0),
+        gyro_bias0,
+        bias_block,
+        a_kw,
+        t_kw,
+        d0,
+        sigma_z0,
+        0.01 if at_rest_start else 30.0,
+        s.g,
+        levels,
+        accel_bias=s.accel_bias_states,
+    )
+    inputs = CoreInputs(
+        t=jnp.asarray(t),
+        gyro=jnp.asarray(gyro),
+        accel=jnp.asarray(accel),
+        gravity=jnp.asarray(np.where(gravity_rows[:, None], accel, np.nan)),
+        depth=jnp.asarray(depth),
+        rest=jnp.asarray(rest if zupt_rows is None else zupt_rows),
+        bias_floor=jnp.asarray(s.residual_bias_floor),
+    )
+    level_sources = {k: v for k, v in sources.items() if "." in k}
+    return Problem(pa, pt, levels, level_sources, inputs, noise)
+
+
 def prepare(record: ImuRecord, settings: ReconstructSettings | None = None) -> Prepared:
-    """Events, noise levels, priors and masks of a record for :func:`reconstruct_core`.
+    """Events, noise levels, priors and masks of a launch record for
+    :func:`reconstruct_core`.
 
     See the module docstring for the choices; the priors come from the rests: the attitude
     from the mean specific force over the rest before release (or the whole record if it is
@@ -949,70 +1054,31 @@ def prepare(record: ImuRecord, settings: ReconstructSettings | None = None) -> P
     outliers = outliers_mod.screen(record)
     record = outliers_mod.exclude(record, outliers)
     t = np.asarray(record.t, dtype=float)
-    gyro = np.asarray(record.gyro, dtype=float)
-    accel = np.asarray(record.accel, dtype=float)
-    n = t.shape[0]
-    depth = np.full(n, np.nan) if record.depth is None else np.asarray(record.depth, dtype=float)
     ev = events_mod.detect_events(
-        t, gyro, accel, long_axis=s.long_axis, g=s.g, accel_range=s.accel_range
+        t, record.gyro, record.accel, long_axis=s.long_axis, g=s.g, accel_range=s.accel_range
     )
     check_gaps(t, ev)
     findings = consistency.require_consistent(record, ev, g=s.g, accept=s.accept_inconsistent)
     rest = ev.rest_mask(t)
-    motion = ev.motion_mask(t)
-    rate = record.sample_rate
-
-    measured = _measure_noise(gyro, accel, depth, rest)
-    levels, sources = _levels(s, measured, rate)
-    a_kw, t_kw = _model_options(s, measured)
-    noise: dict[str, Any] = {
-        "rate_hz": rate,
-        "accel_sigma": _rms(levels.attitude.accel_sigma),
-        "accel_noise": measured["accel"],
-        "gyro_sigma": _rms(levels.attitude.gyro_noise_density) * math.sqrt(rate),
-        "depth_sigma": _rms(levels.translation.depth_sigma),
-        **{k: v for k, v in sources.items() if k in _SOURCES},
-    }
-    level_accel, gyro_bias0, bias_block = _attitude_prior(ev, t, gyro, accel, rest, measured, a_kw)
-    d0, sigma_z0 = _depth_prior(depth, measured)
-    at_rest_start = ev.rest_before is not None or ev.static
-    pa, pt = _build_params(
-        level_accel,
-        gyro_bias0,
-        bias_block,
-        a_kw,
-        t_kw,
-        d0,
-        sigma_z0,
-        0.01 if at_rest_start else 30.0,
-        s.g,
-        levels,
-        accel_bias=s.accel_bias_states,
-    )
-
-    allowed = np.ones(n, dtype=bool) if s.gravity_in_motion else ~motion
-    allowed &= ~outliers.imu_samples
-    gravity = np.where(allowed[:, None], accel, np.nan)
-    inputs = CoreInputs(
-        t=jnp.asarray(t),
-        gyro=jnp.asarray(gyro),
-        accel=jnp.asarray(accel),
-        gravity=jnp.asarray(gravity),
-        depth=jnp.asarray(depth),
-        rest=jnp.asarray(rest),
-        bias_floor=jnp.asarray(s.residual_bias_floor),
+    if ev.rest_before is not None:
+        level_rows = rest & ((t - t[0]) < ev.rest_before[1])
+    else:
+        level_rows = rest if ev.static else None
+    gravity_rows = np.ones(t.shape[0], dtype=bool) if s.gravity_in_motion else ~ev.motion_mask(t)
+    problem = build_problem(
+        record,
+        s,
+        rest=rest,
+        gravity_rows=gravity_rows & ~outliers.imu_samples,
+        level_rows=level_rows,
+        at_rest_start=ev.rest_before is not None or ev.static,
     )
     return Prepared(
         record=record,
         settings=s,
         events=ev,
-        attitude=pa,
-        translation=pt,
-        levels=levels,
-        level_sources={k: v for k, v in sources.items() if "." in k},
-        inputs=inputs,
-        noise=noise,
-        has_depth=bool(np.isfinite(depth).any()),
+        problem=problem,
+        has_depth=record.depth is not None and bool(np.isfinite(record.depth).any()),
         outliers=outliers,
         consistency=findings,
     )
@@ -1163,12 +1229,12 @@ def check_memory(prep: Prepared, available: float | None = None) -> None:
     )
 
 
-#: :func:`_check_health` checks the covariances of every sample up to this many, and of a
+#: :func:`check_health` checks the covariances of every sample up to this many, and of a
 #: regular subset of this many (the last sample included) beyond
 HEALTH_SAMPLES = 100_000
 
 
-def _check_health(core: CoreResult, t: np.ndarray) -> None:
+def check_health(core: CoreResult, t: np.ndarray) -> None:
     """Refuse a filter output whose states are not finite or whose covariances are not
     symmetric positive semi-definite (:func:`jaxins.precision.covariance_health`), with one
     sentence; in float32 that is how a long record fails."""
@@ -1442,7 +1508,7 @@ def reconstruct(
     core = jax.tree.map(np.asarray, jax.block_until_ready(core))
     summary = {k: np.asarray(v) for k, v in summary.items()}
     timing["run"] = time.perf_counter() - clock
-    _check_health(core, np.asarray(prep.inputs.t))
+    check_health(core, np.asarray(prep.inputs.t))
     values, sigma, notes = results_from_summary(prep, summary)
     rejected = np.isfinite(np.asarray(prep.inputs.depth)) & ~np.asarray(core.depth_accepted)
     if prep.has_depth and rejected.any():
@@ -1525,7 +1591,12 @@ def write_trajectory(path: str | os.PathLike[str], recon: Reconstruction) -> Non
     frame, z up), ``depth`` (m, positive down; empty without a depth channel), ``vx, vy, vz``
     (m/s, navigation frame), ``q0..q3`` (body to navigation), ``inclination_deg``, each
     estimated column followed by its ``_sigma`` (1σ, same unit)."""
-    cols = recon.trajectory()
+    write_columns(path, recon.trajectory())
+
+
+def write_columns(path: str | os.PathLike[str], cols: Mapping[str, np.ndarray]) -> None:
+    """Write equal-length columns as CSV with a header row (10 significant digits; an
+    empty cell where a value is not finite)."""
     names = list(cols)
     data = np.column_stack([cols[k] for k in names])
     with open(path, "w", encoding="utf-8", newline="\n") as handle:
@@ -1540,7 +1611,7 @@ def _digits(sigma: float, digits: int) -> int:
     return max(digits, 1 - math.floor(math.log10(abs(sigma)))) if sigma else digits
 
 
-def _fmt(value: Any, sigma: Any, unit: str, digits: int = 3) -> str:
+def format_value(value: Any, sigma: Any, unit: str, digits: int = 3) -> str:
     """``value ± sigma unit`` with at least ``digits`` decimals, more where the σ needs them
     to show two significant figures (a σ never prints as ``0.00``)."""
     if value is None:
@@ -1579,7 +1650,7 @@ def _glance(recon: Reconstruction) -> list[str]:
             out.append(f"| {name} | not estimated | |")
             continue
         d = digits if sigma is None else _digits(sigma, digits)
-        text = _fmt(value, None, unit, d)
+        text = format_value(value, None, unit, d)
         interval = ""
         if sigma is not None:
             interval = f"{value - 1.96 * sigma:.{d}f} to {value + 1.96 * sigma:.{d}f} {unit}"
@@ -1604,29 +1675,41 @@ def summary_markdown(recon: Reconstruction) -> str:
         "untrustworthy": recon.prepared.distrust,
     }[recon.verdict]
     rows = [
-        ("final inclination", _fmt(v["final_inclination_deg"], e["final_inclination_deg"], "°")),
-        ("tilt azimuth (from nav x)", _fmt(v["tilt_azimuth_deg"], e["tilt_azimuth_deg"], "°", 1)),
-        ("final depth", _fmt(v["final_depth_m"], e["final_depth_m"], "m", 2)),
-        ("depth at impact", _fmt(v["impact_depth_m"], e["impact_depth_m"], "m", 2)),
+        (
+            "final inclination",
+            format_value(v["final_inclination_deg"], e["final_inclination_deg"], "°"),
+        ),
+        (
+            "tilt azimuth (from nav x)",
+            format_value(v["tilt_azimuth_deg"], e["tilt_azimuth_deg"], "°", 1),
+        ),
+        ("final depth", format_value(v["final_depth_m"], e["final_depth_m"], "m", 2)),
+        ("depth at impact", format_value(v["impact_depth_m"], e["impact_depth_m"], "m", 2)),
         (
             "penetration of the IMU, from the impact",
-            _fmt(v["penetration_m"], e["penetration_m"], "m", 2),
+            format_value(v["penetration_m"], e["penetration_m"], "m", 2),
         ),
         *[
-            (name, _fmt(v[key], e[key], "m", 2))
+            (name, format_value(v[key], e[key], "m", 2))
             for key, name in (
                 ("tip_penetration_m", "penetration of the tip, from the impact"),
                 ("seabed_penetration_m", "penetration of the tip below the seabed depth"),
             )
             if key in v
         ],
-        ("impact speed", _fmt(v["impact_speed_m_s"], e["impact_speed_m_s"], "m/s", 2)),
-        ("peak deceleration", _fmt(v["peak_deceleration_g"], e["peak_deceleration_g"], "g", 2)),
-        ("fall time", _fmt(v["fall_time_s"], None, "s")),
-        ("end point − start (x, y, z)", _fmt(v["final_position_m"], e["final_position_m"], "m", 2)),
-        ("release", _fmt(v["release_time_s"], None, "s")),
-        ("impact", _fmt(v["impact_time_s"], e["impact_time_s"], "s", 4)),
-        ("stop", _fmt(v["stop_time_s"], None, "s")),
+        ("impact speed", format_value(v["impact_speed_m_s"], e["impact_speed_m_s"], "m/s", 2)),
+        (
+            "peak deceleration",
+            format_value(v["peak_deceleration_g"], e["peak_deceleration_g"], "g", 2),
+        ),
+        ("fall time", format_value(v["fall_time_s"], None, "s")),
+        (
+            "end point − start (x, y, z)",
+            format_value(v["final_position_m"], e["final_position_m"], "m", 2),
+        ),
+        ("release", format_value(v["release_time_s"], None, "s")),
+        ("impact", format_value(v["impact_time_s"], e["impact_time_s"], "s", 4)),
+        ("stop", format_value(v["stop_time_s"], None, "s")),
     ]
     lines = [
         f"# jaxins reconstruct: {recon.prepared.record.source or 'record'}",

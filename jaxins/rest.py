@@ -20,12 +20,15 @@ stamps (``dt = 0``) are handled exactly.
 
 from __future__ import annotations
 
-import numpy as np
-from jaxtyping import ArrayLike, Bool, Float, Int
+import math
+from dataclasses import dataclass
 
-from jaxins import quaternion as quat
+import numpy as np
+from jaxtyping import Bool, Float, Int
+from numpy.typing import ArrayLike
 
 __all__ = [
+    "RestSettings",
     "detect_rest",
     "detect_stance",
     "dilate",
@@ -33,9 +36,82 @@ __all__ = [
     "intervals",
     "moving_periods",
     "navigation_acceleration",
+    "noise_scaled_rest",
+    "robust_noise",
 ]
 
 STANDARD_GRAVITY = 9.80665
+
+
+def robust_noise(x: Float[ArrayLike, "n ..."]) -> float:
+    """Per-sample white-noise σ of ``x`` from its first differences, ``1.4826 MAD / √2``
+    (the rest-noise estimator).
+
+    The differences cancel slow motion and the median ignores the few steps at events, so
+    over a record with motion in a minority of its samples this is the sensor's noise.  For
+    an array with several columns the median over all of them is used.
+    """
+    d = np.diff(np.asarray(x, dtype=float), axis=0).ravel()
+    if d.size == 0:
+        return 0.0
+    return float(1.4826 * np.median(np.abs(d - np.median(d))) / math.sqrt(2.0))
+
+
+@dataclass(frozen=True)
+class RestSettings:
+    """Thresholds of :func:`noise_scaled_rest` (documented defaults for any record).
+
+    Attributes:
+        gyro_threshold: largest ``|ω|`` at rest, rad/s; None: ``0.02 + 6 σ_ω`` with ``σ_ω``
+            the gyro's per-sample noise (:func:`robust_noise`), so that a noisy gyro at rest
+            is not taken for motion.
+        accel_threshold: largest ``| |f| - g |`` at rest, m/s²; None: ``0.3 + 6 σ_f``.
+        window: the thresholds must hold over this centred window, s.
+        min_duration: shorter rests are ignored, s.
+    """
+
+    gyro_threshold: float | None = None
+    accel_threshold: float | None = None
+    window: float = 0.5
+    min_duration: float = 2.0
+
+    def __post_init__(self) -> None:
+        for name in ("gyro_threshold", "accel_threshold"):
+            value = getattr(self, name)
+            if value is not None and not (math.isfinite(value) and value > 0):
+                raise ValueError(f"the rest {name.replace('_', ' ')} must be positive, got {value}")
+        if not (self.window > 0 and self.min_duration >= 0):
+            raise ValueError("the rest window must be positive and the minimum duration >= 0")
+
+
+def noise_scaled_rest(
+    t: Float[ArrayLike, " n"],
+    gyro: Float[ArrayLike, "n 3"],
+    accel: Float[ArrayLike, "n 3"],
+    *,
+    g: float = STANDARD_GRAVITY,
+    settings: RestSettings | None = None,
+) -> Bool[np.ndarray, " n"]:
+    """The samples at rest by :func:`detect_rest` with thresholds scaled to the sensor's own
+    noise (:class:`RestSettings`): strict enough that only samples that are really still
+    enter the zero-velocity updates, whatever the sensor."""
+    s = RestSettings() if settings is None else settings
+    gyro_threshold = s.gyro_threshold
+    if gyro_threshold is None:
+        gyro_threshold = 0.02 + 6.0 * max(robust_noise(np.asarray(gyro)[:, i]) for i in range(3))
+    accel_threshold = s.accel_threshold
+    if accel_threshold is None:
+        accel_threshold = 0.3 + 6.0 * max(robust_noise(np.asarray(accel)[:, i]) for i in range(3))
+    return detect_rest(
+        t,
+        gyro,
+        accel,
+        g=g,
+        gyro_threshold=gyro_threshold,
+        accel_threshold=accel_threshold,
+        window=s.window,
+        min_duration=s.min_duration,
+    )
 
 
 def _moving_max(x: np.ndarray, half_width: int) -> np.ndarray:
@@ -142,9 +218,12 @@ def navigation_acceleration(
     """Kinematic acceleration in the navigation frame, ``a_n = R(q) f_b + g_n`` (m/s², z up).
 
     ``q`` is the body-to-navigation attitude at each sample (e.g. the attitude block's
-    ``x_post[:, :4]``), ``accel`` the specific force in body axes (m/s²), ``g_n = [0, 0, -g]``.
+    ``x_post[:, ATTITUDE_STATE.quaternion]``), ``accel`` the specific force in body axes
+    (m/s²), ``g_n = [0, 0, -g]``.
     A body at rest reads ``f_b = R(q)ᵀ [0, 0, g]``, so ``a_n = 0``.
     """
+    from jaxins import quaternion as quat  # JAX only here: rest detection needs none
+
     f_n = np.asarray(quat.rotate(np.asarray(q, dtype=float), np.asarray(accel, dtype=float)))
     return f_n - np.array([0.0, 0.0, g])
 

@@ -82,12 +82,15 @@ __all__ = [
     "BenchTruth",
     "LaunchConfig",
     "LaunchTruth",
+    "MotionConfig",
+    "MotionTruth",
     "SensorConfig",
     "read_truth",
     "sample_launch_config",
     "sample_sensor_config",
     "simulate_bench",
     "simulate_launch",
+    "simulate_motion",
     "terminal_velocity",
     "write_truth",
 ]
@@ -468,6 +471,18 @@ class BenchTruth(_Truth):
     """Ground truth of :func:`simulate_bench` (constant attitude, zero motion)."""
 
     kind: str = "bench"
+
+
+@dataclass(frozen=True)
+class MotionTruth(_Truth):
+    """Ground truth of :func:`simulate_motion` (arrays at the IMU stamps); the motion runs
+    from ``motion_start`` to ``motion_end`` (s), at rest before and after."""
+
+    motion_start: float = math.nan
+    motion_end: float = math.nan
+    peak_rate_deg_s: float = math.nan
+    peak_acceleration_g: float = math.nan
+    kind: str = "motion"
 
 
 _TRUTH_ARRAYS = (
@@ -1001,6 +1016,148 @@ def simulate_bench(
         long_axis=bench.long_axis, g=bench.g, seed=seed, config=bench,
     )  # fmt: skip
     return record, BenchTruth(**common)
+
+
+@dataclass(frozen=True)
+class MotionConfig:
+    """Free motion of a hand-held, worn or vehicle-mounted IMU between two rests.
+
+    The body turns with a smooth random rate (a sum of sinusoids of 0.2 to 2 Hz per axis,
+    peaking near ``peak_rate_deg_s``) and moves along a smooth random path (sinusoids of 0.3 to
+    1.5 Hz per axis, the acceleration peaking near ``peak_acceleration_g``) that starts and
+    ends at the same point; both fade in and out over ``ramp_s`` at the rests.  ``heading_deg``
+    and ``tilt_deg`` give the attitude at the start.
+    """
+
+    duration_s: float = 60.0
+    rest_s: float = 8.0
+    ramp_s: float = 1.0
+    peak_rate_deg_s: float = 300.0
+    peak_acceleration_g: float = 1.0
+    tilt_deg: float = 5.0
+    heading_deg: float = 30.0
+    substeps: int = 20
+    g: float = G0
+
+    def __post_init__(self) -> None:
+        _check(self.duration_s > 2 * self.rest_s + 2 * self.ramp_s, "the motion needs time")
+        _check(self.rest_s > 0 and self.ramp_s > 0, "rest_s and ramp_s must be positive")
+        _check(self.peak_rate_deg_s >= 0 and self.peak_acceleration_g >= 0, "peaks must be >= 0")
+        _check(self.substeps >= 2, "substeps must be at least 2")
+
+
+def _envelope(t: np.ndarray, start: float, end: float, ramp: float) -> np.ndarray:
+    """0 at rest, 1 in the motion, a sin² ramp between (smooth to its second derivative)."""
+    up = np.clip((t - start) / ramp, 0.0, 1.0)
+    down = np.clip((end - t) / ramp, 0.0, 1.0)
+    return np.sin(0.5 * np.pi * up) ** 2 * np.sin(0.5 * np.pi * down) ** 2
+
+
+def _random_sines(
+    rng: np.random.Generator, t: np.ndarray, band: tuple[float, float], terms: int = 4
+) -> np.ndarray:
+    """``(len(t), 3)``: per axis a sum of ``terms`` sinusoids with random frequencies in
+    ``band`` (Hz), phases and weights, scaled to a peak of 1."""
+    out = np.zeros((t.shape[0], 3))
+    for axis in range(3):
+        freq = rng.uniform(*band, terms)
+        phase = rng.uniform(0.0, 2 * np.pi, terms)
+        weight = rng.uniform(0.3, 1.0, terms)
+        out[:, axis] = np.sin(2 * np.pi * freq[None] * t[:, None] + phase[None]) @ weight
+    return out / max(float(np.max(np.abs(out))), 1e-12)
+
+
+@partial(jax.jit, static_argnames=())
+def _integrate_rotation(q0: Array, omega: Array, dt: Array) -> Array:
+    """The attitude at every fine step from a rate held constant over each (exact for it)."""
+
+    def step(q, w):
+        q = quat.normalize(quat.multiply(q, quat.from_rotation_vector(w * dt)))
+        return q, q
+
+    _, qs = jax.lax.scan(step, q0, omega)
+    return jnp.concatenate([q0[None], qs])
+
+
+def simulate_motion(
+    seed: int,
+    motion: MotionConfig | None = None,
+    sensor: SensorConfig | None = None,
+) -> tuple[ImuRecord, MotionTruth]:
+    """Simulate an IMU in free motion between two rests: the record and its ground truth.
+
+    The truth is integrated on a grid ``motion.substeps`` times finer than the IMU's, and
+    each IMU sample is the mean of the true rate and specific force over its interval (what
+    an integrating sensor delivers), so the coning of fast rotations is in the data as it is
+    in a real record.  ``seed`` draws the motion and the sensor noise.  The record has no
+    depth channel.
+    """
+    motion = MotionConfig() if motion is None else motion
+    sensor = SensorConfig() if sensor is None else sensor
+    _check(abs(motion.g - sensor.g) < 1e-12, "motion.g and sensor.g must agree (both set g)")
+    rng = np.random.default_rng(seed)
+    rate = float(sensor.imu_rate_hz)
+    n = _n_samples(motion.duration_s, rate)
+    m = motion.substeps
+    dt = 1.0 / (rate * m)
+    fine = np.arange((n - 1) * m + 1) * dt
+    start, end = motion.rest_s, motion.duration_s - motion.rest_s
+    env = _envelope(fine, start, end, motion.ramp_s)
+    mid = fine[:-1] + 0.5 * dt
+    omega = (
+        _envelope(mid, start, end, motion.ramp_s)[:, None]
+        * motion.peak_rate_deg_s
+        * _DEG
+        * _random_sines(rng, mid, (0.2, 2.0))
+    )
+    path = env[:, None] * _random_sines(rng, fine, (0.3, 1.5))
+    accel_shape = np.gradient(np.gradient(path, dt, axis=0), dt, axis=0)
+    scale = motion.peak_acceleration_g * motion.g / max(float(np.max(np.abs(accel_shape))), 1e-12)
+    p_fine = scale * path
+    v_fine = np.gradient(p_fine, dt, axis=0)
+    a_fine = np.gradient(v_fine, dt, axis=0)
+    euler = np.radians([motion.heading_deg + 90.0, motion.tilt_deg, 0.0])
+    q0 = jnp.asarray(quat.quaternion_from_euler(euler, "z"))
+    q_fine = np.asarray(_integrate_rotation(q0, jnp.asarray(omega), jnp.asarray(dt)))
+    f_nav = a_fine + np.array([0.0, 0.0, motion.g])
+    f_fine = np.asarray(quat.rotate_inverse(jnp.asarray(q_fine), jnp.asarray(f_nav)))
+    # interval means over (t[k-1], t[k]]: the rate is per fine step, the force per fine stamp
+    # (the trapezoid over each step)
+    w_mean = np.zeros((n, 3))
+    w_mean[1:] = omega.reshape(n - 1, m, 3).mean(axis=1)
+    f_steps = 0.5 * (f_fine[:-1] + f_fine[1:])
+    f_mean = np.empty((n, 3))
+    f_mean[0] = f_fine[0]
+    f_mean[1:] = f_steps.reshape(n - 1, m, 3).mean(axis=1)
+    a_steps = 0.5 * (a_fine[:-1] + a_fine[1:])
+    a_mean = np.zeros((n, 3))
+    a_mean[1:] = a_steps.reshape(n - 1, m, 3).mean(axis=1)
+    t = np.arange(n) / rate
+    stamps = np.arange(n) * m
+    q, p, v = q_fine[stamps], p_fine[stamps], v_fine[stamps]
+    key = jax.random.key(seed)
+    no_gauge = np.zeros(n, dtype=bool)
+    outputs = _apply_sensor(
+        key, _sensor_params(sensor), jnp.asarray(w_mean), jnp.asarray(f_mean), -p[:, 2], no_gauge
+    )
+    record = ImuRecord(
+        t=t,
+        gyro=np.asarray(outputs[0]),
+        accel=np.asarray(outputs[1]),
+        source=f"jaxins.simulate.simulate_motion(seed={seed})",
+    )
+    common = _common_truth(
+        t=t, q=q, p=p, v=v, a=a_mean, omega=w_mean, f=f_mean, sensor=sensor, outputs=outputs,
+        long_axis="z", g=motion.g, seed=seed, config=motion,
+    )  # fmt: skip
+    truth = MotionTruth(
+        **common,
+        motion_start=start,
+        motion_end=end,
+        peak_rate_deg_s=float(np.degrees(np.max(np.linalg.norm(omega, axis=1)))),
+        peak_acceleration_g=float(np.max(np.linalg.norm(a_fine, axis=1)) / motion.g),
+    )
+    return record, truth
 
 
 # --------------------------------------------------------------------------------------------

@@ -9,6 +9,7 @@ import pytest
 
 import jaxins  # noqa: F401
 from jaxins import events
+from jaxins import rest as rest_mod
 from jaxins import simulate as sim
 from jaxins.record import ImuRecord
 
@@ -156,7 +157,7 @@ def test_robust_noise_ignores_trends_and_steps():
     x = 0.3 * rng.normal(size=n) + np.linspace(0.0, 50.0, n)
     x[n // 2 :] += 40.0  # a step
     x[n // 3 : n // 3 + 50] += 100.0  # a burst
-    assert events.robust_noise(x) == pytest.approx(0.3, rel=0.03)
+    assert rest_mod.robust_noise(x) == pytest.approx(0.3, rel=0.03)
 
 
 def test_a_lone_noise_excursion_in_the_rest_after_does_not_move_the_stop(launches):

@@ -117,11 +117,11 @@ def test_reconstruct_refuses_a_broken_covariance_in_one_sentence(dtype):
     motion record) ends in one sentence naming the sample, its time and the fix."""
     n = 1000
     t = np.arange(n) / 100.0
-    rc._check_health(_core(n, dtype), t)  # healthy: no error
+    rc.check_health(_core(n, dtype), t)  # healthy: no error
     core = _core(n, dtype)
     core.translation_P[700, 0, 0] = -1e28
     with pytest.raises(ValueError) as info:
-        rc._check_health(core, t)
+        rc.check_health(core, t)
     message = str(info.value)
     assert "covariances broke down" in message and "sample 701 of 1000" in message
     assert "t = 7 s" in message
@@ -135,7 +135,7 @@ def test_health_check_subsamples_long_records():
     core = _core(n, np.float64)
     core.attitude_P[-1, 2, 2] = -1.0
     with pytest.raises(ValueError, match=f"sample {n} of {n}"):
-        rc._check_health(core, np.arange(n) / 100.0)
+        rc.check_health(core, np.arange(n) / 100.0)
 
 
 # ------------------------------------------------------------------------------------------

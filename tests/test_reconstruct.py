@@ -347,11 +347,13 @@ def test_an_interval_of_the_record_reconstructs_the_same_launch(runs):
 
 
 def test_summary_numbers_keep_two_significant_figures_of_their_sigma():
-    assert rc._fmt(1.8974, 0.002, "g", 2) == "1.8974 ± 0.0020 g"
-    assert rc._fmt(36.1, 0.5, "m", 2) == "36.10 ± 0.50 m"
-    assert rc._fmt(5.546, None, "s") == "5.546 s"
-    assert rc._fmt([1.0, 2.0], [0.004, 0.2], "m", 2) == "(1.0000, 2.0000) ± (0.0040, 0.2000) m"
-    assert rc._fmt(None, 1.0, "m") == "not estimated"
+    assert rc.format_value(1.8974, 0.002, "g", 2) == "1.8974 ± 0.0020 g"
+    assert rc.format_value(36.1, 0.5, "m", 2) == "36.10 ± 0.50 m"
+    assert rc.format_value(5.546, None, "s") == "5.546 s"
+    assert (
+        rc.format_value([1.0, 2.0], [0.004, 0.2], "m", 2) == "(1.0000, 2.0000) ± (0.0040, 0.2000) m"
+    )
+    assert rc.format_value(None, 1.0, "m") == "not estimated"
 
 
 def test_the_summary_opens_with_the_answer_and_its_95_percent_intervals(runs):

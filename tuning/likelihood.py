@@ -33,10 +33,8 @@ loop (the paper's Figure 2), so the two blocks' likelihoods are fitted one after
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 from functools import partial
-from statistics import NormalDist
 from typing import Any, NamedTuple
 
 import jax
@@ -48,6 +46,7 @@ from jaxins import attitude as att
 from jaxins import cascade, ekf
 from jaxins import noise_levels as nl
 from jaxins import reconstruct as rc
+from jaxins.nis import NisSummary, chi2_interval, summarize_nis
 from tuning.parameters import ParameterSet
 
 __all__ = [
@@ -256,41 +255,6 @@ def smoothed_attitude(
 # NIS
 
 
-def chi2_interval(dof: int, probability: float = 0.99) -> tuple[float, float]:
-    """Two-sided interval of a χ² variable with ``dof`` degrees of freedom divided by ``dof``
-    (the Wilson-Hilferty cube-root normal approximation, relative error below 1e-3 for
-    ``dof > 100``)."""
-    if dof <= 0:
-        return (math.nan, math.nan)
-    z = NormalDist().inv_cdf(0.5 + 0.5 * probability)
-    c = 2.0 / (9.0 * dof)
-    lo = (1.0 - c - z * math.sqrt(c)) ** 3
-    hi = (1.0 - c + z * math.sqrt(c)) ** 3
-    return lo, hi
-
-
-class NisSummary(NamedTuple):
-    """NIS of one measurement model over a record.
-
-    ``mean`` is the NIS summed over the accepted updates divided by ``dof = m·count``; for a
-    consistent filter (white innovations with the covariance it claims) ``mean·dof`` is χ²
-    with ``dof`` degrees of freedom, so ``mean`` lies in ``[lower, upper]`` with the stated
-    probability.
-    """
-
-    measurement: str
-    count: int
-    dof: int
-    mean: float
-    lower: float
-    upper: float
-    probability: float
-
-    @property
-    def consistent(self) -> bool:
-        return bool(self.lower <= self.mean <= self.upper)
-
-
 @partial(jax.jit, static_argnames=("spec",))
 def _nis(u: Array, data: BlockData, spec: tuple):
     result = _run(_params(u, data, spec[0]), data, spec, "marginal")
@@ -313,16 +277,10 @@ def nis_summary(
         per_model = [(i.nis, i.accepted) for i in filtered.measurements]
     else:
         per_model = _nis(jnp.asarray(u, dtype=float), problem.data, problem.spec)
-    out = []
-    for (name, m), (nis, accepted) in zip(MEASUREMENTS[problem.block], per_model, strict=True):
-        nis = np.asarray(nis)
-        accepted = np.asarray(accepted, dtype=bool)
-        count = int(accepted.sum())
-        dof = count * m
-        mean = float(nis[accepted].sum() / dof) if dof else math.nan
-        lo, hi = chi2_interval(dof, probability)
-        out.append(NisSummary(name, count, dof, mean, lo, hi, probability))
-    return out
+    return [
+        summarize_nis(name, nis, accepted, m, probability=probability)
+        for (name, m), (nis, accepted) in zip(MEASUREMENTS[problem.block], per_model, strict=True)
+    ]
 
 
 def gated_updates(

@@ -27,6 +27,7 @@ COMMANDS = (
     "montecarlo",
     "tune",
     "report",
+    "track",
 )
 
 

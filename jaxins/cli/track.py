@@ -1,0 +1,215 @@
+"""``jaxins track RECORD``: attitude (and position, where aided) of any IMU record.
+
+Runs the cascade's attitude filter and RTS smoother on the record, and the translation block
+where zero-velocity updates at the rests or depth samples make the position observable
+(:mod:`jaxins.track`).  Writes ``track.csv`` (t, q0..q3, inclination, roll, pitch, yaw and,
+where estimated, position and body velocity, each with its 1σ), ``result.json`` and
+``track.png`` to ``--out``, and prints a summary (``--json``: the same as ``result.json``).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import os
+import sys
+
+from jaxins._json import json_ready
+from jaxins.cli._options import add_long_axis_option, add_record_options, record_from_args
+
+__all__ = ["register", "run"]
+
+# (option, TrackSettings field, metavar, help); defaults from TrackSettings, shown by --help
+_MOTION = (
+    ("--accel-motion-sigma", "accel_motion_sigma", "M_S2",
+     "added in quadrature to the accelerometer's noise at rest for the gravity update, m/s^2"),
+    ("--gyro-motion-factor", "gyro_motion_factor", "K",
+     "gyro white noise used, in multiples of its value at rest"),
+    ("--gravity-gate", "gravity_gate", "M_S2", "read gravity only where | |f| - g | is below this"),
+    ("--gravity-nis-gate", "gravity_nis_gate", "CHI2",
+     "NIS gate of the gravity update (inf: none)"),
+    ("--quasi-static-rate", "quasi_static_rate", "RAD_S",
+     "outside the rests, read gravity only where |omega| stays below this"),
+    ("--gravity-every", "gravity_every", "S",
+     "outside the rests, at most one gravity reading per this many seconds"),
+    ("--max-unaided", "max_unaided_s", "S",
+     "report the horizontal position only where zero-velocity updates come this close"),
+)  # fmt: skip
+_REST = (
+    ("--rest-gyro", "gyro_threshold", "RAD_S", "largest |omega| at rest (default 0.02 + 6 sigma)"),
+    ("--rest-accel", "accel_threshold", "M_S2",
+     "largest | |f| - g | at rest (default 0.3 + 6 sigma)"),
+    ("--rest-window", "window", "S", "the rest thresholds must hold over this window"),
+    ("--rest-min-duration", "min_duration", "S", "shorter rests are ignored"),
+)  # fmt: skip
+
+
+def register(subparsers: argparse._SubParsersAction) -> None:
+    from jaxins.rest import RestSettings  # numpy only: --help stays fast
+    from jaxins.track import TrackSettings
+
+    defaults = TrackSettings()
+    parser = subparsers.add_parser(
+        "track",
+        help="attitude (and position, where aided) of any IMU record: filter and smoother",
+        description=__doc__.splitlines()[0].split(": ", 1)[1]
+        + " "
+        + " ".join(__doc__.split("\n\n")[1].split()),
+        epilog="example: jaxins track walk.csv --zupt --out walk-track",
+    )
+    add_record_options(parser)
+    add_long_axis_option(parser)
+    aids = parser.add_argument_group("aids")
+    aids.add_argument(
+        "--zupt",
+        action=argparse.BooleanOptionalAction,
+        default=None,
+        help="zero-velocity updates at the rests (default: where the record has rests)",
+    )
+    aids.add_argument(
+        "--depth",
+        action=argparse.BooleanOptionalAction,
+        default=None,
+        help="depth updates from the depth channel (default: where it has samples)",
+    )
+    model = parser.add_argument_group("model")
+    model.add_argument("--no-smooth", action="store_true", help="the forward filters only")
+    model.add_argument(
+        "--params", metavar="FILE", help="noise levels from a jaxins-params file (jaxins tune)"
+    )
+    for option, name, metavar, text in _MOTION:
+        model.add_argument(
+            option,
+            type=float,
+            metavar=metavar,
+            dest=name,
+            default=getattr(defaults, name),
+            help=text,
+        )
+    rest = parser.add_argument_group("rest detection")
+    rests = RestSettings()
+    for option, name, metavar, text in _REST:
+        rest.add_argument(
+            option,
+            type=float,
+            metavar=metavar,
+            dest=f"rest_{name}",
+            default=getattr(rests, name),
+            help=text,
+        )
+    out = parser.add_argument_group("output")
+    out.add_argument("--out", default="jaxins-track", metavar="DIR", help="output folder")
+    out.add_argument("--json", action="store_true", help="print one JSON object on stdout")
+    out.add_argument("--no-figures", action="store_true", help="do not draw the figure")
+    out.add_argument(
+        "--figure-format", default="png", choices=("png", "pdf", "svg"), help="figure format"
+    )
+    parser.set_defaults(func=run)
+
+
+def _settings(args: argparse.Namespace):
+    from jaxins.params_file import read_params_file
+    from jaxins.rest import RestSettings
+    from jaxins.track import TrackSettings
+
+    for option, name, _, _ in _MOTION:
+        if math.isnan(getattr(args, name)):
+            raise ValueError(f"{option} must be a number, got nan")
+    for option, name, _, _ in _REST:
+        value = getattr(args, f"rest_{name}")
+        if value is not None and math.isnan(value):
+            raise ValueError(f"{option} must be a number, got nan")
+    levels = read_params_file(args.params).levels if args.params else {}
+    rest = RestSettings(**{name: getattr(args, f"rest_{name}") for _, name, _, _ in _REST})
+    return TrackSettings(
+        long_axis=args.long_axis,
+        g=args.g,
+        smooth=not args.no_smooth,
+        zupt=args.zupt,
+        depth=args.depth,
+        rest=rest,
+        attitude=levels.get("attitude", {}),
+        translation=levels.get("translation", {}),
+        **{name: getattr(args, name) for _, name, _, _ in _MOTION},
+    )
+
+
+def _fmt(value: float, sigma: float, unit: str) -> str:
+    from jaxins.reconstruct import format_value
+
+    return format_value(value, sigma, unit)
+
+
+def _text(result, summary: dict) -> str:
+    lines = [
+        f"jaxins track: {summary['source'] or 'record'}: {summary['samples']} samples, "
+        f"{summary['duration_s']:.1f} s at {summary['rate_hz']:.4g} Hz; "
+        f"{summary['rest_intervals']} rests ({summary['rest_s']:.1f} s); "
+        f"aids: {', '.join(summary['aids'])}; "
+        + ("smoothed" if summary["smoothed"] else "forward filter"),
+    ]
+    final, sd = summary["final"], summary["final_sigma"]
+    lines.append(
+        "final attitude: inclination "
+        + _fmt(final["inclination_deg"], sd["inclination_deg"], "°")
+        + ", roll "
+        + _fmt(final["roll_deg"], sd["roll_deg"], "°")
+        + ", pitch "
+        + _fmt(final["pitch_deg"], sd["pitch_deg"], "°")
+        + ", yaw from the initial heading "
+        + _fmt(final["yaw_deg"], sd["yaw_deg"], "°")
+    )
+    if "final_position_m" in summary:
+        xyz, s = summary["final_position_m"], summary["final_position_sigma_m"]
+        parts = ", ".join(f"{a} {_fmt(v, e, 'm')}" for a, v, e in zip("xyz", xyz, s, strict=True))
+        lines.append(f"end point from the start: {parts}; distance {summary['closure_m']:.3f} m")
+    lines.append("NIS per aid (mean per degree of freedom, 99 % chi-square interval):")
+    for name, n in result.nis.items():
+        flag = "consistent" if n.consistent else "NOT consistent"
+        lines.append(
+            f"  {name:<8} {n.mean:.3f} in [{n.lower:.3f}, {n.upper:.3f}] over {n.count} "
+            f"updates: {flag}"
+        )
+    return "\n".join(lines) + "\n"
+
+
+def run(args: argparse.Namespace) -> int:
+    from jaxins.reconstruct import write_columns
+    from jaxins.track import track
+
+    def say(message: str) -> None:
+        print(f"jaxins track: {message}", file=sys.stderr, flush=True)
+
+    settings = _settings(args)
+    say(f"reading {args.record}")
+    record = record_from_args(args)
+    say(f"filtering and smoothing {record.n} samples")
+    result = track(record, settings)
+    summary = result.summary()
+    os.makedirs(args.out, exist_ok=True)
+    say(f"writing track.csv, result.json and the figure to {args.out}")
+    write_columns(os.path.join(args.out, "track.csv"), result.trajectory)
+    doc = json_ready(summary)
+    with open(os.path.join(args.out, "result.json"), "w", encoding="utf-8") as handle:
+        json.dump(doc, handle, indent=2, allow_nan=False)
+        handle.write("\n")
+    if not args.no_figures:
+        from jaxins.track_plots import save_figures
+
+        save_figures(result, args.out, fmt=args.figure_format)
+    for note in result.notes:
+        say(f"note: {note}")
+    for name, n in result.nis.items():
+        if not n.consistent:
+            say(
+                f"note: the {name} updates' NIS ({n.mean:.3g} per degree of freedom) is outside "
+                f"its 99 % interval [{n.lower:.3g}, {n.upper:.3g}]: the σ of what they aid is "
+                + ("conservative" if n.mean < n.lower else "too small")
+                + "."
+            )
+    if args.json:
+        print(json.dumps(doc, allow_nan=False))
+    else:
+        print(_text(result, summary), end="")
+    return 0

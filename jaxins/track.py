@@ -1,0 +1,433 @@
+"""Attitude (and position) of any IMU record: the cascade's filters and smoothers on walks,
+vehicles, benches and motion-capture trials (``jaxins track``).
+
+:func:`track` runs the same cascade as a launch reconstruction, built by the same builder
+(:func:`jaxins.reconstruct.build_problem`, noise levels from :mod:`jaxins.noise_levels`),
+with what a record in free motion needs instead of a launch's events:
+
+* **rests** from the body-frame signals with thresholds scaled to the sensor's own noise
+  (:func:`jaxins.rest.noise_scaled_rest`); the noise levels and the gyro-bias prior are
+  measured there, and the attitude is levelled on the first one;
+* **gravity in motion**: every sample may update the tilt, but only where
+  ``| |f| - g |`` is below the gravity gate and the update's normalised innovation passes a
+  χ² gate (:attr:`TrackSettings.gravity_nis_gate`): a sustained acceleration whose magnitude
+  happens to be near g still tilts the reading, and the NIS gate refuses it;
+* **a motion allowance decided in advance** (:class:`TrackSettings`): the gravity reading's
+  σ is the accelerometer's noise at rest and ``accel_motion_sigma`` in quadrature (the
+  unmodelled acceleration the gates let through), and the gyro's white noise is
+  ``gyro_motion_factor`` times its value at rest (scale-factor and misalignment errors at
+  high rates, coning).  With the noise levels measured at rest and no gate, a
+  motion-capture record had gravity NIS of 86 to 265 and a heading drifting to 8–12° RMS;
+  with this allowance it beat grid-tuned Madgwick and Mahony filters (issue 13);
+* **position** only where it is observable: the horizontal position where zero-velocity
+  updates (the rests; a foot's stances) come at most ``max_unaided_s`` apart, the height
+  also where depth samples aid it (:class:`TrackSettings`).
+
+The attitude's heading is relative to the initial one (the navigation x axis), as in a
+launch: without a heading aid it is a nuisance, bounded by the heading cap.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import functools
+import math
+from collections.abc import Mapping
+from dataclasses import dataclass, field
+from functools import cached_property
+from typing import TYPE_CHECKING, Any
+
+import numpy as np
+
+from jaxins import noise_levels
+from jaxins import rest as rest_mod
+from jaxins.nis import NisSummary, summarize_nis
+from jaxins.record import LONG_AXES, ImuRecord
+
+if TYPE_CHECKING:  # JAX loads on the first track(), so that ``jaxins track --help`` is fast
+    from jaxins import reconstruct as rc
+
+__all__ = ["TrackResult", "TrackSettings", "gravity_rows", "track"]
+
+STANDARD_GRAVITY = 9.80665
+_DEG = 180.0 / math.pi
+#: χ²₃ at 1 − 1e-3: a gravity reading further than this from the prediction is refused
+GRAVITY_NIS_GATE = 16.27
+
+
+@dataclass(frozen=True)
+class TrackSettings:
+    """Options of :func:`track` (SI units).
+
+    Attributes:
+        long_axis: the body axis whose inclination is reported (as for a pile).
+        g: gravity, m/s².
+        smooth: RTS-smooth both blocks (else the forward filters).
+        zupt: zero-velocity updates at the rests; None: where the record has rests.
+        depth: use the depth channel; None: where the record has depth samples.
+        rest: the rest detector's thresholds.
+        accel_motion_sigma: added in quadrature to the accelerometer's noise at rest to
+            give the gravity update's σ, m/s².
+        gyro_motion_factor: the gyro white noise used, in multiples of its value at rest.
+        gravity_gate: use gravity only where ``| |f| - g |`` is below this, m/s².
+        gravity_nis_gate: the gravity update's NIS gate (χ²₃; inf: none).
+        quasi_static_rate: outside the rests, gravity is read only where ``|ω|`` stays
+            below this (rad/s) and ``| |f| - g |`` below the gravity gate over
+            ``quasi_static_window`` (s).
+        gravity_every: outside the rests, at most one gravity reading per this many
+            seconds: the acceleration the gates let through is correlated over a motion's
+            time scale, and counting every sample as independent evidence would make the
+            tilt overconfident.
+        heading_sigma_max: the heading cap (:meth:`jaxins.attitude.AttitudeDynamics.
+            bound_covariance`), rad: π by default, so that the reported heading σ is not
+            capped below the error it may have.
+        max_unaided_s: the horizontal position is reported only where no stretch between
+            zero-velocity updates is longer than this, s.  The cascade is open loop: the
+            translation block takes the attitude as known, so its σ leaves out what the
+            attitude's error does to the position, which grows with the time between aids
+            (a 44 s stretch of free motion ended 8.7 m from its start with a σ of 0.6 m).
+        accel_bias_states: carry the accelerometer biases in the attitude block.
+        attitude, translation: noise levels and model options given (names as
+            :data:`jaxins.reconstruct.ATTITUDE_TUNABLE`, SI units): they replace the
+            allowance and the record's own levels.
+    """
+
+    long_axis: str = "z"
+    g: float = STANDARD_GRAVITY
+    smooth: bool = True
+    zupt: bool | None = None
+    depth: bool | None = None
+    rest: rest_mod.RestSettings = field(default_factory=rest_mod.RestSettings)
+    accel_motion_sigma: float = 0.5
+    gyro_motion_factor: float = 3.0
+    gravity_gate: float = 0.5
+    gravity_nis_gate: float = GRAVITY_NIS_GATE
+    quasi_static_rate: float = 0.5
+    quasi_static_window: float = 0.1
+    gravity_every: float = 0.25
+    heading_sigma_max: float = math.pi
+    max_unaided_s: float = 3.0
+    accel_bias_states: bool = True
+    attitude: Mapping[str, Any] = field(default_factory=dict)
+    translation: Mapping[str, Any] = field(default_factory=dict)
+
+    def __post_init__(self) -> None:
+        if self.long_axis not in LONG_AXES:
+            raise ValueError(f"--long-axis must be one of {', '.join(LONG_AXES)}")
+        if not (math.isfinite(self.accel_motion_sigma) and self.accel_motion_sigma >= 0):
+            raise ValueError("the accelerometer's motion allowance must be a number >= 0 m/s²")
+        if not (math.isfinite(self.gyro_motion_factor) and self.gyro_motion_factor >= 1):
+            raise ValueError("the gyro's motion factor must be a number >= 1")
+        if not self.gravity_gate > 0:
+            raise ValueError(f"the gravity gate must be positive, got {self.gravity_gate}")
+        if not self.gravity_nis_gate > 0:
+            raise ValueError(f"the gravity NIS gate must be positive, got {self.gravity_nis_gate}")
+        for name in ("quasi_static_rate", "quasi_static_window", "gravity_every", "max_unaided_s"):
+            value = getattr(self, name)
+            if not (value > 0):
+                raise ValueError(f"{name.replace('_', ' ')} must be positive, got {value}")
+
+
+@dataclass(frozen=True)
+class TrackResult:
+    """What :func:`track` found.
+
+    Attributes:
+        record: the record tracked; settings: the options.
+        problem: the cascade's parameters and inputs
+            (:class:`jaxins.reconstruct.Problem`).
+        core: the filters' and smoothers' output (:class:`jaxins.reconstruct.CoreResult`).
+        rest: the samples at rest.
+        position: whether the horizontal position is reported (zero-velocity updates
+            no more than :attr:`TrackSettings.max_unaided_s` apart).
+        height: whether the vertical position is reported (that, or depth updates).
+        aids: the aids used, in ``("gravity", "zupt", "depth")``.
+        nis: per aid used, its NIS consistency (:class:`jaxins.nis.NisSummary`).
+        notes: what could not be estimated, and why.
+    """
+
+    record: ImuRecord
+    settings: TrackSettings
+    problem: rc.Problem
+    core: rc.CoreResult
+    rest: np.ndarray
+    position: bool
+    height: bool
+    aids: tuple[str, ...]
+    nis: dict[str, NisSummary]
+    notes: tuple[str, ...]
+
+    @cached_property
+    def trajectory(self) -> dict[str, np.ndarray]:
+        """Per-sample columns for ``track.csv`` (deg, m, m/s; each estimate with its 1σ)."""
+        return _columns(self)
+
+    def summary(self) -> dict[str, Any]:
+        """The JSON summary: duration, rests, final attitude and position with σ, NIS."""
+        cols = self.trajectory
+        t = cols["t"]
+        out: dict[str, Any] = {
+            "source": self.record.source,
+            "samples": self.record.n,
+            "duration_s": float(t[-1] - t[0]),
+            "rate_hz": self.record.sample_rate,
+            "rest_intervals": len(rest_mod.intervals(self.rest)),
+            "rest_s": float(self.rest.mean() * (t[-1] - t[0])),
+            "aids": list(self.aids),
+            "smoothed": self.settings.smooth,
+            "final": {
+                k: float(cols[k][-1])
+                for k in ("inclination_deg", "roll_deg", "pitch_deg", "yaw_deg")
+            },
+            "final_sigma": {
+                k: float(cols[k + "_sigma"][-1])
+                for k in ("inclination_deg", "roll_deg", "pitch_deg", "yaw_deg")
+            },
+            "nis": {k: v._asdict() | {"consistent": v.consistent} for k, v in self.nis.items()},
+            "levels": noise_levels.levels_to_mapping(self.problem.levels),
+            "notes": list(self.notes),
+        }
+        if self.height and not self.position:
+            out["final_height_m"] = float(cols["z"][-1] - cols["z"][0])
+            out["final_height_sigma_m"] = float(cols["z_sigma"][-1])
+        if self.position:
+            xyz = np.array([cols[a][-1] - cols[a][0] for a in "xyz"])
+            out["final_position_m"] = xyz.tolist()
+            out["final_position_sigma_m"] = [float(cols[a + "_sigma"][-1]) for a in "xyz"]
+            out["closure_m"] = float(np.linalg.norm(xyz))
+        return out
+
+
+def gravity_rows(record: ImuRecord, rest: np.ndarray, settings: TrackSettings) -> np.ndarray:
+    """The samples whose specific force the attitude block reads as gravity: every rest
+    sample, and outside the rests the quasi-static ones (:class:`TrackSettings`), at most
+    one per ``gravity_every`` seconds."""
+    s = settings
+    still = rest_mod.detect_rest(
+        record.t,
+        record.gyro,
+        record.accel,
+        g=s.g,
+        gyro_threshold=s.quasi_static_rate,
+        accel_threshold=s.gravity_gate,
+        window=s.quasi_static_window,
+    )
+    rows = np.asarray(rest, dtype=bool).copy()
+    t = np.asarray(record.t, dtype=float)
+    last = -math.inf
+    for k in np.flatnonzero(still & ~rows):
+        if t[k] - last >= s.gravity_every:
+            rows[k], last = True, t[k]
+    return rows
+
+
+def _motion_levels(
+    record: ImuRecord, rest: np.ndarray, s: TrackSettings
+) -> tuple[dict[str, Any], dict[str, Any]]:
+    """The given levels with the motion allowance applied to the record's own (where the
+    user gave none)."""
+    from jaxins.reconstruct import measure_noise
+
+    depth = np.full(record.n, np.nan) if record.depth is None else record.depth
+    measured = measure_noise(record.gyro, record.accel, depth, rest)
+    attitude = {
+        "accel_sigma": math.hypot(measured["accel"], s.accel_motion_sigma),
+        "gyro_noise_density": s.gyro_motion_factor
+        * measured["gyro"]
+        / math.sqrt(record.sample_rate),
+        "gravity_gate": s.gravity_gate,
+        "nis_gate": s.gravity_nis_gate,
+        "heading_sigma_max": s.heading_sigma_max,
+    }
+    attitude.update(s.attitude)
+    return attitude, dict(s.translation)
+
+
+def track(record: ImuRecord, settings: TrackSettings | None = None) -> TrackResult:
+    """Filter and smooth the attitude (and, where aided, the position) of any IMU record.
+
+    Args:
+        record: the record (canonical units: rad/s, m/s², depth m).
+        settings: the options (default :class:`TrackSettings`).
+
+    Returns:
+        A :class:`TrackResult`.
+
+    Raises:
+        ValueError: (one sentence) a record too short to track, or non-finite output.
+    """
+    import jax
+
+    from jaxins import reconstruct as rc
+
+    s = TrackSettings() if settings is None else settings
+    if record.n < 10:
+        raise ValueError(f"the record has {record.n} samples, too few to track")
+    notes: list[str] = []
+    rest = rest_mod.noise_scaled_rest(record.t, record.gyro, record.accel, g=s.g, settings=s.rest)
+    runs = rest_mod.intervals(rest)
+    has_depth = record.depth is not None and bool(np.isfinite(record.depth).any())
+    zupt = bool(runs) if s.zupt is None else s.zupt
+    use_depth = has_depth if s.depth is None else s.depth
+    if use_depth and not has_depth:
+        raise ValueError("--depth needs a depth channel with samples, and the record has none")
+    if zupt and not runs:
+        raise ValueError("--zupt needs rests, and the rest detector found none in the record")
+    if not runs:
+        notes.append(
+            "the record has no rest: the noise levels are estimated over the whole record, the "
+            "attitude is levelled on its first samples (20° prior) and the gyro biases start "
+            "at zero."
+        )
+    if not use_depth:
+        record = dataclasses.replace(record, depth=None)
+    attitude, translation = _motion_levels(record, rest, s)
+    model = rc.ReconstructSettings(
+        long_axis=s.long_axis,
+        g=s.g,
+        smoothed=s.smooth,
+        accel_bias_states=s.accel_bias_states,
+        subtract_accel_bias=s.accel_bias_states,
+        attitude=attitude,
+        translation=translation,
+    )
+    level_rows = None
+    if runs:
+        level_rows = np.zeros(record.n, dtype=bool)
+        level_rows[slice(*runs[0])] = True
+    problem = rc.build_problem(
+        record,
+        model,
+        rest=rest,
+        gravity_rows=gravity_rows(record, rest, s),
+        level_rows=level_rows,
+        at_rest_start=bool(runs) and runs[0][0] == 0,
+        zupt_rows=rest if zupt else np.zeros(record.n, dtype=bool),
+    )
+    core = rc.reconstruct_core(
+        problem.attitude,
+        problem.translation,
+        problem.inputs,
+        smoothed=s.smooth,
+        subtract_bias=s.accel_bias_states,
+    )
+    core = jax.tree.map(np.asarray, core)
+    rc.check_health(core, np.asarray(problem.inputs.t))
+    aids = ("gravity",) + (("zupt",) if zupt else ()) + (("depth",) if use_depth else ())
+    nis = {}
+    for aid in aids:
+        nu = getattr(core, f"{aid}_innovation")
+        S = getattr(core, f"{aid}_S")
+        used = getattr(core, f"{aid}_accepted")
+        nis[aid] = summarize_nis(aid, _nis(nu, S, used), used, nu.shape[1])
+    gap = _longest_unaided(np.asarray(record.t, dtype=float), rest) if zupt else math.inf
+    position = zupt and gap <= s.max_unaided_s
+    if not position:
+        why = (
+            "no zero-velocity updates"
+            if not zupt
+            else f"{gap:.3g} s between zero-velocity updates (more than {s.max_unaided_s:g} s)"
+        )
+        notes.append(
+            f"the horizontal position is not reported: {why}; without aids it drifts with the "
+            "attitude's error, which the translation block's σ does not include."
+            + (" The depth updates give the vertical." if use_depth else "")
+        )
+    rejected = int((np.isfinite(np.asarray(problem.inputs.gravity)).all(axis=1)).sum())
+    rejected -= nis["gravity"].count
+    if rejected:
+        notes.append(
+            f"{rejected} gravity readings were refused by the | |f| - g | gate or the NIS gate "
+            "(the body was accelerating)."
+        )
+    return TrackResult(
+        record=record,
+        settings=s,
+        problem=problem,
+        core=core,
+        rest=rest,
+        position=position,
+        height=position or use_depth,
+        aids=aids,
+        nis=nis,
+        notes=tuple(notes),
+    )
+
+
+def _longest_unaided(t: np.ndarray, rest: np.ndarray) -> float:
+    """The longest stretch of the record without a rest sample, s."""
+    stamps = t[np.asarray(rest, dtype=bool)]
+    if stamps.size == 0:
+        return float(t[-1] - t[0])
+    edges = np.concatenate([[t[0]], stamps, [t[-1]]])
+    return float(np.max(np.diff(edges)))
+
+
+def _nis(nu: np.ndarray, S: np.ndarray, used: np.ndarray) -> np.ndarray:
+    """``νᵀ S⁻¹ ν`` at the steps that made an update (0 elsewhere), by Cholesky solves."""
+    out = np.zeros(nu.shape[0])
+    rows = np.flatnonzero(used)
+    if rows.size:
+        L = np.linalg.cholesky(S[rows])
+        w = np.linalg.solve(L, nu[rows][..., None])[..., 0]
+        out[rows] = np.einsum("ni,ni->n", w, w)
+    return out
+
+
+@functools.cache
+def _rpy_with_sigma():
+    """Roll, pitch, yaw (rad; z-y-x, body to navigation) of unit quaternions ``(n, 4)`` and
+    their 1σ from ``P_q`` by the delta method (jitted on first use)."""
+    import jax
+    import jax.numpy as jnp
+
+    def rpy(q):
+        a, b, c, d = q
+        roll = jnp.arctan2(2 * (a * b + c * d), 1 - 2 * (b * b + c * c))
+        pitch = jnp.arcsin(jnp.clip(2 * (a * c - d * b), -1.0, 1.0))
+        yaw = jnp.arctan2(2 * (a * d + b * c), 1 - 2 * (c * c + d * d))
+        return jnp.stack([roll, pitch, yaw])
+
+    def one(qq, pp):
+        J = jax.jacfwd(rpy)(qq)
+        return rpy(qq), jnp.sqrt(jnp.maximum(jnp.diagonal(J @ pp @ J.T), 0.0))
+
+    return jax.jit(jax.vmap(one))
+
+
+def _columns(result: TrackResult) -> dict[str, np.ndarray]:
+    import jax.numpy as jnp
+
+    from jaxins import reconstruct as rc
+    from jaxins.attitude import ATTITUDE_STATE
+    from jaxins.translation import TRANSLATION_STATE
+
+    core = result.core
+    qs = ATTITUDE_STATE.quaternion
+    q, P_q = core.attitude_x[:, qs], core.attitude_P[:, qs, qs]
+    _, incl, incl_s, _ = rc.attitude_track(
+        jnp.asarray(q), jnp.asarray(P_q), long_axis=result.settings.long_axis
+    )
+    rpy, rpy_s = (np.asarray(a) for a in _rpy_with_sigma()(jnp.asarray(q), jnp.asarray(P_q)))
+    t = np.asarray(result.problem.inputs.t)
+    cols: dict[str, np.ndarray] = {"t": t}
+    for i in range(4):
+        cols[f"q{i}"] = q[:, i]
+    cols["inclination_deg"], cols["inclination_deg_sigma"] = (
+        np.asarray(incl) * _DEG,
+        np.asarray(incl_s) * _DEG,
+    )
+    for i, name in enumerate(("roll_deg", "pitch_deg", "yaw_deg")):
+        angle = np.unwrap(rpy[:, i]) if name == "yaw_deg" else rpy[:, i]
+        cols[name], cols[name + "_sigma"] = angle * _DEG, rpy_s[:, i] * _DEG
+    x, P = core.translation_x, core.translation_P
+    pos, vel = TRANSLATION_STATE.position, TRANSLATION_STATE.velocity
+    sd = np.sqrt(np.maximum(np.diagonal(P, axis1=1, axis2=2), 0.0))
+    axes = "xyz" if result.position else "z" if result.height else ""
+    for axis in axes:
+        i = "xyz".index(axis)
+        cols[axis], cols[axis + "_sigma"] = x[:, pos][:, i], sd[:, pos][:, i]
+    if result.position:
+        for i, axis in enumerate("uvw"):
+            cols[f"{axis}_body"], cols[f"{axis}_body_sigma"] = x[:, vel][:, i], sd[:, vel][:, i]
+    return cols

@@ -1,0 +1,234 @@
+"""``jaxins track`` on records in free motion (simulated with truth): the attitude's σ holds
+the error over seeds and motions (not only small), the smoother is no worse than the filter,
+the position is withheld where it is not observable, and the command line's outputs and bad
+input."""
+
+from __future__ import annotations
+
+import json
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import jax
+import numpy as np
+import pytest
+
+from jaxins import quaternion as quat
+from jaxins import simulate as sim
+from jaxins.cli import main
+from jaxins.records import write_record
+from jaxins.track import TrackSettings, _rpy_with_sigma, track
+
+ROOT = Path(__file__).resolve().parents[1]
+MOTIONS = {
+    "300 deg/s, 1 g": sim.MotionConfig(duration_s=40.0, rest_s=6.0),
+    "500 deg/s, 2 g": sim.MotionConfig(
+        duration_s=40.0, rest_s=6.0, peak_rate_deg_s=500.0, peak_acceleration_g=2.0
+    ),
+    "100 deg/s, 0.5 g": sim.MotionConfig(
+        duration_s=40.0, rest_s=6.0, peak_rate_deg_s=100.0, peak_acceleration_g=0.5
+    ),
+}
+SENSOR = sim.SensorConfig(imu_rate_hz=100.0, gyro_range_deg_s=2000.0, accel_range_g=16.0)
+
+
+def _errors(result, truth):
+    cols = result.trajectory
+    incl = np.degrees(np.asarray(quat.inclination(truth.q, "z")))
+    yaw_true = np.unwrap(
+        np.asarray(_rpy_with_sigma()(truth.q, np.zeros((truth.q.shape[0], 4, 4)))[0])[:, 2]
+    )
+    yaw_true = np.degrees(yaw_true - yaw_true[0])
+    yaw = cols["yaw_deg"] - cols["yaw_deg"][0]
+    return (
+        (cols["inclination_deg"] - incl, cols["inclination_deg_sigma"]),
+        (yaw - yaw_true, np.maximum(cols["yaw_deg_sigma"], 1e-12)),
+    )
+
+
+@pytest.fixture(scope="module")
+def runs():
+    out = {}
+    for name, motion in MOTIONS.items():
+        for seed in range(3):
+            record, truth = sim.simulate_motion(seed, motion, SENSOR)
+            out[name, seed] = (
+                truth,
+                track(record, TrackSettings(smooth=False)),
+                track(record),
+            )
+    return out
+
+
+def test_attitude_sigma_holds_the_error_over_seeds_and_motions(runs):
+    """Over 3 motions × 3 seeds (rotations to 500 °/s, accelerations to 2 g, 100 Hz), the
+    smoothed attitude against the truth.  Measured: the inclination within 2σ at every
+    sample of every run (max |z| 2.0), its σ 1.1 to 5.8 times its RMS error; the heading
+    within 2σ at 94 % of the samples: 8 runs entirely, one (300 °/s, seed 1) at 45 % with
+    its σ half its error (max |z| 2.9) — the unmodelled error of integrating fast rotations
+    at 100 Hz, which the gyro's motion allowance does not scale with."""
+    for quantity, inside, largest in ((0, 0.99, 2.5), (1, 0.9, 3.5)):
+        z_all, ratio = [], []
+        for truth, _, smoothed in runs.values():
+            e, sd = _errors(smoothed, truth)[quantity]
+            z_all.append(e / sd)
+            ratio.append(np.sqrt(np.mean(sd**2)) / np.sqrt(np.mean(e**2)))
+        z = np.concatenate(z_all)
+        assert np.mean(np.abs(z) < 2) >= inside, quantity
+        assert np.abs(z).max() < largest, quantity
+        assert np.median(ratio) < 5.0, (quantity, ratio)  # honest, not merely large
+
+
+def test_smoother_no_worse_than_the_filter_on_average(runs):
+    filt, smooth = [], []
+    for truth, forward, smoothed in runs.values():
+        filt.append(np.sqrt(np.mean(_errors(forward, truth)[0][0] ** 2)))
+        smooth.append(np.sqrt(np.mean(_errors(smoothed, truth)[0][0] ** 2)))
+    assert np.mean(smooth) <= np.mean(filt)
+
+
+def test_position_withheld_without_aids_and_noted(runs):
+    """A free motion of 28 s between two rests: the translation block's σ leaves out the
+    attitude's error, so the horizontal position is not reported and a note says why."""
+    _, _, result = runs["300 deg/s, 1 g", 0]
+    assert result.aids == ("gravity", "zupt") and not result.position
+    summary = result.summary()
+    assert "final_position_m" not in summary and "x" not in result.trajectory
+    assert any("horizontal position is not reported" in n for n in result.notes)
+    # what the translation block would have claimed, and how far off it was
+    x = result.core.translation_x
+    claimed = np.sqrt(np.diagonal(result.core.translation_P[-1])[:3])
+    assert np.linalg.norm(x[-1, :3] - x[0, :3]) > 3 * np.max(claimed)  # 1.27 m, σ 0.34 m
+
+
+def test_gravity_is_read_only_where_the_body_is_still(runs):
+    """The gravity readings are every rest sample and at most one per 0.25 s elsewhere."""
+    truth, _, result = runs["100 deg/s, 0.5 g", 0]
+    rows = np.isfinite(np.asarray(result.problem.inputs.gravity)).all(axis=1)
+    moving = (truth.t > truth.motion_start) & (truth.t < truth.motion_end)
+    extra = np.flatnonzero(rows & ~result.rest)
+    assert np.all(np.diff(truth.t[extra]) >= 0.25 - 1e-9)
+    assert result.rest[~moving].mean() > 0.9 and not result.rest[moving][50:-50].any()
+
+
+# ------------------------------------------------------------------------------------------
+# the command line
+
+
+@pytest.fixture(scope="module")
+def motion_csv(tmp_path_factory):
+    record, truth = sim.simulate_motion(7, MOTIONS["100 deg/s, 0.5 g"], SENSOR)
+    path = tmp_path_factory.mktemp("track") / "motion.csv"
+    write_record(path, record)
+    return path, truth
+
+
+def test_cli_writes_track_csv_result_json_and_figure(motion_csv, tmp_path, capsys):
+    path, truth = motion_csv
+    code = main(["track", str(path), "--out", str(tmp_path), "--json"])
+    captured = capsys.readouterr()
+    assert code == 0, captured.err
+    doc = json.loads(captured.out)
+    assert doc == json.loads((tmp_path / "result.json").read_text())
+    assert doc["aids"] == ["gravity", "zupt"] and doc["rest_intervals"] == 2
+    final = doc["final"]["inclination_deg"]
+    assert abs(final - truth.final_inclination_deg) < 3 * doc["final_sigma"]["inclination_deg"]
+    header = (tmp_path / "track.csv").read_text().splitlines()[0].split(",")
+    for column in ("t", "q0", "q3", "inclination_deg", "roll_deg_sigma", "yaw_deg"):
+        assert column in header
+    assert (tmp_path / "track.png").stat().st_size > 10_000
+    assert "note: the horizontal position is not reported" in captured.err
+
+
+@pytest.mark.parametrize(
+    ("extra", "message"),
+    [
+        (["--depth"], "--depth needs a depth channel"),
+        (["--rest-window", "-1"], "rest window must be positive"),
+        (["--gravity-gate", "0"], "gravity gate must be positive"),
+        (["--gyro-motion-factor", "nan"], "--gyro-motion-factor must be a number"),
+    ],
+)
+def test_cli_bad_input_is_one_sentence(motion_csv, tmp_path, capsys, extra, message):
+    path, _ = motion_csv
+    code = main(["track", str(path), "--out", str(tmp_path), *extra])
+    err = capsys.readouterr().err.strip().splitlines()
+    assert code == 2 and message in err[-1] and "Traceback" not in "\n".join(err)
+
+
+def test_cli_no_rest_with_zupt_is_refused(tmp_path, capsys):
+    record, _ = sim.simulate_motion(2, MOTIONS["100 deg/s, 0.5 g"], SENSOR)
+    moving = record.window(8.0, 30.0)
+    path = tmp_path / "moving.csv"
+    write_record(path, moving)
+    assert main(["track", str(path), "--zupt", "--out", str(tmp_path)]) == 2
+    assert "--zupt needs rests" in capsys.readouterr().err
+    assert main(["track", str(path), "--out", str(tmp_path), "--no-figures"]) == 0
+    assert "the record has no rest" in capsys.readouterr().err
+
+
+def test_help_imports_no_jax():
+    """``jaxins --help`` and ``jaxins track --help`` build every parser without importing
+    JAX (so they answer in about 0.2 s instead of 2 s)."""
+    code = (
+        "import sys, jaxins.cli as c; p = c.build_parser(); "
+        "print('jax' in sys.modules, 'scipy.stats' in sys.modules)"
+    )
+    done = subprocess.run(
+        [sys.executable, "-c", code], capture_output=True, text=True, cwd=ROOT, env=os.environ
+    )
+    assert done.stdout.strip() == "False False", done.stderr
+
+
+def test_rpy_sigma_matches_finite_differences():
+    """The roll/pitch/yaw σ of the delta method against central differences."""
+    q = np.asarray(quat.normalize(np.array([0.9, 0.2, -0.3, 0.25])))
+    P = np.diag([1e-5, 2e-5, 3e-5, 1e-5])
+    angles, sigma = (np.asarray(a) for a in _rpy_with_sigma()(q[None], P[None]))
+    h = 1e-7
+    J = np.zeros((3, 4))
+    for i in range(4):
+        d = np.zeros(4)
+        d[i] = h
+        f = _rpy_with_sigma()
+        J[:, i] = (
+            np.asarray(f((q + d)[None], P[None])[0])[0]
+            - np.asarray(f((q - d)[None], P[None])[0])[0]
+        ) / (2 * h)
+    np.testing.assert_allclose(sigma[0], np.sqrt(np.diagonal(J @ P @ J.T)), rtol=1e-6)
+    assert jax.numpy.isfinite(angles).all()
+
+
+def _check_figure(fig):
+    assert fig.get_suptitle().startswith("Track: ")
+    for ax in fig.get_axes():
+        assert ax.get_title() and ax.get_xlabel() and ax.get_ylabel(), ax
+        assert "(" in ax.get_ylabel(), ax.get_ylabel()  # a unit
+
+
+def test_figures_have_titles_labelled_axes_and_a_rest_legend(runs):
+    """The track figure, with the position withheld (2 panels) and reported (6 panels: a
+    2 s motion between rests, where zero-velocity updates bound the drift)."""
+    from jaxins.track_plots import track_figure
+
+    _, _, withheld = runs["100 deg/s, 0.5 g", 0]
+    fig = track_figure(withheld)
+    assert len(fig.get_axes()) == 2
+    _check_figure(fig)
+    names = {t.get_text() for t in fig.get_axes()[0].get_legend().get_texts()}
+    assert {"rest", "inclination"} <= names
+    short = sim.MotionConfig(duration_s=14.0, rest_s=6.0, ramp_s=0.5, peak_rate_deg_s=100.0)
+    record, _ = sim.simulate_motion(1, short, SENSOR)
+    result = track(record)
+    assert result.position
+    fig = track_figure(result)
+    assert len(fig.get_axes()) == 6
+    _check_figure(fig)
+    # where it is reported, the end point holds the truth (back at the start) within 3σ
+    summary = result.summary()
+    for value, sd in zip(
+        summary["final_position_m"], summary["final_position_sigma_m"], strict=True
+    ):
+        assert abs(value) < 3 * sd + 1e-3
