@@ -29,8 +29,10 @@ __all__ = ["ImuRecord"]
 class ImuRecord:
     """A validated IMU record (NumPy float64 arrays).
 
-    ``warnings`` lists what the reader noticed but accepted (repeated stamps, gaps, ...), one
-    sentence each.
+    ``t`` (s), ``gyro`` (rad/s) and ``accel`` (m/s², body axes) are required; ``depth`` (m,
+    positive down), ``temp`` (°C) and ``mag`` (the magnetometer, µT, body axes, ``(n, 3)``)
+    are optional, NaN where a slower channel has no sample.  ``warnings`` lists what the
+    reader noticed but accepted (repeated stamps, gaps, ...), one sentence each.
     """
 
     t: np.ndarray
@@ -38,6 +40,7 @@ class ImuRecord:
     accel: np.ndarray
     depth: np.ndarray | None = None
     temp: np.ndarray | None = None
+    mag: np.ndarray | None = None
     source: str = ""
     warnings: tuple[str, ...] = field(default=())
 
@@ -49,6 +52,8 @@ class ImuRecord:
             value = getattr(self, name)
             if value is not None and value.shape != (n,):
                 raise ValueError(f"{name} must have shape (n,) matching t")
+        if self.mag is not None and self.mag.shape != (n, 3):
+            raise ValueError("mag must have shape (n, 3) matching t")
 
     @property
     def n(self) -> int:
@@ -114,6 +119,7 @@ class ImuRecord:
             gyro=cut(self.gyro),
             accel=cut(self.accel),
             depth=cut(self.depth),
+            mag=cut(self.mag),
             temp=cut(self.temp),
             warnings=(*self.warnings, note),
         )

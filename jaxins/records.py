@@ -2,9 +2,10 @@
 
 Canonical CSV: a header row, then one row per IMU sample, columns
 ``t,gx,gy,gz,ax,ay,az`` (s, rad/s, m/s^2, body axes) required, ``depth`` (m, positive down)
-or ``pressure`` (Pa absolute) optional, ``temp`` (°C) optional.  An empty or NaN depth cell
-means no depth sample at that time.  ``.npz`` files use the same names (numeric arrays, not
-booleans).
+or ``pressure`` (Pa absolute) optional, ``temp`` (°C) optional, ``mx,my,mz`` (the
+magnetometer, µT, body axes) optional, all three or none.  An empty or NaN depth or
+magnetometer cell means no sample of that channel at that time.  ``.npz`` files use the
+same names (numeric arrays, not booleans).
 
 :func:`read_record` reads CSV written with ``\n`` or ``\r\n`` line ends, an optional UTF-8
 byte-order mark, spaces around cells and RFC 4180 double quotes (``"t","gx",...`` and
@@ -46,6 +47,8 @@ __all__ = [
     "ACCEL_UNITS",
     "CANONICAL_COLUMNS",
     "GYRO_UNITS",
+    "MAG_COLUMNS",
+    "MAG_UNITS",
     "PRESSURE_UNITS",
     "REQUIRED_COLUMNS",
     "TIME_UNITS",
@@ -56,11 +59,18 @@ __all__ = [
 ]
 
 REQUIRED_COLUMNS = ("t", "gx", "gy", "gz", "ax", "ay", "az")
-CANONICAL_COLUMNS = (*REQUIRED_COLUMNS, "depth", "pressure", "temp")
+MAG_COLUMNS = ("mx", "my", "mz")
+CANONICAL_COLUMNS = (*REQUIRED_COLUMNS, "depth", "pressure", "temp", *MAG_COLUMNS)
 #: factor from each raw gyro unit to rad/s
 GYRO_UNITS = {"rad/s": 1.0, "deg/s": math.pi / 180.0}
 #: accelerometer units; "g" is multiplied by the ``g`` option of :func:`read_record`
 ACCEL_UNITS = ("m/s^2", "g")
+#: factor from each raw magnetometer unit to µT
+MAG_UNITS = {"uT": 1.0, "nT": 1e-3, "gauss": 100.0}
+#: the median magnitude of a magnetometer's field in µT: the Earth's is 22 to 67 µT, and a
+#: magnitude outside this range is a unit slip (nT read as µT, gauss read as µT) or a dead
+#: sensor
+_MAG_PLAUSIBLE_UT = (5.0, 500.0)
 #: factor from each raw pressure unit to Pa
 PRESSURE_UNITS = {"Pa": 1.0, "kPa": 1e3, "dbar": 1e4, "bar": 1e5}
 #: factor from each raw time unit to s
@@ -106,6 +116,9 @@ def write_record(
         columns["depth"] = record.depth
     if record.temp is not None:
         columns["temp"] = record.temp
+    if record.mag is not None:
+        for i, name in enumerate(MAG_COLUMNS):
+            columns[name] = record.mag[:, i]
     if path.endswith(".npz"):
         np.savez_compressed(path, **columns)
         return
@@ -288,6 +301,7 @@ def read_record(
     gyro_units: str = "rad/s",
     accel_units: str = "m/s^2",
     pressure_units: str = "Pa",
+    mag_units: str = "uT",
     columns: Mapping[str, str] | None = None,
     calibration: Calibration | Mapping[str, Any] | str | os.PathLike[str] | None = None,
     rho: float = 1025.0,
@@ -306,6 +320,7 @@ def read_record(
         accel_units: raw accelerometer unit, ``"m/s^2"`` or ``"g"`` (times ``g``).
         pressure_units: raw unit of a ``pressure`` column: ``"Pa"``, ``"kPa"``, ``"dbar"``
             or ``"bar"``; always absolute pressure.
+        mag_units: raw unit of the ``mx, my, mz`` columns: ``"uT"``, ``"nT"`` or ``"gauss"``.
         columns: canonical name -> the file's column name, e.g. ``{"t": "Time (s)"}``; names
             not mapped are looked up as themselves.
         calibration: a :class:`Calibration`, a mapping or a JSON file path; applied after
@@ -346,6 +361,10 @@ def read_record(
         raise RecordError(
             f"pressure units must be one of {', '.join(PRESSURE_UNITS)}, not {pressure_units!r}."
         )
+    if mag_units not in MAG_UNITS:
+        raise RecordError(
+            f"magnetometer units must be one of {', '.join(MAG_UNITS)}, not {mag_units!r}."
+        )
     for name, value in (("rho", rho), ("g", g)):
         if not (math.isfinite(value) and value > 0):
             raise RecordError(f"{name} must be a positive number, got {value!r}.")
@@ -375,6 +394,7 @@ def read_record(
         gyro_units=gyro_units,
         accel_units=accel_units,
         pressure_units=pressure_units,
+        mag_units=mag_units,
         calibration=cal,
         rho=rho,
         p_atm=p_atm,
@@ -786,6 +806,7 @@ def _build(
     gyro_units: str,
     accel_units: str,
     pressure_units: str,
+    mag_units: str,
     calibration: Calibration | None,
     rho: float,
     p_atm: float,
@@ -881,6 +902,7 @@ def _build(
         if not np.isfinite(depth).any():
             warnings.append(f"the {use} column has no measurements (every cell is empty).")
     temp = cols["temp"].copy() if "temp" in cols else None
+    mag = _magnetometer(cols, labels, where, source, mag_units)
 
     repeated = np.flatnonzero(steps == 0)
     if repeated.size:
@@ -904,9 +926,62 @@ def _build(
         accel=np.ascontiguousarray(accel),
         depth=depth,
         temp=temp,
+        mag=mag,
         source=str(source.removeprefix("record ")),
         warnings=tuple(warnings),
     )
+
+
+def _magnetometer(
+    cols: Mapping[str, np.ndarray],
+    labels: Mapping[str, str],
+    where: Callable[[int], str],
+    source: str,
+    mag_units: str,
+) -> np.ndarray | None:
+    """The magnetometer in µT (NaN where it has no sample), or None without one; one
+    sentence for a partial set of columns, an infinite cell, a dead sensor or a magnitude no
+    field on Earth has (naming the unit that would give one)."""
+    present = [c for c in MAG_COLUMNS if c in cols]
+    if not present:
+        return None
+    if len(present) < 3:
+        missing = ", ".join(c for c in MAG_COLUMNS if c not in cols)
+        raise RecordError(
+            f"{source} has magnetometer column(s) {', '.join(present)} but not {missing}: "
+            "give all three (mx, my, mz) or none."
+        )
+    raw = np.column_stack([cols[c] for c in MAG_COLUMNS])
+    bad = np.argwhere(np.isinf(raw))
+    if bad.size:
+        row, col = (int(v) for v in bad[0])
+        raise RecordError(
+            f"{source}: {where(row)}, column {labels[MAG_COLUMNS[col]]} is {raw[row, col]}; "
+            "leave the cell empty where there is no magnetometer sample."
+        )
+    rows = np.isfinite(raw).all(axis=1)
+    if not rows.any():
+        raise RecordError(
+            f"{source}: the magnetometer columns have no sample (every cell is empty)."
+        )
+    with np.errstate(over="ignore", invalid="ignore"):
+        mag = raw * MAG_UNITS[mag_units]
+    norm = np.linalg.norm(mag[rows], axis=1)
+    if not np.any(norm > 0):
+        raise RecordError(
+            f"{source}: the magnetometer reads zero on every axis throughout (a dead or "
+            "unconnected sensor); drop its columns."
+        )
+    median = float(np.median(norm))
+    lo, hi = _MAG_PLAUSIBLE_UT
+    if not lo <= median <= hi:
+        better = [u for u, f in MAG_UNITS.items() if lo <= median / MAG_UNITS[mag_units] * f <= hi]
+        hint = f"; the file looks like {better[0]}: pass --mag-units {better[0]}" if better else ""
+        raise RecordError(
+            f"{source}: the magnetometer's median magnitude is {median:.4g} µT read as "
+            f"{mag_units}, and the Earth's field is 22 to 67 µT{hint}."
+        )
+    return mag
 
 
 def _check_time_step(nominal: float, time_units: str, source: str) -> None:
@@ -1080,9 +1155,10 @@ def describe(
     ``samples - 1`` steps), ``repeated_stamps`` (steps with dt = 0), ``gaps`` (steps over
     ``gap_factor`` nominal steps), ``depth`` (presence, measurements present and missing,
     range, m positive down), ``temp``, ``channels`` (mean/std/min/max of each of gx gy gz
-    (rad/s) and ax ay az (m/s^2)), ``rest`` (the first ``rest_window`` seconds: mean specific
-    force and gyro, |f|/g, and the tilt from gravity for ``long_axis``: inclination θ and
-    spin ψ in degrees, ψ None when θ is below 0.01°) and ``warnings``.
+    (rad/s), ax ay az (m/s^2) and, with a magnetometer, mx my mz (µT)), ``rest`` (the first
+    ``rest_window`` seconds: mean specific force and gyro, |f|/g, and the tilt from gravity
+    for ``long_axis``: inclination θ and spin ψ in degrees, ψ None when θ is below 0.01°)
+    and ``warnings``.
     """
     if long_axis not in LONG_AXES:
         raise RecordError(f"long axis must be one of {', '.join(LONG_AXES)}, not {long_axis!r}.")
@@ -1113,6 +1189,9 @@ def describe(
         channels[f"g{axis}"] = {**_stats(record.gyro[:, i]), "unit": "rad/s"}
     for i, axis in enumerate("xyz"):
         channels[f"a{axis}"] = {**_stats(record.accel[:, i]), "unit": "m/s^2"}
+    if record.mag is not None:
+        for i, name in enumerate(MAG_COLUMNS):
+            channels[name] = {**_stats(record.mag[:, i]), "unit": "uT"}
 
     in_rest = t <= t[0] + rest_window
     f_rest = record.accel[in_rest].mean(axis=0)

@@ -801,3 +801,60 @@ def test_an_accelerometer_that_never_reads_gravity_is_refused(tmp_path, make_rec
     falls[100:300] *= 0.0
     write_record(path, ImuRecord(t=rec.t, gyro=rec.gyro, accel=falls))
     assert read_record(path).n == 400
+
+
+# ------------------------------------------------------------------------------------------
+# the magnetometer channel
+
+
+def _with_mag(tmp_path, mag, name="mag.csv"):
+    n = mag.shape[0]
+    t = np.arange(n) / 100.0
+    gyro = np.zeros((n, 3)) + 1e-3 * np.random.default_rng(0).normal(size=(n, 3))
+    accel = np.tile([0.0, 0.0, 9.80665], (n, 1))
+    path = tmp_path / name
+    write_record(path, ImuRecord(t=t, gyro=gyro, accel=accel, mag=mag))
+    return path
+
+
+def test_magnetometer_columns_read_in_their_units_with_gaps(tmp_path):
+    """``mx, my, mz`` in µT (or nT / gauss with ``mag_units``), NaN where a slower
+    magnetometer has no sample; written and read back, CSV and .npz; cut by ``window``."""
+    n = 200
+    field = np.tile([20.0, -5.0, 42.0], (n, 1))
+    field[1::2] = np.nan  # a magnetometer at half the IMU rate
+    path = _with_mag(tmp_path, field)
+    r = read_record(path)
+    np.testing.assert_allclose(r.mag, field)
+    assert "mx" in path.read_text().splitlines()[0]
+    nano = _with_mag(tmp_path, field * 1e3, "nano.csv")
+    np.testing.assert_allclose(read_record(nano, mag_units="nT").mag, field)
+    npz = _with_mag(tmp_path, field, "mag.npz")
+    np.testing.assert_allclose(read_record(npz).mag, field)
+    assert r.window(0.5, 1.0).mag.shape == (51, 3)
+    assert describe(r)["channels"]["mz"]["mean"] == pytest.approx(42.0)
+
+
+@pytest.mark.parametrize(
+    ("mag", "units", "message"),
+    [
+        (np.zeros((100, 3)), "uT", "reads zero on every axis"),
+        (np.tile([20e3, -5e3, 42e3], (100, 1)), "uT", "pass --mag-units nT"),
+        (np.tile([0.2, -0.05, 0.42], (100, 1)), "uT", "pass --mag-units gauss"),
+        (np.full((100, 3), np.nan), "uT", "have no sample"),
+    ],
+)
+def test_magnetometer_that_cannot_be_right_is_refused(tmp_path, mag, units, message):
+    path = _with_mag(tmp_path, mag)
+    with pytest.raises(RecordError, match=message):
+        read_record(path, mag_units=units)
+
+
+def test_magnetometer_needs_all_three_columns(tmp_path):
+    path = _with_mag(tmp_path, np.tile([20.0, -5.0, 42.0], (100, 1)))
+    lines = path.read_text().splitlines()
+    header = lines[0].split(",")
+    keep = [i for i, h in enumerate(header) if h != "mz"]
+    path.write_text("\n".join(",".join(line.split(",")[i] for i in keep) for line in lines))
+    with pytest.raises(RecordError, match="give all three"):
+        read_record(path)

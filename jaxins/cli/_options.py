@@ -14,6 +14,7 @@ from jaxins.records import (
     ACCEL_UNITS,
     CANONICAL_COLUMNS,
     GYRO_UNITS,
+    MAG_UNITS,
     PRESSURE_UNITS,
     TIME_UNITS,
     read_record,
@@ -55,6 +56,12 @@ def add_record_options(parser: argparse.ArgumentParser, *, positional: bool = Tr
         choices=tuple(PRESSURE_UNITS),
         default="Pa",
         help="unit of an absolute 'pressure' column",
+    )
+    group.add_argument(
+        "--mag-units",
+        choices=tuple(MAG_UNITS),
+        default="uT",
+        help="unit of the magnetometer columns mx, my, mz",
     )
     group.add_argument(
         "--column",
@@ -144,6 +151,7 @@ def record_from_args(args: argparse.Namespace) -> ImuRecord:
         gyro_units=args.gyro_units,
         accel_units=args.accel_units,
         pressure_units=args.pressure_units,
+        mag_units=args.mag_units,
         columns=parse_columns(args.column),
         calibration=args.calibration,
         rho=args.rho,
