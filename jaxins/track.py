@@ -86,6 +86,11 @@ class TrackSettings:
             translation block takes the attitude as known, so its σ leaves out what the
             attitude's error does to the position, which grows with the time between aids
             (a 44 s stretch of free motion ended 8.7 m from its start with a σ of 0.6 m).
+        stances: zero-velocity updates (and gravity readings) also at the stances of a
+            foot-mounted IMU, found by x-io's detector
+            (:func:`jaxins.rest.detect_stance`): a first forward pass gives the attitude,
+            the body is moving where the navigation-frame acceleration ``|a_n|`` exceeds
+            ``stance_threshold`` (m/s²), padded by ``stance_padding`` (s) on both sides.
         accel_bias_states: carry the accelerometer biases in the attitude block.
         attitude, translation: noise levels and model options given (names as
             :data:`jaxins.reconstruct.ATTITUDE_TUNABLE`, SI units): they replace the
@@ -107,6 +112,9 @@ class TrackSettings:
     gravity_every: float = 0.25
     heading_sigma_max: float = math.pi
     max_unaided_s: float = 3.0
+    stances: bool = False
+    stance_threshold: float = 3.0
+    stance_padding: float = 0.1
     accel_bias_states: bool = True
     attitude: Mapping[str, Any] = field(default_factory=dict)
     translation: Mapping[str, Any] = field(default_factory=dict)
@@ -122,7 +130,14 @@ class TrackSettings:
             raise ValueError(f"the gravity gate must be positive, got {self.gravity_gate}")
         if not self.gravity_nis_gate > 0:
             raise ValueError(f"the gravity NIS gate must be positive, got {self.gravity_nis_gate}")
-        for name in ("quasi_static_rate", "quasi_static_window", "gravity_every", "max_unaided_s"):
+        for name in (
+            "quasi_static_rate",
+            "quasi_static_window",
+            "gravity_every",
+            "max_unaided_s",
+            "stance_threshold",
+            "stance_padding",
+        ):
             value = getattr(self, name)
             if not (value > 0):
                 raise ValueError(f"{name.replace('_', ' ')} must be positive, got {value}")
@@ -137,10 +152,14 @@ class TrackResult:
         problem: the cascade's parameters and inputs
             (:class:`jaxins.reconstruct.Problem`).
         core: the filters' and smoothers' output (:class:`jaxins.reconstruct.CoreResult`).
-        rest: the samples at rest.
+        rest: the samples at rest, and with ``stances`` those in stance too.
         position: whether the horizontal position is reported (zero-velocity updates
             no more than :attr:`TrackSettings.max_unaided_s` apart).
         height: whether the vertical position is reported (that, or depth updates).
+        position_sigma: whether the position's σ is given: not where the zero-velocity
+            updates' NIS lies above its 99 % interval, which says the translation block is
+            surer than its innovations allow (the open-loop cascade leaves out the
+            attitude's error), so its σ would be too small.
         aids: the aids used, in ``("gravity", "zupt", "depth")``.
         nis: per aid used, its NIS consistency (:class:`jaxins.nis.NisSummary`).
         notes: what could not be estimated, and why.
@@ -153,6 +172,7 @@ class TrackResult:
     rest: np.ndarray
     position: bool
     height: bool
+    position_sigma: bool
     aids: tuple[str, ...]
     nis: dict[str, NisSummary]
     notes: tuple[str, ...]
@@ -173,6 +193,7 @@ class TrackResult:
             "rate_hz": self.record.sample_rate,
             "rest_intervals": len(rest_mod.intervals(self.rest)),
             "rest_s": float(self.rest.mean() * (t[-1] - t[0])),
+            "moving_periods": len(rest_mod.moving_periods(self.rest)),
             "aids": list(self.aids),
             "smoothed": self.settings.smooth,
             "final": {
@@ -189,11 +210,11 @@ class TrackResult:
         }
         if self.height and not self.position:
             out["final_height_m"] = float(cols["z"][-1] - cols["z"][0])
-            out["final_height_sigma_m"] = float(cols["z_sigma"][-1])
+            out["final_height_sigma_m"] = _finite(cols["z_sigma"][-1])
         if self.position:
             xyz = np.array([cols[a][-1] - cols[a][0] for a in "xyz"])
             out["final_position_m"] = xyz.tolist()
-            out["final_position_sigma_m"] = [float(cols[a + "_sigma"][-1]) for a in "xyz"]
+            out["final_position_sigma_m"] = [_finite(cols[a + "_sigma"][-1]) for a in "xyz"]
             out["closure_m"] = float(np.linalg.norm(xyz))
         return out
 
@@ -259,6 +280,7 @@ def track(record: ImuRecord, settings: TrackSettings | None = None) -> TrackResu
     import jax
 
     from jaxins import reconstruct as rc
+    from jaxins.attitude import ATTITUDE_STATE
 
     s = TrackSettings() if settings is None else settings
     if record.n < 10:
@@ -271,7 +293,7 @@ def track(record: ImuRecord, settings: TrackSettings | None = None) -> TrackResu
     use_depth = has_depth if s.depth is None else s.depth
     if use_depth and not has_depth:
         raise ValueError("--depth needs a depth channel with samples, and the record has none")
-    if zupt and not runs:
+    if zupt and not runs and not s.stances:
         raise ValueError("--zupt needs rests, and the rest detector found none in the record")
     if not runs:
         notes.append(
@@ -295,15 +317,26 @@ def track(record: ImuRecord, settings: TrackSettings | None = None) -> TrackResu
     if runs:
         level_rows = np.zeros(record.n, dtype=bool)
         level_rows[slice(*runs[0])] = True
-    problem = rc.build_problem(
+    build = functools.partial(
+        rc.build_problem,
         record,
         model,
         rest=rest,
-        gravity_rows=gravity_rows(record, rest, s),
         level_rows=level_rows,
         at_rest_start=bool(runs) and runs[0][0] == 0,
-        zupt_rows=rest if zupt else np.zeros(record.n, dtype=bool),
     )
+    gravity, zupt_rows = gravity_rows(record, rest, s), rest if zupt else np.zeros(record.n, bool)
+    if s.stances:
+        first = build(gravity_rows=gravity, zupt_rows=zupt_rows)
+        forward = rc.attitude_filter(first.attitude, first.inputs, store="marginal")
+        q = np.asarray(forward.x_post)[:, ATTITUDE_STATE.quaternion]
+        a_n = rest_mod.navigation_acceleration(q, record.accel, g=s.g)
+        stance = rest_mod.detect_stance(
+            record.t, a_n, threshold=s.stance_threshold, padding=s.stance_padding
+        )
+        gravity, zupt_rows = gravity | stance, zupt_rows | stance
+        zupt = True
+    problem = build(gravity_rows=gravity, zupt_rows=zupt_rows)
     core = rc.reconstruct_core(
         problem.attitude,
         problem.translation,
@@ -320,7 +353,7 @@ def track(record: ImuRecord, settings: TrackSettings | None = None) -> TrackResu
         S = getattr(core, f"{aid}_S")
         used = getattr(core, f"{aid}_accepted")
         nis[aid] = summarize_nis(aid, _nis(nu, S, used), used, nu.shape[1])
-    gap = _longest_unaided(np.asarray(record.t, dtype=float), rest) if zupt else math.inf
+    gap = _longest_unaided(np.asarray(record.t, dtype=float), zupt_rows) if zupt else math.inf
     position = zupt and gap <= s.max_unaided_s
     if not position:
         why = (
@@ -332,6 +365,15 @@ def track(record: ImuRecord, settings: TrackSettings | None = None) -> TrackResu
             f"the horizontal position is not reported: {why}; without aids it drifts with the "
             "attitude's error, which the translation block's σ does not include."
             + (" The depth updates give the vertical." if use_depth else "")
+        )
+    zupt_nis = nis.get("zupt")
+    trusted = zupt_nis is None or not zupt_nis.mean > zupt_nis.upper
+    if position and not trusted:
+        notes.append(
+            f"the position's σ is not given: the zero-velocity updates' NIS is "
+            f"{zupt_nis.mean:.3g} per degree of freedom, above its 99 % interval (up to "
+            f"{zupt_nis.upper:.3g}), so the translation block is surer than its innovations "
+            "allow (it takes the attitude as known) and its σ would be too small."
         )
     rejected = int((np.isfinite(np.asarray(problem.inputs.gravity)).all(axis=1)).sum())
     rejected -= nis["gravity"].count
@@ -345,13 +387,18 @@ def track(record: ImuRecord, settings: TrackSettings | None = None) -> TrackResu
         settings=s,
         problem=problem,
         core=core,
-        rest=rest,
+        rest=np.asarray(zupt_rows) | rest,
         position=position,
         height=position or use_depth,
+        position_sigma=trusted,
         aids=aids,
         nis=nis,
         notes=tuple(notes),
     )
+
+
+def _finite(x: float) -> float | None:
+    return float(x) if math.isfinite(x) else None
 
 
 def _longest_unaided(t: np.ndarray, rest: np.ndarray) -> float:
@@ -423,6 +470,8 @@ def _columns(result: TrackResult) -> dict[str, np.ndarray]:
     x, P = core.translation_x, core.translation_P
     pos, vel = TRANSLATION_STATE.position, TRANSLATION_STATE.velocity
     sd = np.sqrt(np.maximum(np.diagonal(P, axis1=1, axis2=2), 0.0))
+    if not result.position_sigma:
+        sd = np.full_like(sd, np.nan)
     axes = "xyz" if result.position else "z" if result.height else ""
     for axis in axes:
         i = "xyz".index(axis)

@@ -68,6 +68,22 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         help="zero-velocity updates at the rests (default: where the record has rests)",
     )
     aids.add_argument(
+        "--stances",
+        action="store_true",
+        help="also zero-velocity updates at a foot's stances (x-io's detector on the "
+        "navigation-frame acceleration, after a first forward pass)",
+    )
+    aids.add_argument(
+        "--stance-threshold",
+        type=float,
+        default=3.0,
+        metavar="M_S2",
+        help="moving where the navigation-frame |a_n| exceeds this",
+    )
+    aids.add_argument(
+        "--stance-padding", type=float, default=0.1, metavar="S", help="padding of each motion"
+    )
+    aids.add_argument(
         "--depth",
         action=argparse.BooleanOptionalAction,
         default=None,
@@ -113,6 +129,9 @@ def _settings(args: argparse.Namespace):
     from jaxins.rest import RestSettings
     from jaxins.track import TrackSettings
 
+    for option in ("stance_threshold", "stance_padding"):
+        if math.isnan(getattr(args, option)):
+            raise ValueError(f"--{option.replace('_', '-')} must be a number, got nan")
     for option, name, _, _ in _MOTION:
         if math.isnan(getattr(args, name)):
             raise ValueError(f"{option} must be a number, got nan")
@@ -128,6 +147,9 @@ def _settings(args: argparse.Namespace):
         smooth=not args.no_smooth,
         zupt=args.zupt,
         depth=args.depth,
+        stances=args.stances,
+        stance_threshold=args.stance_threshold,
+        stance_padding=args.stance_padding,
         rest=rest,
         attitude=levels.get("attitude", {}),
         translation=levels.get("translation", {}),
@@ -145,7 +167,8 @@ def _text(result, summary: dict) -> str:
     lines = [
         f"jaxins track: {summary['source'] or 'record'}: {summary['samples']} samples, "
         f"{summary['duration_s']:.1f} s at {summary['rate_hz']:.4g} Hz; "
-        f"{summary['rest_intervals']} rests ({summary['rest_s']:.1f} s); "
+        f"{summary['rest_intervals']} rests ({summary['rest_s']:.1f} s), "
+        f"{summary['moving_periods']} moving periods; "
         f"aids: {', '.join(summary['aids'])}; "
         + ("smoothed" if summary["smoothed"] else "forward filter"),
     ]
