@@ -64,13 +64,13 @@ class Term(NamedTuple):
         size: number of axes (3, or 1 for the depth gauge).
         unit: SI unit of the value.
         needs: what it needs (``"accel_bias_states"``, ``"depth"``, ``"rest"``) or None.
-        kind: always ``"log"``: a positive standard deviation, tuned as its natural log.
+
+    Every term is a positive standard deviation, tuned as its natural log.
     """
 
     size: int
     unit: str
     needs: str | None
-    kind: str = "log"
 
 
 def block_terms(block: str) -> dict[str, Term]:
@@ -192,11 +192,6 @@ class ParameterSet:
             w = self._width(p)
             out += [p.name] if w == 1 else [f"{p.name}[{a}]" for a in AXES[:w]]
         return tuple(out)
-
-    @property
-    def kinds(self) -> tuple[str, ...]:
-        """``"log"`` per coordinate of ``u``."""
-        return ("log",) * self.size
 
     @property
     def reference(self) -> Float[np.ndarray, " k"]:
