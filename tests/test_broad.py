@@ -1,0 +1,42 @@
+"""Real data: ``jaxins track`` (6-D, default settings) on the BROAD benchmark's eight trials
+(``experiments/broad.py``), against the inclination RMSE measured when the defaults were
+set: a regression bound, not the issue's target (below the published best Madgwick and
+Mahony on every trial, met on 3 of 8).  Skipped where the data or h5py is absent."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from _scripts import load_experiment
+
+#: measured inclination RMSE (deg) with the defaults of jaxins.track at the time of writing
+MEASURED = {
+    "02_undisturbed_slow_rotation_B": 2.12,
+    "05_undisturbed_slow_rotation_with_breaks_B": 0.33,
+    "07_undisturbed_fast_rotation_B": 1.85,
+    "11_undisturbed_slow_translation_B": 3.04,
+    "16_undisturbed_fast_translation_B": 3.02,
+    "25_disturbed_tapping_B": 0.66,
+    "31_disturbed_stationary_magnet_D": 2.08,
+    "33_disturbed_attached_magnet_2cm": 0.66,
+}
+
+
+def test_broad_inclination_no_worse_than_measured():
+    pytest.importorskip("h5py")
+    broad = load_experiment("broad")
+    if not broad.DATA.is_dir():
+        pytest.skip(f"{broad.DATA} is absent")
+    from jaxins.attitude import ATTITUDE_STATE
+    from jaxins.track import TrackSettings, track
+
+    below = 0
+    for name, measured in MEASURED.items():
+        record, truth, scored = broad.load_trial(broad.DATA / f"{name}.hdf5")
+        result = track(record, TrackSettings())
+        q = np.asarray(result.core.attitude_x[:, ATTITUDE_STATE.quaternion])
+        inclination, _ = broad.errors(q, truth, scored)
+        assert inclination <= measured + 0.05, (name, inclination)
+        published = broad.published(name)
+        below += inclination < min(published["madgwick"]["best"], published["mahony"]["best"])
+    assert below >= 3
