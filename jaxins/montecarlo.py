@@ -160,8 +160,17 @@ def reconstruct_batch(
     ``vmap`` of the core (the last batch of a group is padded with copies of its last record,
     whose results are dropped).  With several JAX devices each batch is sharded over them
     along the batch axis (``batch_size`` is rounded up to a multiple of the device count).
-    All records must share the settings of the first one.
+    All records must share the settings of the first one.  Runs in float64 only: the batch
+    keeps no covariances to check, so float32 is refused with one sentence rather than
+    summarised unseen.
     """
+    from jaxins.precision import float64_enabled
+
+    if not float64_enabled():
+        raise ValueError(
+            "the Monte Carlo runs in float64 only, and JAX runs in float32 here: call "
+            "jaxins.enable_float64() (the command line does unless JAXINS_X64=0)"
+        )
     if not prepared:
         return []
     s = prepared[0].settings

@@ -217,3 +217,17 @@ def test_float32_smoother_on_a_long_record_is_healthy_or_refused(tmp_path):
         lines = done.stderr.strip().splitlines()
         assert done.returncode == 2 and "float64" in lines[-1], done.stderr
         assert "Traceback" not in done.stderr
+
+
+def test_monte_carlo_refuses_float32():
+    """The batched reconstruction keeps no covariances to check, so float32 is refused."""
+    import jax
+
+    from jaxins import montecarlo
+
+    jax.config.update("jax_enable_x64", False)
+    try:
+        with pytest.raises(ValueError, match=r"float64 only.*enable_float64\(\)"):
+            montecarlo.reconstruct_batch([None])
+    finally:
+        jax.config.update("jax_enable_x64", True)
