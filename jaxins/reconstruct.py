@@ -715,6 +715,13 @@ class Prepared:
         return tuple(f.message for f in self.consistency if not f.passed)
 
     @property
+    def screening_notes(self) -> tuple[list[str], list[str]]:
+        """What screening the record found, as notes: the isolated outliers excluded, and
+        one ``NOT TRUSTWORTHY: …`` per failed consistency check."""
+        outliers = [self.outliers.note] if self.outliers.note else []
+        return outliers, [f"NOT TRUSTWORTHY: {problem}" for problem in self.problems]
+
+    @property
     def distrust(self) -> str | None:
         """The verdict's ``NOT TRUSTWORTHY: …`` sentence for :attr:`problems` (no full
         stop), or None where every check passed; the summary and the report both use it."""
@@ -1325,10 +1332,8 @@ def results_from_summary(
         else:
             values[key], sigma[key] = _finite(float(v)), _finite(float(e))
     notes = [w[0].upper() + w[1:] for w in prep.record.warnings] + list(ev.notes)
-    if prep.outliers.note:
-        notes.append(prep.outliers.note)
-    notes += s.parameter_notes()
-    notes += [f"NOT TRUSTWORTHY: {problem}" for problem in prep.problems]
+    outliers, distrust = prep.screening_notes
+    notes += outliers + s.parameter_notes() + distrust
     rest_after = ev.rest_after is not None
     rest_before = ev.rest_before is not None or ev.static
     impact = math.isfinite(ev.impact_time)

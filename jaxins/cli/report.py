@@ -20,7 +20,7 @@ import os
 import time
 
 from jaxins._json import json_ready
-from jaxins.cli._checks import add_consistency_option, screened_record
+from jaxins.cli._checks import add_consistency_option
 from jaxins.cli._options import add_long_axis_option, add_record_options, record_from_args
 from jaxins.cli._progress import Stages, live_progress
 
@@ -107,7 +107,7 @@ def run(args: argparse.Namespace) -> int:
         ),
     )
     stages.start("reading", f"reading {args.record}")
-    record = screened_record(record_from_args(args), args, say)
+    record = record_from_args(args)  # the launch problem screens it before any fit
     report = posterior_report(
         record,
         settings,

@@ -22,7 +22,7 @@ import sys
 from typing import Any
 
 from jaxins._json import json_ready
-from jaxins.cli._checks import add_consistency_option, screened_record
+from jaxins.cli._checks import add_consistency_option
 from jaxins.cli._options import add_long_axis_option, add_record_options, record_from_args
 from jaxins.parameter_properties import PROPERTIES, check_parameter
 
@@ -301,13 +301,15 @@ def _print_text(record, result, out: str | None) -> None:
 
 def run(args: argparse.Namespace) -> int:
     settings = _settings(args)
-    record = screened_record(
-        record_from_args(args), args, lambda m: print(f"jaxins tune: {m}", file=sys.stderr)
-    )
+    record = record_from_args(args)
     from tuning.optimize import tune
     from tuning.params_file import write_params_file
 
+    # the launch problem screens the record (outliers, gaps, consistency) before any fit
     result = tune(record, settings)
+    outliers, distrust = result.prepared.screening_notes
+    for note in outliers + distrust:
+        print(f"jaxins tune: note: {note}", file=sys.stderr)
     if args.out:
         write_params_file(args.out, result, source=args.record)
     if args.json:
