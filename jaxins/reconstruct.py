@@ -750,11 +750,11 @@ class Prepared:
 
 
 _DEPTH_DEFAULT = noise_levels.NOISE_PROPERTIES.translation.depth_sigma.default
-#: which measured noise each ``Prepared.noise`` source names
+#: the level each ``Prepared.noise`` source names
 _SOURCES = {
-    "gyro_sigma_source": ("attitude", "gyro_noise_density"),
-    "accel_sigma_source": ("attitude", "accel_sigma"),
-    "depth_sigma_source": ("translation", "depth_sigma"),
+    "gyro_sigma_source": "attitude.gyro_noise_density",
+    "accel_sigma_source": "attitude.accel_sigma",
+    "depth_sigma_source": "translation.depth_sigma",
 }
 
 
@@ -767,24 +767,22 @@ def _levels(
 ) -> tuple[NoiseLevels, dict[str, str]]:
     """The noise levels: given in the settings, else measured on the record (the white
     noise per sample at the rests of :attr:`NoiseProperties.measured`'s channel, per √Hz
-    for a density), else the declared default; and where the three of
-    :data:`_SOURCES` came from (``"given"``, ``"record"``, ``"default"``), and every level
-    (keys ``"block.name"``)."""
+    for a density), else the declared default; and where each came from (``"given"``,
+    ``"record"``, ``"default"``), keyed ``"block.name"``."""
     values: dict[str, dict[str, Any]] = {"attitude": {}, "translation": {}}
-    origin: dict[tuple[str, str], str] = {}
+    sources: dict[str, str] = {}
     for e in noise_levels.entries():
         given = getattr(s, e.block)
         sigma = measured.get(e.properties.measured) if e.properties.measured else None
+        key = f"{e.block}.{e.name}"
         if e.name in given:
-            values[e.block][e.name], origin[e.block, e.name] = given[e.name], "given"
+            values[e.block][e.name], sources[key] = given[e.name], "given"
         elif sigma is not None:
             density = e.unit.endswith("√Hz")
             values[e.block][e.name] = sigma / math.sqrt(rate) if density else sigma
-            origin[e.block, e.name] = "record"
+            sources[key] = "record"
         else:
-            origin[e.block, e.name] = "default"
-    sources = {f"{block}.{name}": where for (block, name), where in origin.items()}
-    sources.update({key: origin[where] for key, where in _SOURCES.items()})
+            sources[key] = "default"
     return noise_levels.levels_from_mapping(values), sources
 
 
@@ -1004,7 +1002,7 @@ def build_problem(
     depth = np.full(n, np.nan) if record.depth is None else np.asarray(record.depth, dtype=float)
     rate = record.sample_rate
     measured = measure_noise(gyro, accel, depth, rest)
-    levels, sources = _levels(s, measured, rate)
+    levels, level_sources = _levels(s, measured, rate)
     a_kw, t_kw = _model_options(s, measured)
     noise: dict[str, Any] = {
         "rate_hz": rate,
@@ -1012,7 +1010,7 @@ def build_problem(
         "accel_noise": measured["accel"],
         "gyro_sigma": _rms(levels.attitude.gyro_noise_density) * math.sqrt(rate),
         "depth_sigma": _rms(levels.translation.depth_sigma),
-        **{k: v for k, v in sources.items() if k in _SOURCES},
+        **{key: level_sources[level] for key, level in _SOURCES.items()},
     }
     if level_rows is None:
         level_rows = np.zeros(n, dtype=bool)
@@ -1042,7 +1040,6 @@ def build_problem(
         rest=jnp.asarray(rest if zupt_rows is None else zupt_rows),
         bias_floor=jnp.asarray(s.residual_bias_floor),
     )
-    level_sources = {k: v for k, v in sources.items() if "." in k}
     return Problem(pa, pt, levels, level_sources, inputs, noise)
 
 
