@@ -47,8 +47,10 @@ __all__ = [
     "apply_attitude_levels",
     "apply_noise_levels",
     "apply_translation_levels",
+    "axis_items",
     "default_levels",
     "entries",
+    "level_axes",
     "levels_from_mapping",
     "levels_to_mapping",
     "noise_options",
@@ -157,6 +159,22 @@ def entries(properties: NoiseLevels | None = None) -> Iterator[Entry]:
             yield Entry(block, name, props)
 
 
+def level_axes(block: str) -> dict[str, int]:
+    """The noise levels of ``block``, in the declaration's order, and how many axes each
+    has."""
+    return {e.name: e.properties.axes for e in entries() if e.block == block}
+
+
+def axis_items(value: Any, axes: int, *, what: str) -> list[Any]:
+    """``value`` as the list of its items: one for every axis, or one per axis (a list or
+    tuple of ``axes``); one sentence naming ``what`` otherwise.  The one rule of the
+    settings, the params file and :func:`levels_from_mapping`."""
+    items = list(value) if isinstance(value, list | tuple) else [value]
+    if len(items) not in (1, axes):
+        raise ValueError(f"{what} needs one value or {axes}, got {len(items)}")
+    return items
+
+
 def default_levels(properties: NoiseLevels | None = None) -> NoiseLevels:
     """The declared defaults, as float64 numpy arrays of shape ``(axes,)``."""
     import numpy as np
@@ -187,7 +205,7 @@ def levels_from_mapping(
     for block, names in values.items():
         if block not in BLOCKS:
             raise ValueError(f"unknown block {block!r}; known: {', '.join(BLOCKS)}")
-        known = tuple(e.name for e in entries() if e.block == block)
+        known = tuple(level_axes(block))
         for name in names:
             if name not in known:
                 raise ValueError(
@@ -199,11 +217,11 @@ def levels_from_mapping(
         if e.name not in values.get(e.block, {}):
             return current
         v = np.asarray(values[e.block][e.name], dtype=float)
-        if v.ndim > 1 or v.size not in (1, e.properties.axes):
-            raise ValueError(
-                f"{e.block}.{e.name} needs one value or {e.properties.axes}, got {v.size}"
-            )
-        return np.broadcast_to(v.reshape(-1), (e.properties.axes,)).copy()
+        what = f"{e.block}.{e.name}"
+        if v.ndim > 1:
+            raise ValueError(f"{what} needs one value or {e.properties.axes}, got {v.size}")
+        items = axis_items(v.tolist(), e.properties.axes, what=what)
+        return np.broadcast_to(np.asarray(items, dtype=float), (e.properties.axes,)).copy()
 
     return _map(one)
 

@@ -65,10 +65,6 @@ class ParamsFile(NamedTuple):
         return {"attitude": dict(self.attitude), "translation": dict(self.translation)}
 
 
-def _axes(block: str) -> dict[str, int]:
-    return {e.name: e.properties.axes for e in noise_levels.entries() if e.block == block}
-
-
 def params_document(
     levels: Mapping[str, Mapping[str, Value]],
     *,
@@ -134,7 +130,7 @@ def _numbers(values: Any, block: str, where: str, *, levels: bool = True) -> dic
     ``levels``: checked as physical quantities, else standard errors (>= 0)."""
     if not isinstance(values, Mapping):
         raise ValueError(f"{where} must be an object of noise levels")
-    axes = _axes(block)
+    axes = noise_levels.level_axes(block)
     out: dict[str, Value] = {}
     for name, value in values.items():
         if name not in axes:
@@ -142,9 +138,7 @@ def _numbers(values: Any, block: str, where: str, *, levels: bool = True) -> dic
                 f"{where}: unknown parameter {name!r}; the {block} block's noise levels are "
                 f"{', '.join(axes)}"
             )
-        items = value if isinstance(value, list) else [value]
-        if len(items) not in (1, axes[name]):
-            raise ValueError(f"{where}: {name} needs one number or {axes[name]}, got {len(items)}")
+        items = noise_levels.axis_items(value, axes[name], what=f"{where}: {name}")
         for item in items:
             if levels:
                 check_parameter(name, item, where=f"{where}: {name}")

@@ -245,18 +245,14 @@ def _check_overrides(
     """Check overrides with :func:`jaxins.parameter_properties.check_parameter` (a noise
     level may have one value per axis); the notes on implausible values."""
     notes = []
-    axes = {e.name: e.properties.axes for e in noise_levels.entries() if e.block == block}
+    axes = noise_levels.level_axes(block)
     for name, value in values.items():
         if name not in known:
             raise ValueError(
                 f"unknown {block} parameter {name!r} in {where}; known: {', '.join(known)}"
             )
-        items = value if isinstance(value, list | tuple) and name in axes else [value]
-        if len(items) not in (1, axes.get(name, 1)):
-            raise ValueError(
-                f"{block} parameter {name} in {where} needs one value or {axes[name]}, "
-                f"got {len(items)}"
-            )
+        what = f"{block} parameter {name} in {where}"
+        items = noise_levels.axis_items(value, axes[name], what=what) if name in axes else [value]
         for item in items:
             note = check_parameter(name, item, where=f"{block} parameter {name} in {where}")
             if note and note not in notes:

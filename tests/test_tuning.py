@@ -384,7 +384,7 @@ def test_params_file_round_trip(tmp_path, launch_fit):
         ('{"format": "jaxins-params/2", "attitude": {"q0": 1}}', "unknown parameter"),
         ('{"format": "jaxins-params/1", "translation": {"depth_sigma": -1}}', "positive"),
         ('{"format": "jaxins-params/2", "attitude": {"accel_sigma": "x"}}', "a number"),
-        ('{"format": "jaxins-params/2", "attitude": {"accel_sigma": [1, 2]}}', "one number or 3"),
+        ('{"format": "jaxins-params/2", "attitude": {"accel_sigma": [1, 2]}}', "one value or 3"),
         ('{"format": "jaxins-params/2", "extra": {}}', "unknown entries"),
     ],
 )
