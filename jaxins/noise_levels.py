@@ -293,20 +293,17 @@ class NoiseOption(NamedTuple):
 def noise_options(properties: NoiseLevels | None = None) -> tuple[NoiseOption, ...]:
     """One ``--name`` option per noise-level name; a name both blocks have (the
     accelerometer-bias walk) sets both."""
-    out: dict[str, NoiseOption] = {}
+    blocks: dict[str, list[str]] = {}
+    first: dict[str, Entry] = {}
     for e in entries(properties):
-        if e.name in out:
-            o = out[e.name]
-            out[e.name] = o._replace(blocks=(*o.blocks, e.block))
-            continue
+        blocks.setdefault(e.name, []).append(e.block)
+        first.setdefault(e.name, e)
+    out = []
+    for name, e in first.items():
         default = f"{e.properties.default:g}"
         if e.properties.measured:
             default = f"the record's {e.properties.measured} noise at rest, else {default}"
-        source = f"default: {default}"
-        out[e.name] = NoiseOption(
-            "--" + e.name.replace("_", "-"), e.name, (e.block,), f"{e.help}, {e.unit} ({source})"
-        )
-    return tuple(
-        o._replace(help=o.help.replace(" (", " (both blocks; ", 1)) if len(o.blocks) > 1 else o
-        for o in out.values()
-    )
+        both = "both blocks; " if len(blocks[name]) > 1 else ""
+        text = f"{e.help}, {e.unit} ({both}default: {default})"
+        out.append(NoiseOption("--" + name.replace("_", "-"), name, tuple(blocks[name]), text))
+    return tuple(out)

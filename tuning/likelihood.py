@@ -261,6 +261,14 @@ def _nis(u: Array, data: BlockData, spec: tuple):
     return tuple((info.nis, info.accepted) for info in result.measurements)
 
 
+def _per_model(problem: BlockProblem, u: Array, filtered: ekf.FilterResult | None):
+    """Each measurement model's NIS and accepted steps at ``u``, from ``filtered`` (a forward
+    run at ``u`` already made) or a run of the block's (gates open)."""
+    if filtered is not None:
+        return [(i.nis, i.accepted) for i in filtered.measurements]
+    return _nis(jnp.asarray(u, dtype=float), problem.data, problem.spec)
+
+
 def nis_summary(
     problem: BlockProblem,
     u: Float[Array, " k"],
@@ -273,10 +281,7 @@ def nis_summary(
     ``filtered``: a forward run at ``u`` already made (e.g. by :func:`smoothed_attitude`),
     to save one.
     """
-    if filtered is not None:
-        per_model = [(i.nis, i.accepted) for i in filtered.measurements]
-    else:
-        per_model = _nis(jnp.asarray(u, dtype=float), problem.data, problem.spec)
+    per_model = _per_model(problem, u, filtered)
     return [
         summarize_nis(name, nis, accepted, m, probability=probability)
         for (name, m), (nis, accepted) in zip(MEASUREMENTS[problem.block], per_model, strict=True)
@@ -290,10 +295,7 @@ def gated_updates(
     reject at ``u``: those whose NIS in the likelihood's run (gates open) exceeds the gate.
     All 0 means that ``jaxins reconstruct`` at these levels runs this very likelihood.
     ``filtered``: a forward run at ``u`` already made."""
-    if filtered is not None:
-        per_model = [(i.nis, i.accepted) for i in filtered.measurements]
-    else:
-        per_model = _nis(jnp.asarray(u, dtype=float), problem.data, problem.spec)
+    per_model = _per_model(problem, u, filtered)
     out = {}
     for (name, _), (nis, used), gate in zip(
         MEASUREMENTS[problem.block], per_model, problem.info["gates"], strict=True

@@ -196,7 +196,22 @@ class ParameterSet:
     @property
     def reference(self) -> Float[np.ndarray, " k"]:
         """``u`` at the reference values (centre of the prior)."""
-        parts = [np.log(self._axes(p)[: self._width(p)]) for p in self.free]
+        return self.coordinates()
+
+    def coordinates(
+        self, values: Mapping[str, float | Sequence[float]] | None = None
+    ) -> Float[np.ndarray, " k"]:
+        """``u`` at ``values`` (per free name: one number, or one per axis; SI units),
+        default the references."""
+        parts = []
+        for p in self.free:
+            if values is None:
+                v = self._axes(p)
+            else:
+                v = np.broadcast_to(
+                    np.asarray(values[p.name], dtype=float), (self.terms[p.name].size,)
+                )
+            parts.append(np.log(v[: self._width(p)]))
         return np.concatenate(parts) if parts else np.zeros(0)
 
     @property

@@ -304,15 +304,10 @@ def _settings_from_params(params: ParamsFile, base: TuneSettings) -> TuneSetting
 def _center_from_params(parameters: ParameterSet, params: ParamsFile, block: str) -> np.ndarray:
     """``u`` at the params file's levels."""
     values = params.levels[block]
-    u = []
     for p in parameters.free:
         if p.name not in values:
             raise ValueError(f"the params file has no {block} value of {p.name}")
-        v = np.broadcast_to(
-            np.asarray(values[p.name], dtype=float), (parameters.terms[p.name].size,)
-        )
-        u += list(np.log(v if p.per_axis else v[:1]))
-    return np.asarray(u, dtype=float)
+    return parameters.coordinates(values)
 
 
 def _start_covariance(problem: BlockProblem, params: ParamsFile, block: str) -> np.ndarray:

@@ -35,6 +35,9 @@ _MOTION = (
      "outside the rests, at most one gravity reading per this many seconds"),
     ("--max-unaided", "max_unaided_s", "S",
      "report the horizontal position only where zero-velocity updates come this close"),
+    ("--stance-threshold", "stance_threshold", "M_S2",
+     "with --stances: moving where the navigation-frame |a_n| exceeds this"),
+    ("--stance-padding", "stance_padding", "S", "with --stances: padding of each motion"),
 )  # fmt: skip
 _REST = (
     ("--rest-gyro", "gyro_threshold", "RAD_S", "largest |omega| at rest (default 0.02 + 6 sigma)"),
@@ -72,16 +75,6 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         action="store_true",
         help="also zero-velocity updates at a foot's stances (x-io's detector on the "
         "navigation-frame acceleration, after a first forward pass)",
-    )
-    aids.add_argument(
-        "--stance-threshold",
-        type=float,
-        default=3.0,
-        metavar="M_S2",
-        help="moving where the navigation-frame |a_n| exceeds this",
-    )
-    aids.add_argument(
-        "--stance-padding", type=float, default=0.1, metavar="S", help="padding of each motion"
     )
     aids.add_argument(
         "--depth",
@@ -129,9 +122,6 @@ def _settings(args: argparse.Namespace):
     from jaxins.rest import RestSettings
     from jaxins.track import TrackSettings
 
-    for option in ("stance_threshold", "stance_padding"):
-        if math.isnan(getattr(args, option)):
-            raise ValueError(f"--{option.replace('_', '-')} must be a number, got nan")
     for option, name, _, _ in _MOTION:
         if math.isnan(getattr(args, name)):
             raise ValueError(f"{option} must be a number, got nan")
@@ -148,8 +138,6 @@ def _settings(args: argparse.Namespace):
         zupt=args.zupt,
         depth=args.depth,
         stances=args.stances,
-        stance_threshold=args.stance_threshold,
-        stance_padding=args.stance_padding,
         rest=rest,
         attitude=levels.get("attitude", {}),
         translation=levels.get("translation", {}),
@@ -157,13 +145,9 @@ def _settings(args: argparse.Namespace):
     )
 
 
-def _fmt(value: float, sigma: float, unit: str) -> str:
+def _text(result, summary: dict) -> str:
     from jaxins.reconstruct import format_value
 
-    return format_value(value, sigma, unit)
-
-
-def _text(result, summary: dict) -> str:
     lines = [
         f"jaxins track: {summary['source'] or 'record'}: {summary['samples']} samples, "
         f"{summary['duration_s']:.1f} s at {summary['rate_hz']:.4g} Hz; "
@@ -175,17 +159,19 @@ def _text(result, summary: dict) -> str:
     final, sd = summary["final"], summary["final_sigma"]
     lines.append(
         "final attitude: inclination "
-        + _fmt(final["inclination_deg"], sd["inclination_deg"], "°")
+        + format_value(final["inclination_deg"], sd["inclination_deg"], "°")
         + ", roll "
-        + _fmt(final["roll_deg"], sd["roll_deg"], "°")
+        + format_value(final["roll_deg"], sd["roll_deg"], "°")
         + ", pitch "
-        + _fmt(final["pitch_deg"], sd["pitch_deg"], "°")
+        + format_value(final["pitch_deg"], sd["pitch_deg"], "°")
         + ", yaw from the initial heading "
-        + _fmt(final["yaw_deg"], sd["yaw_deg"], "°")
+        + format_value(final["yaw_deg"], sd["yaw_deg"], "°")
     )
     if "final_position_m" in summary:
         xyz, s = summary["final_position_m"], summary["final_position_sigma_m"]
-        parts = ", ".join(f"{a} {_fmt(v, e, 'm')}" for a, v, e in zip("xyz", xyz, s, strict=True))
+        parts = ", ".join(
+            f"{a} {format_value(v, e, 'm')}" for a, v, e in zip("xyz", xyz, s, strict=True)
+        )
         lines.append(f"end point from the start: {parts}; distance {summary['closure_m']:.3f} m")
     lines.append("NIS per aid (mean per degree of freedom, 99 % chi-square interval):")
     for name, n in result.nis.items():
