@@ -252,21 +252,13 @@ def test_float32_on_the_600_s_bench_record_matches_float64(tmp_path, capsys):
     """``JAXINS_X64=0`` (float32 everywhere, time stamps included) on the bundled 600 s bench
     record: healthy since the heading cap, and within 1e-3° and 1 mm of float64 (measured:
     2.4e-4° and 0.05 mm)."""
-    import os
-    import subprocess
-    import sys
     from pathlib import Path
+
+    from _scripts import run_cli
 
     bench = Path(__file__).resolve().parents[1] / "data" / "bench.csv"
     args = ["reconstruct", str(bench), "--json", "--no-figures", "--out"]
-    env = {**os.environ, "JAXINS_X64": "0", "JAXINS_CACHE_DIR": "off"}
-    done = subprocess.run(
-        [sys.executable, "-m", "jaxins.cli", *args, str(tmp_path / "f32")],
-        env=env,
-        capture_output=True,
-        text=True,
-        timeout=600,
-    )
+    done = run_cli(*args, str(tmp_path / "f32"), JAXINS_X64="0")
     assert done.returncode == 0, done.stderr
     f32 = json.loads(done.stdout)
     code, out, _ = run(capsys, *args[1:], tmp_path / "f64")

@@ -12,6 +12,7 @@ from types import SimpleNamespace
 
 import numpy as np
 import pytest
+from _scripts import run_cli
 
 from jaxins import precision
 from jaxins import reconstruct as rc
@@ -148,23 +149,8 @@ def test_xla_loop_options_change_no_result(tmp_path):
     1e-9 relative (they reorder no arithmetic that matters, only how the loop is run)."""
     results = []
     for loops in ("1", "0"):
-        env = {
-            **os.environ,
-            "JAXINS_XLA_LOOPS": loops,
-            "JAXINS_CACHE_DIR": "off",
-            "XLA_FLAGS": "",
-        }
-        done = subprocess.run(
-            [
-                *(sys.executable, "-m", "jaxins.cli", "reconstruct", "data/launch.csv"),
-                *("--json", "--no-figures", "--out", str(tmp_path / loops)),
-            ],
-            env=env,
-            capture_output=True,
-            text=True,
-            timeout=600,
-            cwd=ROOT,
-        )
+        argv = ["reconstruct", "data/launch.csv", "--json", "--no-figures"]
+        done = run_cli(*argv, "--out", str(tmp_path / loops), JAXINS_XLA_LOOPS=loops, XLA_FLAGS="")
         assert done.returncode == 0, done.stderr
         results.append(json.loads(done.stdout))
     with_loops, without = results
@@ -197,16 +183,8 @@ def test_float32_smoother_on_a_long_record_is_healthy_or_refused(tmp_path):
     record, truth_deg, visible_deg = load_experiment("long_records").static_record(200_000, 3)
     path = tmp_path / "long.npz"
     write_record(path, record)
-    env = {**os.environ, "JAXINS_X64": "0", "JAXINS_CACHE_DIR": "off"}
     argv = ["reconstruct", str(path), "--json", "--no-figures", "--out", str(tmp_path / "out")]
-    done = subprocess.run(
-        [sys.executable, "-m", "jaxins.cli", *argv],
-        env=env,
-        capture_output=True,
-        text=True,
-        timeout=600,
-        cwd=ROOT,
-    )
+    done = run_cli(*argv, JAXINS_X64="0")
     if done.returncode == 0:
         out = json.loads(done.stdout)
         tilt, sigma = out["final_inclination_deg"], out["sigma"]["final_inclination_deg"]

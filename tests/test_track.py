@@ -14,6 +14,7 @@ from pathlib import Path
 import jax
 import numpy as np
 import pytest
+from _scripts import run_cli
 
 from jaxins import quaternion as quat
 from jaxins import simulate as sim
@@ -241,17 +242,8 @@ def test_float32_track_matches_float64_or_refuses(motion_csv, tmp_path):
     path, _ = motion_csv
     results = {}
     for x64 in ("0", "1"):
-        env = {**os.environ, "JAXINS_X64": x64, "JAXINS_CACHE_DIR": "off"}
         argv = ["track", str(path), "--json", "--no-figures", "--out", str(tmp_path / x64)]
-        done = subprocess.run(
-            [sys.executable, "-m", "jaxins.cli", *argv],
-            env=env,
-            capture_output=True,
-            text=True,
-            timeout=600,
-            cwd=ROOT,
-        )
-        results[x64] = done
+        results[x64] = run_cli(*argv, JAXINS_X64=x64)
     assert results["1"].returncode == 0, results["1"].stderr
     f64 = json.loads(results["1"].stdout)
     if results["0"].returncode == 0:
