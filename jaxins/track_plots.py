@@ -42,13 +42,17 @@ def track_figure(result: TrackResult) -> Figure:
     ax = axes[1, 0]
     _shade_rests(ax, t, result.rest, label=False)
     for name, colour in (("roll", "tab:orange"), ("pitch", "tab:green"), ("yaw", "tab:purple")):
-        _band(ax, t, cols[f"{name}_deg"], cols[f"{name}_deg_sigma"], colour, name)
+        angle = cols[f"{name}_deg"]
+        if name == "roll":  # yaw is unwrapped in the columns already; roll wraps at ±180°
+            angle = np.degrees(np.unwrap(np.radians(angle)))
+        _band(ax, t, angle, cols[f"{name}_deg_sigma"], colour, name)
     ax.set_ylabel("angle (deg; yaw from the initial heading)")
-    ax.set_title("roll, pitch, yaw (z-y-x) ±2σ")
+    ax.set_title("roll, pitch, yaw (z-y-x, unwrapped) ±2σ")
     ax.legend(loc="best", fontsize=8)
     for ax in axes[:, 0]:
         ax.set_xlabel("time from the first sample (s)")
         ax.grid(alpha=0.3)
+    bands = "±2σ" if result.position_sigma else "(σ withheld: see the notes)"
     if result.position:
         top = axes[0, 1]
         top.plot(cols["x"], cols["y"], lw=1.0, color="tab:blue", label="path")
@@ -64,7 +68,7 @@ def track_figure(result: TrackResult) -> Figure:
         _band(side, t, cols["z"], cols["z_sigma"], "tab:blue", "z")
         side.set_xlabel("time from the first sample (s)")
         side.set_ylabel("height z (m, up)")
-        side.set_title("height ±2σ")
+        side.set_title(f"height {bands}")
         speed = axes[2, 1]
         v = np.sqrt(sum(cols[f"{a}_body"] ** 2 for a in "uvw"))
         speed.plot(t, v, lw=1.0, color="tab:green", label="speed")
@@ -77,7 +81,7 @@ def track_figure(result: TrackResult) -> Figure:
             _band(ax, t, cols[a] - cols[a][0], cols[f"{a}_sigma"], colour, a)
         ax.set_xlabel("time from the first sample (s)")
         ax.set_ylabel("position from the start (m)")
-        ax.set_title("position ±2σ")
+        ax.set_title(f"position {bands}")
         ax.legend(loc="best", fontsize=8)
         for ax in axes[:, 1]:
             ax.grid(alpha=0.3)
