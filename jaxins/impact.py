@@ -11,7 +11,7 @@ what locates the onset inside that interval is the shape of ``e`` read from the 
 after it.
 
 :func:`impact_onset` therefore fits, by least squares on the interval means over a window
-around the rise, five onset models, all on a free straight-line trend of the fall and a free
+around the rise, six onset models, all on a free straight-line trend of the fall and a free
 tail ``k (u - T)_+`` once the rise is over (``u = t - τ``: the resistance keeps growing with
 the embedment, the water drag falls with the speed):
 
@@ -19,16 +19,20 @@ the embedment, the water drag falls with the speed):
 * ``ramp``: ``A min(u / T, 1)``;
 * ``step_ramp``: ``J H(u) + A min(u / T, 1)``;
 * ``smooth``: ``A min(u / T, 1)^p``, ``p`` = 1.5, 2 or 3 (a cone's area rises as ``p = 2``);
-* ``s_curve``: ``A`` times the smoothstep ``3x² - 2x³`` of ``x = min(u / T, 1)``.
+* ``s_curve``: ``A`` times the smoothstep ``3x² - 2x³`` of ``x = min(u / T, 1)``;
+* ``ramp_quadratic``: ``A x + B x²``, ``x = min(u / T, 1)``: the first two terms of any
+  smooth rise from zero, e.g. an engaged area growing linearly while the strength grows with
+  depth, or a cone's bearing plus the shaft friction that starts at contact.
 
-``J, A >= 0``.  The onset ``τ`` (a grid of 1/100 sample, 400 points at most) and the rise
+``J, A, B >= 0``.  The onset ``τ`` (a grid of 1/100 sample, 400 points at most) and the rise
 time ``T`` (a grid, refined twice) are nonlinear; the rest is linear.  ``T`` has a
 log-uniform prior from one sample interval up: a rise faster than one interval leaves the
 same means as a jump half its length later, and is reported as that jump.  The models have
 equal prior odds and an Occam factor ``n^(-1/2)`` per amplitude.  The onset is the mode of
 the posterior over ``τ`` (the likelihood integrated over ``T`` and ``p``, summed over the
 models), its 1σ the spread of that posterior around the mode: what the data cannot tell
-apart about the shape as well as the noise.  The likelihood uses the noise σ scaled up by
+apart about the shape as well as the noise.  The search range is widened while that
+posterior has not died out at its early end.  The likelihood uses the noise σ scaled up by
 the best model's misfit (``ĉ = χ² / dof`` when above 1), so that a force of a shape none of
 the models holds widens the σ instead of hiding behind it."""
 
@@ -43,7 +47,7 @@ from jaxtyping import ArrayLike, Float
 __all__ = ["ONSET_MODELS", "ImpactOnset", "impact_onset"]
 
 #: the onset models of :func:`impact_onset`, simplest first
-ONSET_MODELS = ("step", "ramp", "step_ramp", "smooth", "s_curve")
+ONSET_MODELS = ("step", "ramp", "step_ramp", "smooth", "s_curve", "ramp_quadratic")
 
 
 class ImpactOnset(NamedTuple):
@@ -103,8 +107,9 @@ def _intervals(a: np.ndarray, b: np.ndarray, tau: np.ndarray) -> _Intervals:
 def _means(iv: _Intervals, rise: float, model: str, power: float) -> np.ndarray:
     """Interval means of the tail, jump and shape columns for each ``τ`` of ``iv``.
 
-    Returns ``(n_tau, n, 3)``: the tail ``(u - T)_+``, the jump ``H(u)`` and the shape
-    (``u = t - τ``, ``T`` = ``rise``; zeros for the shape of ``step``).
+    Returns ``(n_tau, n, 4)``: the tail ``(u - T)_+``, the jump ``H(u)``, the shape
+    (``u = t - τ``, ``T`` = ``rise``; zeros for the shape of ``step``) and, for
+    ``ramp_quadratic``, its second term ``min(u / T, 1)²`` (zeros otherwise).
     """
 
     def mean(g):
@@ -116,6 +121,9 @@ def _means(iv: _Intervals, rise: float, model: str, power: float) -> np.ndarray:
         np.zeros_like(iv.ua)
         if model == "step"
         else mean(lambda u: _shape_integral(u, rise, model, power)),
+        mean(lambda u: _shape_integral(u, rise, "smooth", 2.0))
+        if model == "ramp_quadratic"
+        else np.zeros_like(iv.ua),
     ]
     return np.stack(cols, axis=-1)
 
@@ -151,6 +159,7 @@ _MODEL_COLUMNS = {
     "step_ramp": ([0, 1, 2], [1, 2]),
     "smooth": ([0, 2], [1]),
     "s_curve": ([0, 2], [1]),
+    "ramp_quadratic": ([0, 2, 3], [1, 2]),
 }
 #: shape powers tried (equal prior weight): a ramp is linear, a smooth rise starts as a power
 _POWERS = {
@@ -159,6 +168,7 @@ _POWERS = {
     "step_ramp": (1.0,),
     "smooth": (1.5, 2.0, 3.0),
     "s_curve": (1.0,),
+    "ramp_quadratic": (1.0,),
 }
 
 
@@ -178,6 +188,7 @@ def impact_onset(
     pre_window: float | None = None,
     post_window: float | None = None,
     earliest: int = 1,
+    max_search_back: float = 0.64,
 ) -> ImpactOnset:
     """Locate the impact onset before sample ``first_rise`` (see the module docstring).
 
@@ -188,13 +199,18 @@ def impact_onset(
             sustained rise); the onset is searched in ``(t[first_rise] - search_back,
             t[first_rise]]``.
         noise_sigma: per-sample white-noise σ of ``f``, m/s².
-        search_back: how far back of ``t[first_rise]`` the onset may be, s (default
-            ``max(4 dt, 0.04 s)``; ``dt`` the median sample interval).
+        search_back: how far back of ``t[first_rise]`` the onset is first searched, s
+            (default ``max(4 dt, 0.04 s)``; ``dt`` the median sample interval).  The range is
+            doubled, up to ``max_search_back``, while the onset's posterior at its early end
+            is above 1/1000 of its peak: a slow rise (a long cone, a soft mudline) starts
+            well before it shows above the noise, and a range that cut its posterior short
+            would report the onset late with too small a σ.
         pre_window: length of the trend window before the search range, s (default
             ``max(8 dt, 0.1 s)``).
         post_window: length of the window after ``t[first_rise]``, s (default
             ``max(8 dt, 0.06 s)``).
         earliest: the first sample the windows may use (e.g. a few after the release).
+        max_search_back: the widest search range, s.
 
     Returns:
         An :class:`ImpactOnset`.
@@ -206,8 +222,48 @@ def impact_onset(
     search_back = max(4 * dt, 0.04) if search_back is None else search_back
     pre_window = max(8 * dt, 0.1) if pre_window is None else pre_window
     post_window = max(8 * dt, 0.06) if post_window is None else post_window
+    t_first = t[max(earliest, 1) - 1]
+    while True:
+        onset, edge = _locate(
+            t,
+            f,
+            first_rise,
+            dt,
+            max(t[first_rise] - search_back, t_first),
+            noise_sigma,
+            pre_window=pre_window,
+            post_window=post_window,
+            earliest=earliest,
+        )
+        if (
+            edge <= _EDGE
+            or search_back >= max_search_back
+            or t[first_rise] - search_back <= t_first
+        ):
+            return onset
+        search_back = min(2.0 * search_back, max_search_back)
+
+
+#: the posterior density, relative to its peak, above which the early end of the search
+#: range is taken to have cut the posterior short
+_EDGE = 1e-3
+
+
+def _locate(
+    t: np.ndarray,
+    f: np.ndarray,
+    first_rise: int,
+    dt: float,
+    t_lo: float,
+    noise_sigma: float,
+    *,
+    pre_window: float,
+    post_window: float,
+    earliest: int,
+) -> tuple[ImpactOnset, float]:
+    """:func:`impact_onset` over the range ``(t_lo, t[first_rise]]``, and the posterior's
+    density at ``t_lo`` relative to its peak."""
     t_hi = t[first_rise]
-    t_lo = max(t_hi - search_back, t[max(earliest, 1) - 1])
     j_lo = max(int(np.searchsorted(t, t_lo - pre_window)), max(earliest, 1))
     j_hi = min(int(np.searchsorted(t, t_hi + post_window)), t.shape[0] - 1)
     idx = np.arange(j_lo, j_hi + 1)
@@ -301,7 +357,7 @@ def impact_onset(
         ((r, float(rss[k])) for by_rise in tables[chosen].values() for r, rss in by_rise.items()),
         key=lambda item: item[1],
     )
-    return ImpactOnset(
+    onset = ImpactOnset(
         time=tau,
         sigma=sigma,
         model=chosen,
@@ -310,3 +366,4 @@ def impact_onset(
         model_times=times,
         model_weights=weights,
     )
+    return onset, float(mixture[0] / mixture[k])
