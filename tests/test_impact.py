@@ -120,7 +120,7 @@ def test_slow_rises_are_found_within_their_sigma(shape, rise):
 
 def test_the_search_range_is_not_widened_for_a_sharp_onset():
     """A step's posterior dies out within the first range: widening would change nothing."""
-    t, y, tau, k = synthetic(100.0, 0.5, "step", 0.0)
+    t, y, _, k = synthetic(100.0, 0.5, "step", 0.0)
     first = _first_rise(y, k, 0.0)
     wide = impact_onset(t, y, first, noise_sigma=0.005)
     narrow = impact_onset(t, y, first, noise_sigma=0.005, max_search_back=0.04)
