@@ -69,6 +69,26 @@ def errors(q: np.ndarray, truth: np.ndarray, scored: np.ndarray) -> tuple[float,
     return float(np.sqrt(np.mean(inclination**2))), float(np.sqrt(np.mean(heading**2)))
 
 
+def tilt_honesty(
+    q: np.ndarray, P_q: np.ndarray, truth: np.ndarray, scored: np.ndarray
+) -> tuple[float, float]:
+    """How well the reported σ holds the tilt error over the scored samples: the fraction
+    within the 95 % radius of a 2-D Gaussian (``2.45 σ`` per horizontal axis, σ² the mean
+    of the navigation-frame rotation covariance's two horizontal variances), and the RMS
+    error over ``√2`` times the RMS σ (1 when honest, above 1 when the σ is too small)."""
+    import jax
+
+    from jaxins.reconstruct import _rotation_covariance
+
+    ok = scored & np.isfinite(truth).all(axis=1)
+    C = np.asarray(jax.vmap(_rotation_covariance)(q[ok], P_q[ok]))
+    sigma = np.sqrt(0.5 * (C[:, 0, 0] + C[:, 1, 1]))
+    e = np.asarray(quat.multiply(q[ok], quat.conjugate(truth[ok])))
+    tilt = 2 * np.arccos(np.clip(np.sqrt(e[:, 0] ** 2 + e[:, 3] ** 2), 0.0, 1.0))
+    inside = float(np.mean(tilt <= 2.45 * sigma))
+    return inside, float(np.sqrt(np.mean(tilt**2) / np.mean(2 * sigma**2)))
+
+
 def published(name: str) -> dict[str, dict[str, float]]:
     """The published inclination RMSE of Madgwick and Mahony, shared and best settings."""
     out = {}
@@ -105,28 +125,35 @@ def main(argv: list[str] | None = None) -> int:
         began = time.perf_counter()
         result = track(record, TrackSettings())
         seconds = time.perf_counter() - began
-        q = np.asarray(result.core.attitude_x[:, ATTITUDE_STATE.quaternion])
+        qs = ATTITUDE_STATE.quaternion
+        q = np.asarray(result.core.attitude_x[:, qs])
         incl, heading = errors(q, truth, scored)
+        inside, ratio = tilt_honesty(
+            q, np.asarray(result.core.attitude_P[:, qs, qs]), truth, scored
+        )
         pub = published(path.stem)
         best = min(pub["madgwick"]["best"], pub["mahony"]["best"])
-        rows.append((path.stem, incl, heading, pub, best, seconds))
+        rows.append((path.stem, incl, heading, inside, ratio, pub, best, seconds))
         print(
-            f"{path.stem:<44} inclination {incl:.2f}° (best published {best:.2f}°), {seconds:.1f} s"
+            f"{path.stem:<44} inclination {incl:.2f}° (best published {best:.2f}°), "
+            f"{100 * inside:.0f} % within the 95 % radius, error/σ {ratio:.2f}, {seconds:.1f} s"
         )
     lines = [
         "# jaxins track (6-D, defaults) on BROAD",
         "",
-        "| trial | inclination RMSE | heading RMSE (offset removed) | Madgwick shared / best | "
-        "Mahony shared / best | below both bests |",
-        "|---|---|---|---|---|---|",
+        "| trial | inclination RMSE | tilt within its 95 % radius | RMS error / σ | "
+        "heading RMSE (offset removed) | Madgwick shared / best | Mahony shared / best | "
+        "below both bests |",
+        "|---|---|---|---|---|---|---|---|",
     ]
-    for name, incl, heading, pub, best, _ in rows:
+    for name, incl, heading, inside, ratio, pub, best, _ in rows:
         m, h = pub["madgwick"], pub["mahony"]
         lines.append(
-            f"| {name} | {incl:.2f}° | {heading:.2f}° | {m['shared']:.2f} / {m['best']:.2f} | "
-            f"{h['shared']:.2f} / {h['best']:.2f} | {'yes' if incl < best else 'no'} |"
+            f"| {name} | {incl:.2f}° | {100 * inside:.0f} % | {ratio:.2f} | {heading:.2f}° | "
+            f"{m['shared']:.2f} / {m['best']:.2f} | {h['shared']:.2f} / {h['best']:.2f} | "
+            f"{'yes' if incl < best else 'no'} |"
         )
-    below = sum(incl < best for _, incl, _, _, best, _ in rows)
+    below = sum(row[1] < row[6] for row in rows)
     lines += ["", f"Below both published bests on {below} of {len(rows)} trials."]
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)

@@ -9,12 +9,19 @@ with what a record in free motion needs instead of a launch's events:
   (:func:`jaxins.rest.noise_scaled_rest`); the noise levels and the gyro-bias prior are
   measured there, and the attitude is levelled on the first one;
 * **gravity in motion**: every sample may update the tilt, but only where
-  ``| |f| - g |`` is below the gravity gate and the update's normalised innovation passes a
-  χ² gate (:attr:`TrackSettings.gravity_nis_gate`): a sustained acceleration whose magnitude
-  happens to be near g still tilts the reading, and the NIS gate refuses it;
+  ``| |f| - g |`` is below the gravity gate and ``|ω|`` below the quasi-static rate over a
+  short window (a rotation's centripetal acceleration grows as ``ω² r``), and the update's
+  normalised innovation passes a χ² gate (:attr:`TrackSettings.gravity_nis_gate`);
+* **correlated readings**: the acceleration the gates let through is correlated over a
+  motion's time scale, so each reading's σ is scaled by ``√(τ f_s)``
+  (:attr:`TrackSettings.gravity_correlation` ``τ``, sample rate ``f_s``): ``τ`` seconds of
+  readings carry the information of one, whatever the rate.  On the eight BROAD trials
+  (README) the tilt's RMS error is 0.44–0.95 times its σ on six, where it had been 4 to 7
+  times on five with one quasi-static reading per 0.25 s each taken as independent;
 * **a motion allowance decided in advance** (:class:`TrackSettings`): the gravity reading's
-  σ is the accelerometer's noise at rest and ``accel_motion_sigma`` in quadrature (the
-  unmodelled acceleration the gates let through), and the gyro's white noise is
+  σ (before the scaling) is the accelerometer's noise at rest and ``accel_motion_sigma``
+  in quadrature (the acceleration the gates let through: a horizontal 3 m/s² changes
+  ``|f|`` by only 0.45 m/s²), and the gyro's white noise is
   ``gyro_motion_factor`` times its value at rest (scale-factor and misalignment errors at
   high rates, coning).  With the noise levels measured at rest and no gate, a
   motion-capture record had gravity NIS of 86 to 265 and a heading drifting to 8–12° RMS;
@@ -74,10 +81,10 @@ class TrackSettings:
         quasi_static_rate: outside the rests, gravity is read only where ``|ω|`` stays
             below this (rad/s) and ``| |f| - g |`` below the gravity gate over
             ``quasi_static_window`` (s).
-        gravity_every: outside the rests, at most one gravity reading per this many
-            seconds: the acceleration the gates let through is correlated over a motion's
-            time scale, and counting every sample as independent evidence would make the
-            tilt overconfident.
+        gravity_correlation: the time over which the acceleration the gates let through
+            stays correlated, s: each gravity reading's σ is scaled by ``√(τ f_s)``, so that
+            this many seconds of readings count as one (counting every sample as
+            independent evidence would make the tilt overconfident).
         heading_sigma_max: the heading cap (:meth:`jaxins.attitude.AttitudeDynamics.
             bound_covariance`), rad: π by default, so that the reported heading σ is not
             capped below the error it may have.
@@ -103,13 +110,13 @@ class TrackSettings:
     zupt: bool | None = None
     depth: bool | None = None
     rest: rest_mod.RestSettings = field(default_factory=rest_mod.RestSettings)
-    accel_motion_sigma: float = 0.5
+    accel_motion_sigma: float = 1.0
     gyro_motion_factor: float = 3.0
     gravity_gate: float = 0.5
     gravity_nis_gate: float = GRAVITY_NIS_GATE
-    quasi_static_rate: float = 0.5
-    quasi_static_window: float = 0.1
-    gravity_every: float = 0.25
+    quasi_static_rate: float = 1.0
+    quasi_static_window: float = 0.02
+    gravity_correlation: float = 1.0
     heading_sigma_max: float = math.pi
     max_unaided_s: float = 3.0
     stances: bool = False
@@ -133,7 +140,7 @@ class TrackSettings:
         for name in (
             "quasi_static_rate",
             "quasi_static_window",
-            "gravity_every",
+            "gravity_correlation",
             "max_unaided_s",
             "stance_threshold",
             "stance_padding",
@@ -221,8 +228,7 @@ class TrackResult:
 
 def gravity_rows(record: ImuRecord, rest: np.ndarray, settings: TrackSettings) -> np.ndarray:
     """The samples whose specific force the attitude block reads as gravity: every rest
-    sample, and outside the rests the quasi-static ones (:class:`TrackSettings`), at most
-    one per ``gravity_every`` seconds."""
+    sample, and outside the rests the quasi-static ones (:class:`TrackSettings`)."""
     s = settings
     still = rest_mod.detect_rest(
         record.t,
@@ -233,26 +239,22 @@ def gravity_rows(record: ImuRecord, rest: np.ndarray, settings: TrackSettings) -
         accel_threshold=s.gravity_gate,
         window=s.quasi_static_window,
     )
-    rows = np.asarray(rest, dtype=bool).copy()
-    t = np.asarray(record.t, dtype=float)
-    last = -math.inf
-    for k in np.flatnonzero(still & ~rows):
-        if t[k] - last >= s.gravity_every:
-            rows[k], last = True, t[k]
-    return rows
+    return np.asarray(rest, dtype=bool) | still
 
 
 def _motion_levels(
-    record: ImuRecord, rest: np.ndarray, s: TrackSettings
+    record: ImuRecord, rest: np.ndarray, s: TrackSettings, *, in_motion: bool = True
 ) -> tuple[dict[str, Any], dict[str, Any]]:
     """The given levels with the motion allowance applied to the record's own (where the
-    user gave none)."""
+    user gave none).  ``in_motion=False``: for gravity read at rests and stances only, whose
+    specific force is gravity plus white noise (no correlation scaling)."""
     from jaxins.reconstruct import measure_noise
 
     depth = np.full(record.n, np.nan) if record.depth is None else record.depth
     measured = measure_noise(record.gyro, record.accel, depth, rest)
     attitude = {
-        "accel_sigma": math.hypot(measured["accel"], s.accel_motion_sigma),
+        "accel_sigma": math.hypot(measured["accel"], s.accel_motion_sigma)
+        * (math.sqrt(max(s.gravity_correlation * record.sample_rate, 1.0)) if in_motion else 1.0),
         "gyro_noise_density": s.gyro_motion_factor
         * measured["gyro"]
         / math.sqrt(record.sample_rate),
@@ -320,7 +322,7 @@ def track(record: ImuRecord, settings: TrackSettings | None = None) -> TrackResu
     build = functools.partial(
         rc.build_problem,
         record,
-        model,
+        settings=model,
         rest=rest,
         level_rows=level_rows,
         at_rest_start=bool(runs) and runs[0][0] == 0,
@@ -334,8 +336,12 @@ def track(record: ImuRecord, settings: TrackSettings | None = None) -> TrackResu
         stance = rest_mod.detect_stance(
             record.t, a_n, threshold=s.stance_threshold, padding=s.stance_padding
         )
-        gravity, zupt_rows = gravity | stance, zupt_rows | stance
+        # the stances come every step: gravity is read there and at the rests only, as
+        # gravity plus white noise
+        gravity, zupt_rows = rest | stance, zupt_rows | stance
         zupt = True
+        static, _ = _motion_levels(record, rest, s, in_motion=False)
+        build = functools.partial(build, settings=dataclasses.replace(model, attitude=static))
     problem = build(gravity_rows=gravity, zupt_rows=zupt_rows)
     core = rc.reconstruct_core(
         problem.attitude,

@@ -1,7 +1,8 @@
 """Real data: ``jaxins track`` (6-D, default settings) on the BROAD benchmark's eight trials
-(``experiments/broad.py``), against the inclination RMSE measured when the defaults were
-set: a regression bound, not the issue's target (below the published best Madgwick and
-Mahony on every trial, met on 3 of 8).  Skipped where the data or h5py is absent."""
+(``experiments/broad.py``), against the inclination RMSE and σ honesty measured when the
+defaults were set: a regression bound, not the issue's target (below the published best
+Madgwick and Mahony on every trial, met on 5 of 8).  Skipped where the data or h5py is
+absent."""
 
 from __future__ import annotations
 
@@ -11,15 +12,18 @@ from _scripts import load_experiment
 
 #: measured inclination RMSE (deg) with the defaults of jaxins.track at the time of writing
 MEASURED = {
-    "02_undisturbed_slow_rotation_B": 2.12,
-    "05_undisturbed_slow_rotation_with_breaks_B": 0.33,
-    "07_undisturbed_fast_rotation_B": 1.85,
-    "11_undisturbed_slow_translation_B": 3.04,
-    "16_undisturbed_fast_translation_B": 3.02,
-    "25_disturbed_tapping_B": 0.66,
-    "31_disturbed_stationary_magnet_D": 2.08,
-    "33_disturbed_attached_magnet_2cm": 0.66,
+    "02_undisturbed_slow_rotation_B": 0.75,
+    "05_undisturbed_slow_rotation_with_breaks_B": 0.42,
+    "07_undisturbed_fast_rotation_B": 1.09,
+    "11_undisturbed_slow_translation_B": 0.48,
+    "16_undisturbed_fast_translation_B": 3.16,
+    "25_disturbed_tapping_B": 0.55,
+    "31_disturbed_stationary_magnet_D": 2.82,
+    "33_disturbed_attached_magnet_2cm": 0.69,
 }
+#: the trials whose tilt σ was found honest (RMS error / σ 0.44 to 0.95); on 16 and 31 it
+#: is 2.7 to 2.9 times too small (fast translations and rotations the allowance does not cover)
+HONEST = {name for name in MEASURED if name[:2] not in ("16", "31")}
 
 
 def test_broad_inclination_no_worse_than_measured():
@@ -34,9 +38,15 @@ def test_broad_inclination_no_worse_than_measured():
     for name, measured in MEASURED.items():
         record, truth, scored = broad.load_trial(broad.DATA / f"{name}.hdf5")
         result = track(record, TrackSettings())
-        q = np.asarray(result.core.attitude_x[:, ATTITUDE_STATE.quaternion])
+        qs = ATTITUDE_STATE.quaternion
+        q = np.asarray(result.core.attitude_x[:, qs])
         inclination, _ = broad.errors(q, truth, scored)
         assert inclination <= measured + 0.05, (name, inclination)
+        inside, ratio = broad.tilt_honesty(
+            q, np.asarray(result.core.attitude_P[:, qs, qs]), truth, scored
+        )
+        if name in HONEST:
+            assert inside >= 0.85 and ratio <= 1.1, (name, inside, ratio)
         published = broad.published(name)
         below += inclination < min(published["madgwick"]["best"], published["mahony"]["best"])
-    assert below >= 3
+    assert below >= 5

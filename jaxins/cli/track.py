@@ -31,8 +31,9 @@ _MOTION = (
      "NIS gate of the gravity update (inf: none)"),
     ("--quasi-static-rate", "quasi_static_rate", "RAD_S",
      "outside the rests, read gravity only where |omega| stays below this"),
-    ("--gravity-every", "gravity_every", "S",
-     "outside the rests, at most one gravity reading per this many seconds"),
+    ("--gravity-correlation", "gravity_correlation", "S",
+     "the acceleration the gates let through is correlated over this time: each gravity "
+     "reading's sigma is scaled by sqrt(time x rate)"),
     ("--max-unaided", "max_unaided_s", "S",
      "report the horizontal position only where zero-velocity updates come this close"),
     ("--stance-threshold", "stance_threshold", "M_S2",
