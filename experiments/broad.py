@@ -12,6 +12,11 @@ truth.  Nothing here is tuned on these trials: ``jaxins track``'s defaults are u
 are (build for the physics, not for these eight; other BROAD trials are kept apart for
 independent checks).
 
+With ``--mag`` semantics (``TrackSettings(magnetometer=True)``) the same trials are run 9-D:
+the magnetometer as a heading-only aid, its heading scored against the truth's magnetic
+north after turning the navigation frame so that the aid's reference field points north
+(no truth used for it).
+
 Run: ``python experiments/broad.py [--out DIR]`` (needs ``h5py``: ``pip install
 'jaxins[broad]'``).  Writes ``broad.md`` to ``--out`` (default ``experiments/out/broad``).
 """
@@ -51,20 +56,25 @@ def load_trial(path: Path) -> tuple[ImuRecord, np.ndarray, np.ndarray]:
     with h5py.File(path, "r") as f:
         fs = float(f.attrs["sampling_rate"])
         gyro, accel = np.asarray(f["imu_gyr"]), np.asarray(f["imu_acc"])
+        mag = np.asarray(f["imu_mag"])
         truth, scored = np.asarray(f["opt_quat"]), np.asarray(f["movement"]).astype(bool)
     t = np.arange(gyro.shape[0]) / fs
-    return ImuRecord(t=t, gyro=gyro, accel=accel, source=path.name), truth, scored
+    record = ImuRecord(t=t, gyro=gyro, accel=accel, mag=mag, source=path.name)
+    return record, truth, scored
 
 
-def errors(q: np.ndarray, truth: np.ndarray, scored: np.ndarray) -> tuple[float, float]:
-    """The benchmark's inclination RMSE and the heading RMSE after one constant offset
-    (degrees)."""
+def errors(
+    q: np.ndarray, truth: np.ndarray, scored: np.ndarray, *, remove_offset: bool = True
+) -> tuple[float, float]:
+    """The benchmark's inclination RMSE and heading RMSE (degrees), the heading after one
+    constant offset where ``remove_offset`` (6-D), as it is otherwise (9-D, ``q`` in the
+    truth's ENU frame)."""
     ok = scored & np.isfinite(truth).all(axis=1)
     e = np.asarray(quat.multiply(q[ok], quat.conjugate(truth[ok])))
     w, z = e[:, 0], e[:, 3]
     inclination = np.degrees(2 * np.arccos(np.clip(np.sqrt(w**2 + z**2), 0.0, 1.0)))
     heading = 2 * np.arctan2(z, w)
-    offset = math.atan2(np.mean(np.sin(heading)), np.mean(np.cos(heading)))
+    offset = math.atan2(np.mean(np.sin(heading)), np.mean(np.cos(heading))) * remove_offset
     heading = np.degrees(np.angle(np.exp(1j * (heading - offset))))
     return float(np.sqrt(np.mean(inclination**2))), float(np.sqrt(np.mean(heading**2)))
 
@@ -89,15 +99,48 @@ def tilt_honesty(
     return inside, float(np.sqrt(np.mean(tilt**2) / np.mean(2 * sigma**2)))
 
 
+def to_enu(q: np.ndarray, P_q: np.ndarray, field_n: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The attitude and its covariance in an east-north-up frame whose north is the
+    magnetic north of ``field_n`` (the heading aid's reference field in the navigation
+    frame): a rotation about the vertical that turns the field's horizontal part onto +y.
+    No truth is used."""
+    alpha = math.pi / 2 - math.atan2(float(field_n[1]), float(field_n[0]))
+    c, s = math.cos(alpha / 2), math.sin(alpha / 2)
+    # left multiplication by [c, 0, 0, s] as a matrix on [a, b, c, d]
+    T = np.array([[c, 0, 0, -s], [0, c, -s, 0], [0, s, c, 0], [s, 0, 0, c]])
+    return q @ T.T, T @ P_q @ T.T
+
+
+def heading_honesty(q: np.ndarray, P_q: np.ndarray, truth: np.ndarray, scored: np.ndarray) -> float:
+    """The fraction of scored samples whose heading error, after one constant offset (the
+    reported heading is relative to the initial one, and its σ too), lies within twice its
+    reported σ."""
+    import jax
+
+    from jaxins.reconstruct import _rotation_covariance
+
+    ok = scored & np.isfinite(truth).all(axis=1)
+    C = np.asarray(jax.vmap(_rotation_covariance)(q[ok], P_q[ok]))
+    e = np.asarray(quat.multiply(q[ok], quat.conjugate(truth[ok])))
+    heading = 2 * np.arctan2(e[:, 3], e[:, 0])
+    offset = math.atan2(np.mean(np.sin(heading)), np.mean(np.cos(heading)))
+    heading = np.angle(np.exp(1j * (heading - offset)))
+    return float(np.mean(np.abs(heading) <= 2 * np.sqrt(C[:, 2, 2])))
+
+
 def published(name: str) -> dict[str, dict[str, float]]:
-    """The published inclination RMSE of Madgwick and Mahony, shared and best settings."""
+    """The published inclination and heading RMSE of Madgwick and Mahony, shared and best
+    settings (``shared``, ``best``, ``shared_heading``, ``best_heading``)."""
     out = {}
     for filt in ("madgwick", "mahony"):
         trials = json.loads((DATA / f"results_{filt}_average_rmse.json").read_text())["trials"]
         entry = trials[name]
+        shared, best = _value(entry["tagp_parameters"]), _value(entry["minimum_value"])
         out[filt] = {
-            "shared": _value(entry["tagp_parameters"])["inclination_rmse_deg"],
-            "best": _value(entry["minimum_value"])["inclination_rmse_deg"],
+            "shared": shared["inclination_rmse_deg"],
+            "best": best["inclination_rmse_deg"],
+            "shared_heading": shared["heading_rmse_deg"],
+            "best_heading": best["heading_rmse_deg"],
         }
     return out
 
@@ -119,24 +162,39 @@ def main(argv: list[str] | None = None) -> int:
     except ModuleNotFoundError:
         print("experiments/broad.py: needs h5py (pip install 'jaxins[broad]').")
         return 0
-    rows = []
+    rows, rows9 = [], []
+    qs = ATTITUDE_STATE.quaternion
     for path in sorted(DATA.glob("*.hdf5")):
         record, truth, scored = load_trial(path)
         began = time.perf_counter()
         result = track(record, TrackSettings())
         seconds = time.perf_counter() - began
-        qs = ATTITUDE_STATE.quaternion
         q = np.asarray(result.core.attitude_x[:, qs])
+        P_q = np.asarray(result.core.attitude_P[:, qs, qs])
         incl, heading = errors(q, truth, scored)
-        inside, ratio = tilt_honesty(
-            q, np.asarray(result.core.attitude_P[:, qs, qs]), truth, scored
-        )
+        inside, ratio = tilt_honesty(q, P_q, truth, scored)
         pub = published(path.stem)
         best = min(pub["madgwick"]["best"], pub["mahony"]["best"])
         rows.append((path.stem, incl, heading, inside, ratio, pub, best, seconds))
         print(
-            f"{path.stem:<44} inclination {incl:.2f}° (best published {best:.2f}°), "
+            f"{path.stem:<44} 6-D inclination {incl:.2f}° (best published {best:.2f}°), "
             f"{100 * inside:.0f} % within the 95 % radius, error/σ {ratio:.2f}, {seconds:.1f} s"
+        )
+        nine = track(record, TrackSettings(magnetometer=True))
+        field_n = np.asarray(nine.problem.attitude.measurements[1].theta.field_n)
+        q9, P9 = to_enu(
+            np.asarray(nine.core.attitude_x[:, qs]),
+            np.asarray(nine.core.attitude_P[:, qs, qs]),
+            field_n,
+        )
+        incl9, heading9 = errors(q9, truth, scored, remove_offset=False)
+        _, ratio9 = tilt_honesty(q9, P9, truth, scored)
+        h_inside = heading_honesty(q9, P9, truth, scored)
+        best_h = min(pub["madgwick"]["best_heading"], pub["mahony"]["best_heading"])
+        rows9.append((path.stem, incl9, ratio9, heading9, h_inside, best_h, pub))
+        print(
+            f"{'':<44} 9-D inclination {incl9:.2f}°, heading {heading9:.2f}° (best published "
+            f"{best_h:.2f}°), heading within 2σ {100 * h_inside:.0f} %"
         )
     lines = [
         "# jaxins track (6-D, defaults) on BROAD",
@@ -155,6 +213,24 @@ def main(argv: list[str] | None = None) -> int:
         )
     below = sum(row[1] < row[6] for row in rows)
     lines += ["", f"Below both published bests on {below} of {len(rows)} trials."]
+    lines += [
+        "",
+        "# jaxins track --mag (9-D: the magnetometer as a heading aid) on BROAD",
+        "",
+        "Heading against magnetic north (no offset removed), as the published 9-D figures.",
+        "",
+        "| trial | inclination RMSE | RMS error / σ | heading RMSE | relative heading within 2σ | "
+        "Madgwick heading shared / best | Mahony heading shared / best | heading below both |",
+        "|---|---|---|---|---|---|---|---|",
+    ]
+    for name, incl9, ratio9, heading9, h_inside, best_h, pub in rows9:
+        m, h = pub["madgwick"], pub["mahony"]
+        lines.append(
+            f"| {name} | {incl9:.2f}° | {ratio9:.2f} | {heading9:.2f}° | {100 * h_inside:.0f} % | "
+            f"{m['shared_heading']:.2f} / {m['best_heading']:.2f} | "
+            f"{h['shared_heading']:.2f} / {h['best_heading']:.2f} | "
+            f"{'yes' if heading9 < best_h else 'no'} |"
+        )
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     (out / "broad.md").write_text("\n".join(lines) + "\n")

@@ -20,6 +20,7 @@ import math
 from dataclasses import dataclass
 from typing import NamedTuple
 
+import jax
 import jax.numpy as jnp
 from jaxtyping import Array, ArrayLike, Bool, Float
 
@@ -38,6 +39,7 @@ __all__ = [
     "AttitudeTheta",
     "GravityMeasurement",
     "GravityTheta",
+    "HeadingMeasurement",
     "MagnetometerMeasurement",
     "MagnetometerTheta",
     "attitude_params",
@@ -277,6 +279,50 @@ def level_quaternion(accel: Float[ArrayLike, " 3"], *, heading: float = 0.0) -> 
     return quat.multiply(q_heading, q_tilt)
 
 
+@dataclass(frozen=True)
+class HeadingMeasurement:
+    """The magnetometer as a heading aid that leaves the tilt alone.
+
+    The reading ``z`` (body axes) is turned to the navigation frame by the current attitude,
+    and the innovation is the angle about the vertical from its horizontal part to the
+    reference field's (``MagnetometerTheta.field_n``):
+    ``ν = atan2((m × m_ref)_z, m_h · m_ref,h)``, rad.  That angle also depends on the tilt
+    (a tilt error ε leaks about ``ε tan(dip)`` into it), so its Jacobian ``H = -∂ν/∂x`` is
+    the full one and ``S = H P Hᵀ + R`` counts the tilt's uncertainty; but the gain is
+    projected onto the heading (:meth:`project_gain`), so the update moves the rotation about
+    the vertical (and the biases correlated with it) and never the tilt: a field bent by steel
+    nearby cannot tilt the attitude.  The Joseph form keeps ``P`` exact for that gain.
+    ``R`` is ``(1, 1)``, rad².  ``h`` (the field the attitude predicts) stands in for
+    missing rows.
+    """
+
+    def h(self, x: Array, u: Array, theta: MagnetometerTheta) -> Array:
+        return quat.rotate_inverse(x[:4], jnp.asarray(theta.field_n, dtype=x.dtype))
+
+    def valid(self, z: Array, u: Array, theta: MagnetometerTheta) -> Bool[Array, ""]:
+        return MagnetometerMeasurement().valid(z, u, theta)
+
+    @staticmethod
+    def _angle(x: Array, z: Array, theta: MagnetometerTheta) -> Array:
+        m = quat.rotate(x[:4] / jnp.linalg.norm(x[:4]), z)
+        ref = jnp.asarray(theta.field_n, dtype=x.dtype)
+        return jnp.arctan2(m[0] * ref[1] - m[1] * ref[0], m[0] * ref[0] + m[1] * ref[1])[None]
+
+    def innovation(
+        self, z: Array, x: Array, u: Array, theta: MagnetometerTheta
+    ) -> tuple[Array, Array]:
+        return self._angle(x, z, theta), -jax.jacfwd(self._angle)(x, z, theta)
+
+    def project_gain(self, x: Array, K: Array) -> Array:
+        """``K`` with its quaternion rows keeping only the rotation about the vertical:
+        ``δq = ½ L δθ`` with ``L`` the columns ``[0, e_i] ⊗ q`` (orthonormal for a unit
+        ``q``), so ``δq ← L e_z e_zᵀ Lᵀ δq``."""
+        a, b, c, d = x[:4] / jnp.linalg.norm(x[:4])
+        vertical = jnp.stack([-d, -c, b, a])
+        K = K.at[:4].set(jnp.outer(vertical, vertical @ K[:4]))
+        return K.at[4:].set(0.0)
+
+
 def attitude_params(
     *,
     q0: Float[ArrayLike, " 4"],
@@ -296,6 +342,8 @@ def attitude_params(
     nis_gate: float = math.inf,
     magnetometer: MagnetometerTheta | None = None,
     magnetometer_sigma: float = 1.0,
+    heading_only: bool = False,
+    heading_nis_gate: float | None = None,
     heading_sigma_max: float | None = None,
 ) -> EKFParams:
     """Parameters of the attitude block in SI units.
@@ -322,6 +370,9 @@ def attitude_params(
         nis_gate: innovation gate on the gravity (and magnetometer) updates.
         magnetometer: when given, a second measurement model (magnetometer) is added with
             these constants and per-axis noise ``magnetometer_sigma``.
+        heading_only: the magnetometer model is :class:`HeadingMeasurement` (its σ
+            ``magnetometer_sigma`` then in rad), not the full field.
+        heading_nis_gate: the magnetometer update's own NIS gate (default ``nis_gate``).
         heading_sigma_max: cap on the heading's 1σ, rad, for records without a heading aid
             (:meth:`AttitudeDynamics.bound_covariance`); None or ``inf``: no cap.  Ignored
             with a magnetometer, which observes the heading.
@@ -348,9 +399,11 @@ def attitude_params(
         )
     ]
     if magnetometer is not None:
+        m = 1 if heading_only else 3
+        gate = nis_gate if heading_nis_gate is None else heading_nis_gate
         measurements.append(
             MeasurementParams(
-                R=jnp.eye(3) * magnetometer_sigma**2, nis_gate=nis_gate, theta=magnetometer
+                R=jnp.eye(m) * magnetometer_sigma**2, nis_gate=gate, theta=magnetometer
             )
         )
     parts = [q0, jnp.asarray(gyro_bias0, dtype=float)]

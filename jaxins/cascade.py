@@ -16,6 +16,7 @@ from jaxins.attitude import (
     ATTITUDE_STATE,
     AttitudeDynamics,
     GravityMeasurement,
+    HeadingMeasurement,
     MagnetometerMeasurement,
 )
 from jaxins.translation import (
@@ -45,12 +46,14 @@ class CascadeResult(NamedTuple):
     translation_input: TranslationInput
 
 
-def attitude_models(*, magnetometer: bool = False) -> tuple:
+def attitude_models(*, magnetometer: bool = False, heading_only: bool = False) -> tuple:
     """Dynamics and measurement models of the attitude block, in the order of
-    :func:`jaxins.attitude.attitude_params`: gravity, then the optional magnetometer."""
+    :func:`jaxins.attitude.attitude_params`: gravity, then the optional magnetometer (the
+    full field, or with ``heading_only`` :class:`jaxins.attitude.HeadingMeasurement`)."""
     measurements = (GravityMeasurement(),)
     if magnetometer:
-        measurements = (*measurements, MagnetometerMeasurement())
+        mag = HeadingMeasurement() if heading_only else MagnetometerMeasurement()
+        measurements = (*measurements, mag)
     return AttitudeDynamics(), measurements
 
 

@@ -113,6 +113,12 @@ class MeasurementModel(Protocol):
         """Whether the measurement ``z`` may be used at all at this step (a gate)."""
         ...
 
+    # Optional: ``innovation(z, x, u, theta) -> (ν, H)``, the innovation and its Jacobian
+    # given directly (a heading read from a vector turned by the state's own attitude); ``h``
+    # then only supplies a finite stand-in for missing rows, and ``R`` is
+    # ``(len(ν), len(ν))``.  Optional: ``project_gain(x, K) -> K``, a gain restricted to
+    # some directions (the heading only); the Joseph form keeps ``P`` exact for it.
+
 
 class MeasurementParams(NamedTuple):
     """Parameters of one measurement model.
@@ -270,17 +276,24 @@ def update(
     # double-where: keep NaNs out of the values *and* the gradients
     z_safe = jnp.where(present, z, zhat)
     present = present & model.valid(z_safe, u, params.theta)
-    H = jax.jacfwd(model.h)(x, u, params.theta)
+    own = getattr(model, "innovation", None)
+    if own is None:
+        H = jax.jacfwd(model.h)(x, u, params.theta)
+        innovation = z_safe - zhat
+    else:
+        innovation, H = own(z_safe, x, u, params.theta)
     R = params.R
-    innovation = z_safe - zhat
     HP = matmul(H, P)
     S = _symmetrize(matmul(HP, H.T) + R)
     L = cholesky(S)
     K = cho_solve(L, HP).T  # K = P Hᵀ S⁻¹ (eq. 6)
+    project = getattr(model, "project_gain", None)
+    if project is not None:
+        K = project(x, K)
     white = solve_lower(L, innovation)
     nis = jnp.sum(white * white)
     accepted = present & (nis <= params.nis_gate)
-    m = z.shape[0]
+    m = innovation.shape[0]
     # the diagonal by static slices: jnp.diagonal is a gather, whose transpose (a scatter)
     # keeps XLA from compiling the gradient's loop as one kernel
     log_det = 2.0 * sum(jnp.log(L[i, i]) for i in range(m))

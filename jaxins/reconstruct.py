@@ -74,6 +74,7 @@ __all__ = [
     "TRANSLATION_TUNABLE",
     "CoreInputs",
     "CoreResult",
+    "HeadingAid",
     "Prepared",
     "Problem",
     "ReconstructSettings",
@@ -277,6 +278,8 @@ class CoreInputs(NamedTuple):
         rest: zero-velocity samples.
         bias_floor: smallest prior σ of the translation block's residual accelerometer
             bias, m/s² (scalar).
+        mag: the magnetometer rows the attitude block reads its heading from (body axes,
+            NaN elsewhere), or None: no heading aid.
     """
 
     t: Float[Array, " n"]
@@ -286,6 +289,7 @@ class CoreInputs(NamedTuple):
     depth: Float[Array, " n"]
     rest: Bool[Array, " n"]
     bias_floor: Float[Array, ""]
+    mag: Float[Array, "n 3"] | None = None
 
 
 class CoreResult(NamedTuple):
@@ -297,7 +301,8 @@ class CoreResult(NamedTuple):
     translation block (zeros for the forward filter); ``accel_bias``: the accelerometer bias
     subtracted before the translation block (m/s², body).  The ``*_innovation``, ``*_S``,
     ``*_accepted`` and ``*_gain`` fields are the forward filters' (the paper's residues,
-    eq. 25): gravity (attitude), depth and ZUPT (translation).  ``attitude_loglik`` and
+    eq. 25): gravity (attitude), depth and ZUPT (translation), and with a magnetometer the
+    heading (attitude; None without).  ``attitude_loglik`` and
     ``translation_loglik``: the forward filters' innovation log-likelihoods (what ``jaxins
     tune`` maximises, there with the innovation gates open).
     """
@@ -322,6 +327,10 @@ class CoreResult(NamedTuple):
     zupt_gain: Float[Array, " n"]
     attitude_loglik: Float[Array, ""]
     translation_loglik: Float[Array, ""]
+    heading_innovation: Float[Array, "n 1"] | None = None
+    heading_S: Float[Array, "n 1 1"] | None = None
+    heading_accepted: Bool[Array, " n"] | None = None
+    heading_gain: Float[Array, " n"] | None = None
 
 
 def cross_covariance_to_final(result: ekf.FilterResult) -> Float[Array, "n d d"]:
@@ -351,11 +360,14 @@ def attitude_filter(
     attitude: ekf.EKFParams, inputs: CoreInputs, *, store: str = "full"
 ) -> ekf.FilterResult:
     """The attitude block's forward filter over the record: gyro in, gravity where
-    ``inputs.gravity`` has a row.  ``result.loglik`` is its innovation log-likelihood, the
-    one :mod:`tuning` maximises."""
-    dynamics, measurements = cascade.attitude_models()
+    ``inputs.gravity`` has a row, and the heading where ``inputs.mag`` has one
+    (:class:`jaxins.attitude.HeadingMeasurement`).  ``result.loglik`` is its innovation
+    log-likelihood, the one :mod:`tuning` maximises."""
+    mag = inputs.mag is not None
+    dynamics, measurements = cascade.attitude_models(magnetometer=mag, heading_only=True)
+    observations = (inputs.gravity, inputs.mag) if mag else (inputs.gravity,)
     return ekf.filter(
-        dynamics, measurements, attitude, inputs.t, inputs.gyro, (inputs.gravity,), store=store
+        dynamics, measurements, attitude, inputs.t, inputs.gyro, observations, store=store
     )
 
 
@@ -435,6 +447,7 @@ def reconstruct_core(
         t_x, t_P = t_run.x_post, t_run.P_post
         cross = jnp.zeros_like(t_P)
     g_info = a_run.measurements[0]
+    h_info = a_run.measurements[1] if len(a_run.measurements) > 1 else None
     d_info, z_info = t_run.measurements
     return CoreResult(
         attitude_x=a_x,
@@ -457,6 +470,10 @@ def reconstruct_core(
         zupt_gain=z_info.gain_norm,
         attitude_loglik=a_run.loglik,
         translation_loglik=t_run.loglik,
+        heading_innovation=None if h_info is None else h_info.innovation,
+        heading_S=None if h_info is None else h_info.S,
+        heading_accepted=None if h_info is None else h_info.accepted,
+        heading_gain=None if h_info is None else h_info.gain_norm,
     )
 
 
@@ -804,6 +821,28 @@ def _noise(x: np.ndarray, rows: np.ndarray, floor: float) -> float:
     return max(sigma, lsb / math.sqrt(12.0), floor)
 
 
+class HeadingAid(NamedTuple):
+    """The magnetometer's heading aid for :func:`build_problem`
+    (:class:`jaxins.attitude.HeadingMeasurement`).
+
+    Attributes:
+        rows: the samples whose magnetometer reading updates the heading (bool, ``(n,)``).
+        sigma: the σ of one reading's heading, rad.
+        max_deviation: reject a reading whose ``|m|`` differs from the reference field's by
+            more than this (the magnetometer's unit): steel nearby.
+        nis_gate: the heading update's NIS gate (χ²₁).
+
+    The reference field is the mean reading over the levelling rows, turned to the
+    navigation frame by the initial attitude, so the heading stays relative to the initial
+    one (the navigation x axis), as without the aid.
+    """
+
+    rows: np.ndarray
+    sigma: float
+    max_deviation: float
+    nis_gate: float
+
+
 @partial(jax.jit, static_argnames=("accel_bias",))
 def _build_params(
     level_accel: Float[Array, " 3"],
@@ -816,14 +855,28 @@ def _build_params(
     velocity_sigma0: Float[Array, ""],
     g: Float[Array, ""],
     levels: NoiseLevels,
+    heading: tuple[Float[Array, " 3"], Float[Array, ""], Float[Array, ""], Float[Array, ""]] | None,
     *,
     accel_bias: bool,
 ) -> tuple[ekf.EKFParams, ekf.EKFParams]:
     """Both blocks' parameters, under one jit (built eagerly they cost a compilation per
     small operation): the priors and model options from the builders, ``Q`` and ``R`` from
     ``levels`` (:func:`jaxins.noise_levels.apply_noise_levels`).  ``bias_block``: the
-    gyro-bias prior covariance, (rad/s)²."""
+    gyro-bias prior covariance, (rad/s)².  ``heading``: the mean magnetometer reading over
+    the levelling rows (body axes), and the :class:`HeadingAid`'s σ, norm gate and NIS
+    gate; or None."""
     q0 = att.level_quaternion(level_accel)
+    if heading is not None:
+        mag_level, sigma, deviation, gate = heading
+        a_kw = {
+            **a_kw,
+            "magnetometer": att.MagnetometerTheta(
+                field_n=quat.rotate(q0, mag_level), max_deviation=deviation
+            ),
+            "magnetometer_sigma": sigma,
+            "heading_only": True,
+            "heading_nis_gate": gate,
+        }
     pa = att.attitude_params(q0=q0, gyro_bias0=gyro_bias0, accel_bias=accel_bias, g=g, **a_kw)
     b = att.ATTITUDE_STATE.gyro_bias
     pa = pa._replace(P0=pa.P0.at[b, b].set(bias_block))
@@ -978,6 +1031,7 @@ def build_problem(
     level_rows: Bool[np.ndarray, " n"] | None,
     at_rest_start: bool,
     zupt_rows: Bool[np.ndarray, " n"] | None = None,
+    heading: HeadingAid | None = None,
 ) -> Problem:
     """The one builder of the cascade for any record, given where it is at rest.
 
@@ -987,8 +1041,8 @@ def build_problem(
     ``level_rows``: the samples to level the initial attitude on, or None for the first 10
     with a wide (20°) tilt prior; ``at_rest_start``: the record starts at rest (velocity
     prior 0.01 m/s, else 30 m/s); ``zupt_rows``: the zero-velocity updates (default
-    ``rest``).  :func:`prepare` (launches) and :func:`jaxins.track.track` (any record) call
-    it.
+    ``rest``); ``heading``: the magnetometer's heading aid (:class:`HeadingAid`), or None.
+    :func:`prepare` (launches) and :func:`jaxins.track.track` (any record) call it.
     """
     s = settings
     t = np.asarray(record.t, dtype=float)
@@ -1014,6 +1068,17 @@ def build_problem(
         a_kw["tilt_sigma0"] = max(a_kw["tilt_sigma0"], math.radians(20.0))
     gyro_bias0, bias_block = _gyro_bias_prior(gyro, accel, rest, measured, a_kw)
     d0, sigma_z0 = _depth_prior(depth, measured)
+    mag_rows = None
+    heading_args = None
+    if heading is not None:
+        mag = np.asarray(record.mag, dtype=float)
+        mag_rows = np.asarray(heading.rows, dtype=bool) & np.isfinite(mag).all(axis=1)
+        heading_args = (
+            mag[level_rows].mean(axis=0),
+            heading.sigma,
+            heading.max_deviation,
+            heading.nis_gate,
+        )
     pa, pt = _build_params(
         accel[level_rows].mean(axis=0),
         gyro_bias0,
@@ -1025,6 +1090,7 @@ def build_problem(
         0.01 if at_rest_start else 30.0,
         s.g,
         levels,
+        heading_args,
         accel_bias=s.accel_bias_states,
     )
     inputs = CoreInputs(
@@ -1035,6 +1101,7 @@ def build_problem(
         depth=jnp.asarray(depth),
         rest=jnp.asarray(rest if zupt_rows is None else zupt_rows),
         bias_floor=jnp.asarray(s.residual_bias_floor),
+        mag=None if mag_rows is None else jnp.asarray(np.where(mag_rows[:, None], mag, np.nan)),
     )
     return Problem(pa, pt, levels, level_sources, inputs, noise)
 

@@ -1038,6 +1038,9 @@ class MotionConfig:
     heading_deg: float = 30.0
     substeps: int = 20
     g: float = G0
+    field_ut: tuple[float, float, float] | None = (20.0, 0.0, -43.0)
+    mag_noise_ut: float = 0.3
+    mag_disturbance_ut: float = 0.0
 
     def __post_init__(self) -> None:
         _check(self.duration_s > 2 * self.rest_s + 2 * self.ramp_s, "the motion needs time")
@@ -1140,10 +1143,20 @@ def simulate_motion(
     outputs = _apply_sensor(
         key, _sensor_params(sensor), jnp.asarray(w_mean), jnp.asarray(f_mean), -p[:, 2], no_gauge
     )
+    mag = None
+    if motion.field_ut is not None:
+        third = (end - start) / 3.0
+        bump = _envelope(t, start + third, end - third, motion.ramp_s)
+        field = np.asarray(motion.field_ut, dtype=float)[None, :] + np.outer(
+            bump, [0.0, motion.mag_disturbance_ut, 0.0]
+        )
+        mag = np.asarray(quat.rotate_inverse(jnp.asarray(q), jnp.asarray(field)))
+        mag = mag + motion.mag_noise_ut * rng.standard_normal((n, 3))
     record = ImuRecord(
         t=t,
         gyro=np.asarray(outputs[0]),
         accel=np.asarray(outputs[1]),
+        mag=mag,
         source=f"jaxins.simulate.simulate_motion(seed={seed})",
     )
     common = _common_truth(

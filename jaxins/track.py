@@ -26,6 +26,11 @@ with what a record in free motion needs instead of a launch's events:
   high rates, coning).  With the noise levels measured at rest and no gate, a
   motion-capture record had gravity NIS of 86 to 265 and a heading drifting to 8–12° RMS;
   with this allowance it beat grid-tuned Madgwick and Mahony filters (issue 13);
+* **heading from the magnetometer** (``magnetometer``, ``--mag``): a heading-only update
+  (:class:`jaxins.attitude.HeadingMeasurement`, its gain projected onto the rotation about
+  the vertical), the reference field the mean reading at the first rest, readings whose
+  field differs from it in size or dip left out, each reading's σ scaled like gravity's and
+  gated against its own unscaled σ;
 * **position** only where it is observable: the horizontal position where zero-velocity
   updates (the rests; a foot's stances) come at most ``max_unaided_s`` apart, the height
   also where depth samples aid it (:class:`TrackSettings`).
@@ -98,6 +103,22 @@ class TrackSettings:
             (:func:`jaxins.rest.detect_stance`): a first forward pass gives the attitude,
             the body is moving where the navigation-frame acceleration ``|a_n|`` exceeds
             ``stance_threshold`` (m/s²), padded by ``stance_padding`` (s) on both sides.
+        magnetometer: the magnetometer (``mx, my, mz``) as a heading aid
+            (:class:`jaxins.attitude.HeadingMeasurement`: it moves the heading, never the
+            tilt).  The reference field is the mean reading at the first rest, so the
+            heading stays relative to the initial one.
+        mag_motion_sigma: the heading error of one reading the field's disturbances and
+            the unmodelled soft iron may give, rad, in quadrature with the magnetometer's
+            noise at rest over the horizontal field; scaled, as gravity, by
+            ``√(mag_correlation f_s)``.
+        mag_correlation: the time over which the field's disturbances stay correlated, s.
+        mag_gate: reject a reading whose ``|m|`` differs from the reference field's by more
+            than this fraction of it (steel or a magnet nearby).
+        mag_dip_gate: reject a reading whose dip differs from the reference's by more than
+            this, rad.
+        heading_nis_gate: the heading update's NIS gate (χ²₁; 10.83 is its 99.9 %), on the
+            innovation against one reading's own σ (before the correlation scaling): a
+            reading whose heading is off by more than about 3.3 of those is left out.
         accel_bias_states: carry the accelerometer biases in the attitude block.
         attitude, translation: noise levels and model options given (names as
             :data:`jaxins.reconstruct.ATTITUDE_TUNABLE`, SI units): they replace the
@@ -122,6 +143,12 @@ class TrackSettings:
     stances: bool = False
     stance_threshold: float = 3.0
     stance_padding: float = 0.1
+    magnetometer: bool = False
+    mag_motion_sigma: float = math.radians(2.0)
+    mag_correlation: float = 1.0
+    mag_gate: float = 0.05
+    mag_dip_gate: float = math.radians(3.0)
+    heading_nis_gate: float = 10.83
     accel_bias_states: bool = True
     attitude: Mapping[str, Any] = field(default_factory=dict)
     translation: Mapping[str, Any] = field(default_factory=dict)
@@ -141,6 +168,11 @@ class TrackSettings:
             "quasi_static_rate",
             "quasi_static_window",
             "gravity_correlation",
+            "mag_motion_sigma",
+            "mag_correlation",
+            "mag_gate",
+            "mag_dip_gate",
+            "heading_nis_gate",
             "max_unaided_s",
             "stance_threshold",
             "stance_padding",
@@ -266,6 +298,78 @@ def _motion_levels(
     return attitude, dict(s.translation)
 
 
+def heading_aid(
+    record: ImuRecord,
+    rest: np.ndarray,
+    level_rows: np.ndarray | None,
+    q: np.ndarray,
+    s: TrackSettings,
+) -> tuple[rc.HeadingAid, int]:
+    """The magnetometer's heading aid (:class:`jaxins.reconstruct.HeadingAid`) of a record,
+    and how many readings it leaves out.
+
+    The reference is the mean reading over ``level_rows`` (or the first 10 samples).  A
+    reading is used where its field's size is within ``mag_gate`` of the reference's and
+    its dip (the angle below the horizontal, read with the attitude ``q`` of a first,
+    gravity-only pass) within ``mag_dip_gate``: steel or a magnet nearby changes one or the
+    other.  Its σ is the noise at the rests over the horizontal field and the allowance of
+    :class:`TrackSettings`.  One sentence (ValueError) where the record has no usable
+    magnetometer."""
+    from jaxins.reconstruct import HeadingAid
+
+    if record.mag is None:
+        raise ValueError("--mag needs magnetometer columns (mx, my, mz), and the record has none")
+    mag = np.asarray(record.mag, dtype=float)
+    finite = np.isfinite(mag).all(axis=1)
+    rows = np.zeros(record.n, dtype=bool)
+    rows[: min(10, record.n)] = True
+    at = (level_rows if level_rows is not None else rows) & finite
+    if not at.any():
+        raise ValueError("the magnetometer has no reading where the attitude is levelled")
+    reference = mag[at].mean(axis=0)
+    up = np.asarray(record.accel, dtype=float)[at].mean(axis=0)
+    up = up / np.linalg.norm(up)
+    total = float(np.linalg.norm(reference))
+    horizontal = float(np.linalg.norm(reference - (reference @ up) * up))
+    if not total > 0:
+        raise ValueError(
+            "the magnetometer reads no field where the attitude is levelled (|m| = 0), so it "
+            "cannot give a heading: check the mx, my, mz columns or leave out --mag"
+        )
+    if horizontal < 0.05 * total:
+        raise ValueError(
+            f"the field's horizontal part is {100 * horizontal / total:.1g} % of it, too "
+            "small to give a heading (near a magnetic pole, or a disturbed field at the rest)"
+        )
+    # the noise from consecutive readings at rest (the rests' attitudes differ)
+    pairs = rest[1:] & rest[:-1] & finite[1:] & finite[:-1]
+    steps = np.diff(mag, axis=0)[pairs]
+    noise = float(np.mean(np.std(steps, axis=0)) / math.sqrt(2.0)) if steps.shape[0] > 10 else 0.0
+    # the readings' σ counts a correlation time of them as one; the gate tests each reading
+    # against its own σ (a heading off by more than a few single-reading σ is steel nearby)
+    readings = max(s.mag_correlation * record.sample_rate, 1.0)
+    sigma = math.hypot(noise / horizontal, s.mag_motion_sigma) * math.sqrt(readings)
+    from jaxins import quaternion as quat
+
+    safe = np.where(finite[:, None], mag, reference)
+    field_n = np.asarray(quat.rotate(np.asarray(q, dtype=float), safe))
+    size = np.linalg.norm(field_n, axis=1)
+    dip = np.arcsin(np.clip(-field_n[:, 2] / np.maximum(size, 1e-300), -1.0, 1.0))
+    dip_reference = float(np.median(dip[at]))
+    rows = (
+        finite
+        & (np.abs(size - total) <= s.mag_gate * total)
+        & (np.abs(dip - dip_reference) <= s.mag_dip_gate)
+    )
+    aid = HeadingAid(
+        rows=rows,
+        sigma=sigma,
+        max_deviation=s.mag_gate * total,
+        nis_gate=s.heading_nis_gate / readings,
+    )
+    return aid, int(finite.sum() - rows.sum())
+
+
 def track(record: ImuRecord, settings: TrackSettings | None = None) -> TrackResult:
     """Filter and smooth the attitude (and, where aided, the position) of any IMU record.
 
@@ -342,7 +446,20 @@ def track(record: ImuRecord, settings: TrackSettings | None = None) -> TrackResu
         zupt = True
         static, _ = _motion_levels(record, rest, s, in_motion=False)
         build = functools.partial(build, settings=dataclasses.replace(model, attitude=static))
-    problem = build(gravity_rows=gravity, zupt_rows=zupt_rows)
+    heading = None
+    if s.magnetometer:
+        first = build(gravity_rows=gravity, zupt_rows=zupt_rows)
+        forward = rc.attitude_filter(first.attitude, first.inputs, store="marginal")
+        q = np.asarray(forward.x_post)[:, ATTITUDE_STATE.quaternion]
+        heading, left_out = heading_aid(record, rest, level_rows, q, s)
+        if left_out:
+            notes.append(
+                f"the magnetometer was not used at {left_out} samples "
+                f"({100 * left_out / record.n:.2g} %): the field there differed from the "
+                f"first rest's by more than {100 * s.mag_gate:g} % in size or "
+                f"{math.degrees(s.mag_dip_gate):g}° in dip (steel or a magnet nearby)."
+            )
+    problem = build(gravity_rows=gravity, zupt_rows=zupt_rows, heading=heading)
     core = rc.reconstruct_core(
         problem.attitude,
         problem.translation,
@@ -352,7 +469,8 @@ def track(record: ImuRecord, settings: TrackSettings | None = None) -> TrackResu
     )
     core = jax.tree.map(np.asarray, core)
     rc.check_health(core, np.asarray(problem.inputs.t))
-    aids = ("gravity",) + (("zupt",) if zupt else ()) + (("depth",) if use_depth else ())
+    aids = ("gravity",) + (("heading",) if s.magnetometer else ())
+    aids += (("zupt",) if zupt else ()) + (("depth",) if use_depth else ())
     nis = {}
     for aid in aids:
         nu = getattr(core, f"{aid}_innovation")

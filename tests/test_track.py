@@ -5,13 +5,16 @@ input."""
 
 from __future__ import annotations
 
+import dataclasses
 import json
+import math
 import os
 import subprocess
 import sys
 from pathlib import Path
 
 import jax
+import jax.numpy as jnp
 import numpy as np
 import pytest
 from _scripts import run_cli
@@ -164,6 +167,7 @@ def test_cli_writes_track_csv_result_json_and_figure(motion_csv, tmp_path, capsy
         (["--rest-window", "-1"], "rest window must be positive"),
         (["--gravity-gate", "0"], "gravity gate must be positive"),
         (["--gyro-motion-factor", "nan"], "--gyro-motion-factor must be a number"),
+        (["--mag", "--mag-gate", "0"], "mag gate must be positive"),
     ],
 )
 def test_cli_bad_input_is_one_sentence(motion_csv, tmp_path, capsys, extra, message):
@@ -182,6 +186,98 @@ def test_cli_no_rest_with_zupt_is_refused(tmp_path, capsys):
     assert "--zupt needs rests" in capsys.readouterr().err
     assert main(["track", str(path), "--out", str(tmp_path), "--no-figures"]) == 0
     assert "the record has no rest" in capsys.readouterr().err
+
+
+def test_cli_magnetometer_refusals(tmp_path, capsys):
+    """``--mag`` on a record without magnetometer columns, and on one whose magnetometer
+    reads nothing: one sentence and exit 2 each."""
+    record, _ = sim.simulate_motion(3, MOTIONS["100 deg/s, 0.5 g"], SENSOR)
+    bare = tmp_path / "bare.csv"
+    write_record(bare, dataclasses.replace(record, mag=None))
+    assert main(["track", str(bare), "--mag", "--out", str(tmp_path)]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert "--mag needs magnetometer columns" in err[-1] and "Traceback" not in "\n".join(err)
+    dead = tmp_path / "dead.csv"
+    write_record(dead, dataclasses.replace(record, mag=np.zeros_like(record.mag)))
+    assert main(["track", str(dead), "--mag", "--out", str(tmp_path)]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert "magnetometer" in err[-1] and "Traceback" not in "\n".join(err)
+
+
+def test_heading_update_moves_the_heading_never_the_tilt():
+    """One :class:`~jaxins.attitude.HeadingMeasurement` update from an exact reading, with
+    the estimate 5° off in heading and 2° off in tilt: the heading moves towards the truth,
+    the inclination and the biases stay; ``H`` is the innovation's derivative (finite
+    differences along a turn about the vertical)."""
+    from jaxins import attitude as att
+    from jaxins import ekf
+
+    def turn(axis, deg):
+        half = math.radians(deg) / 2
+        return jnp.concatenate([jnp.array([math.cos(half)]), math.sin(half) * jnp.array(axis)])
+
+    q_true = quat.multiply(turn([0, 0, 1], 30.0), att.level_quaternion(jnp.array([2.0, -1.0, 9.5])))
+    q_est = quat.multiply(turn([1, 0, 0], 2.0), quat.multiply(turn([0, 0, 1], 5.0), q_true))
+    theta = att.MagnetometerTheta(field_n=jnp.array([20.0, 0.0, -43.0]), max_deviation=5.0)
+    z = quat.rotate_inverse(q_true, theta.field_n)
+    model = att.HeadingMeasurement()
+    x = jnp.concatenate([q_est, jnp.full(6, 1e-3)])
+    _, H = model.innovation(z, x, None, theta)
+
+    def along(eps):
+        return model.innovation(
+            z, x.at[:4].set(quat.multiply(turn([0, 0, 1], eps), q_est)), None, theta
+        )[0][0]
+
+    dnu = (along(1e-4) - along(-1e-4)) / math.radians(2e-4)
+    dq = quat.multiply(turn([0, 0, 1], 1e-4), q_est) - quat.multiply(turn([0, 0, 1], -1e-4), q_est)
+    assert float(-(H[0, :4] @ dq) / math.radians(2e-4)) == pytest.approx(float(dnu), rel=1e-5)
+    P = jnp.eye(10) * 1e-3
+    mp = ekf.MeasurementParams(R=jnp.eye(1) * 1e-4, theta=theta)
+    x_new, P_new, info = ekf.update(model, x, P, z, None, mp)
+    assert bool(info.accepted)
+    q_new = x_new[:4] / jnp.linalg.norm(x_new[:4])
+    assert float(quat.inclination(q_new, "z")) == pytest.approx(
+        float(quat.inclination(q_est, "z")), abs=1e-12
+    )
+    assert np.allclose(x_new[4:], x[4:])
+    before = quat.multiply(q_est, quat.conjugate(q_true))
+    after = quat.multiply(q_new, quat.conjugate(q_true))
+    assert abs(2 * math.atan2(after[3], after[0])) < abs(2 * math.atan2(before[3], before[0]))
+    assert np.all(np.linalg.eigvalsh(np.asarray(P_new)) > -1e-15)
+
+
+@pytest.fixture(scope="module")
+def disturbed():
+    """Each motion, two seeds, with a 15 µT disturbance of the field over the middle third
+    of the motion; tracked without and with ``--mag``."""
+    out = {}
+    for name, motion in MOTIONS.items():
+        bent = dataclasses.replace(motion, mag_disturbance_ut=15.0)
+        for seed in range(2):
+            record, truth = sim.simulate_motion(seed, bent, SENSOR)
+            out[name, seed] = (
+                truth,
+                track(record),
+                track(record, TrackSettings(magnetometer=True)),
+            )
+    return out
+
+
+def test_magnetometer_heading_within_three_sigma_through_a_disturbance(disturbed):
+    """With the magnetometer as a heading aid and a 15 µT disturbance: the heading within
+    3σ at every sample (measured: max |z| 2.7), the disturbed readings left out and noted,
+    and the inclination's RMS error within 1.35 times its value without the magnetometer
+    (measured 0.92 to 1.30: the update never moves the tilt, but a heading dragged by the
+    disturbance's first, ungated moments changes what the smoother makes of the rest)."""
+    for (name, seed), (truth, plain, mag) in disturbed.items():
+        assert mag.aids[:2] == ("gravity", "heading")
+        (e6, _), _ = _errors(plain, truth)
+        (e9, _), (h9, hs9) = _errors(mag, truth)
+        assert np.abs(h9 / hs9).max() < 3.0, (name, seed)
+        rms6, rms9 = np.sqrt(np.mean(e6**2)), np.sqrt(np.mean(e9**2))
+        assert rms9 <= 1.35 * rms6 + 0.02, (name, seed, rms6, rms9)
+        assert any("magnetometer was not used" in n for n in mag.notes), (name, seed)
 
 
 def test_help_imports_no_jax():

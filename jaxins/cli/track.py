@@ -34,6 +34,15 @@ _MOTION = (
     ("--gravity-correlation", "gravity_correlation", "S",
      "the acceleration the gates let through is correlated over this time: each gravity "
      "reading's sigma is scaled by sqrt(time x rate)"),
+    ("--mag-motion-sigma", "mag_motion_sigma", "RAD",
+     "with --mag: the heading error one reading may carry (disturbances, soft iron), rad"),
+    ("--mag-correlation", "mag_correlation", "S",
+     "with --mag: the field's disturbances are correlated over this time"),
+    ("--mag-gate", "mag_gate", "FRACTION",
+     "with --mag: skip readings whose |m| differs from the first rest's by this fraction"),
+    ("--mag-dip-gate", "mag_dip_gate", "RAD",
+     "with --mag: skip readings whose dip differs from the first rest's by this"),
+    ("--heading-nis-gate", "heading_nis_gate", "CHI2", "with --mag: NIS gate of the heading"),
     ("--max-unaided", "max_unaided_s", "S",
      "report the horizontal position only where zero-velocity updates come this close"),
     ("--stance-threshold", "stance_threshold", "M_S2",
@@ -76,6 +85,11 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         action="store_true",
         help="also zero-velocity updates at a foot's stances (x-io's detector on the "
         "navigation-frame acceleration, after a first forward pass)",
+    )
+    aids.add_argument(
+        "--mag",
+        action="store_true",
+        help="the magnetometer (columns mx, my, mz) as a heading aid that never moves the tilt",
     )
     aids.add_argument(
         "--depth",
@@ -139,6 +153,7 @@ def _settings(args: argparse.Namespace):
         zupt=args.zupt,
         depth=args.depth,
         stances=args.stances,
+        magnetometer=args.mag,
         rest=rest,
         attitude=levels.get("attitude", {}),
         translation=levels.get("translation", {}),
