@@ -201,6 +201,9 @@ class TrackResult:
             attitude's error), so its σ would be too small.
         aids: the aids used, in ``("gravity", "zupt", "depth")``.
         nis: per aid used, its NIS consistency (:class:`jaxins.nis.NisSummary`).
+        correlated: the aids whose readings are counted as correlated (their σ scaled by
+            ``√(τ f_s)``): their NIS has no χ² interval to be tested against, since the
+            readings are not taken as independent.
         notes: what could not be estimated, and why.
     """
 
@@ -215,6 +218,11 @@ class TrackResult:
     aids: tuple[str, ...]
     nis: dict[str, NisSummary]
     notes: tuple[str, ...]
+    correlated: tuple[str, ...] = ()
+
+    def nis_consistent(self, aid: str) -> bool | None:
+        """Whether ``aid``'s NIS lies in its χ² interval; None where it is not tested."""
+        return None if aid in self.correlated else self.nis[aid].consistent
 
     @cached_property
     def trajectory(self) -> dict[str, np.ndarray]:
@@ -243,7 +251,9 @@ class TrackResult:
                 k: float(cols[k + "_sigma"][-1])
                 for k in ("inclination_deg", "roll_deg", "pitch_deg", "yaw_deg")
             },
-            "nis": {k: v._asdict() | {"consistent": v.consistent} for k, v in self.nis.items()},
+            "nis": {
+                k: v._asdict() | {"consistent": self.nis_consistent(k)} for k, v in self.nis.items()
+            },
             "levels": noise_levels.levels_to_mapping(self.problem.levels),
             "notes": list(self.notes),
         }
@@ -284,9 +294,12 @@ def _motion_levels(
 
     depth = np.full(record.n, np.nan) if record.depth is None else record.depth
     measured = measure_noise(record.gyro, record.accel, depth, rest)
+    # a correlation time of readings counts as one (the NIS gate stays on the scaled
+    # innovation: testing each reading against its own σ, as the heading's gate does, changed
+    # the BROAD trials by at most 0.16° and not for the better)
+    readings = max(s.gravity_correlation * record.sample_rate, 1.0) if in_motion else 1.0
     attitude = {
-        "accel_sigma": math.hypot(measured["accel"], s.accel_motion_sigma)
-        * (math.sqrt(max(s.gravity_correlation * record.sample_rate, 1.0)) if in_motion else 1.0),
+        "accel_sigma": math.hypot(measured["accel"], s.accel_motion_sigma) * math.sqrt(readings),
         "gyro_noise_density": s.gyro_motion_factor
         * measured["gyro"]
         / math.sqrt(record.sample_rate),
@@ -518,6 +531,14 @@ def track(record: ImuRecord, settings: TrackSettings | None = None) -> TrackResu
         aids=aids,
         nis=nis,
         notes=tuple(notes),
+        correlated=tuple(
+            aid
+            for aid, scaled in (
+                ("gravity", not s.stances and s.gravity_correlation * record.sample_rate > 1),
+                ("heading", s.magnetometer and s.mag_correlation * record.sample_rate > 1),
+            )
+            if scaled
+        ),
     )
 
 

@@ -191,7 +191,10 @@ def _text(result, summary: dict) -> str:
         lines.append(f"end point from the start: {parts}; distance {summary['closure_m']:.3f} m")
     lines.append("NIS per aid (mean per degree of freedom, 99 % chi-square interval):")
     for name, n in result.nis.items():
-        flag = "consistent" if n.consistent else "NOT consistent"
+        verdict = result.nis_consistent(name)
+        flag = {True: "consistent", False: "NOT consistent"}.get(
+            verdict, "not tested (readings counted as correlated)"
+        )
         lines.append(
             f"  {name:<8} {n.mean:.3f} in [{n.lower:.3f}, {n.upper:.3f}] over {n.count} "
             f"updates: {flag}"
@@ -226,7 +229,7 @@ def run(args: argparse.Namespace) -> int:
     for note in result.notes:
         say(f"note: {note}")
     for name, n in result.nis.items():
-        if not n.consistent:
+        if result.nis_consistent(name) is False:
             say(
                 f"note: the {name} updates' NIS ({n.mean:.3g} per degree of freedom) is outside "
                 f"its 99 % interval [{n.lower:.3g}, {n.upper:.3g}]: the σ of what they aid is "
