@@ -151,6 +151,9 @@ def test_cli_writes_track_csv_result_json_and_figure(motion_csv, tmp_path, capsy
     doc = json.loads(captured.out)
     assert doc == json.loads((tmp_path / "result.json").read_text())
     assert doc["aids"] == ["gravity", "zupt"] and doc["rest_intervals"] == 2
+    # gravity readings in motion are counted as correlated: no χ² verdict on their NIS
+    assert doc["nis"]["gravity"]["consistent"] is None
+    assert doc["nis"]["zupt"]["consistent"] in (True, False)
     final = doc["final"]["inclination_deg"]
     assert abs(final - truth.final_inclination_deg) < 3 * doc["final_sigma"]["inclination_deg"]
     header = (tmp_path / "track.csv").read_text().splitlines()[0].split(",")
