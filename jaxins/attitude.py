@@ -86,9 +86,14 @@ class AttitudeTheta(NamedTuple):
     Attributes:
         heading_sigma_max: cap on the 1σ of the heading (the rotation about the vertical),
             rad; ``inf`` leaves it free (see :meth:`AttitudeDynamics.bound_covariance`).
+        gyro_scale_noise: a gyro error proportional to the rate (scale factor,
+            misalignment), as white noise of density ``k |ω|`` per axis added to the gyro's
+            own, √s: a scale error ``s`` correlated over ``τ`` is about ``k = s √τ``.  0 by
+            default.
     """
 
     heading_sigma_max: Float[ArrayLike, ""] = math.inf
+    gyro_scale_noise: Float[ArrayLike, ""] = 0.0
 
 
 @dataclass(frozen=True)
@@ -117,9 +122,14 @@ class AttitudeDynamics:
     def noise_covariance(
         self, x: Array, u: Array, s: Array, theta: AttitudeTheta | None, Q: Array
     ) -> Array:
-        """``G Q Gᵀ`` by blocks, with ``G = [[-½Ξ(q), 0], [0, I]]``."""
+        """``G Q Gᵀ`` by blocks, with ``G = [[-½Ξ(q), 0], [0, I]]``; the gyro's block grows by
+        ``(k |ω|)² I`` with ``k`` = ``theta.gyro_scale_noise``."""
         half_xi = -0.5 * _xi(x[:4])
-        qq = matmul(matmul(half_xi, Q[:3, :3]), half_xi.T)
+        Q_gyro = Q[:3, :3]
+        if theta is not None:
+            rate2 = jnp.sum(u * u)
+            Q_gyro = Q_gyro + theta.gyro_scale_noise**2 * rate2 * jnp.eye(3, dtype=Q.dtype)
+        qq = matmul(matmul(half_xi, Q_gyro), half_xi.T)
         qb = matmul(half_xi, Q[:3, 3:])
         return jnp.block([[qq, qb], [qb.T, Q[3:, 3:]]])
 
@@ -345,6 +355,7 @@ def attitude_params(
     heading_only: bool = False,
     heading_nis_gate: float | None = None,
     heading_sigma_max: float | None = None,
+    gyro_scale_noise: float = 0.0,
 ) -> EKFParams:
     """Parameters of the attitude block in SI units.
 
@@ -376,6 +387,7 @@ def attitude_params(
         heading_sigma_max: cap on the heading's 1σ, rad, for records without a heading aid
             (:meth:`AttitudeDynamics.bound_covariance`); None or ``inf``: no cap.  Ignored
             with a magnetometer, which observes the heading.
+        gyro_scale_noise: :attr:`AttitudeTheta.gyro_scale_noise`, √s.
     """
     q0 = quat.normalize(jnp.asarray(q0, dtype=float))
     # prior on the rotation error δθ (navigation frame) mapped to the quaternion:
@@ -410,5 +422,8 @@ def attitude_params(
     parts += [jnp.asarray(accel_bias0, dtype=float)] if accel_bias else []
     x0 = jnp.concatenate(parts)
     cap = math.inf if heading_sigma_max is None or magnetometer is not None else heading_sigma_max
-    dynamics = AttitudeTheta(heading_sigma_max=jnp.asarray(cap, dtype=x0.dtype))
+    dynamics = AttitudeTheta(
+        heading_sigma_max=jnp.asarray(cap, dtype=x0.dtype),
+        gyro_scale_noise=jnp.asarray(gyro_scale_noise, dtype=x0.dtype),
+    )
     return EKFParams(x0=x0, P0=P0, Q=Q, dynamics=dynamics, measurements=tuple(measurements))

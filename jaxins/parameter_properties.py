@@ -69,6 +69,9 @@ PROPERTIES: dict[str, ParameterProperties] = {
     "heading_sigma_max": ParameterProperties(
         "rad", 1e-3, 2 * math.pi, infinite=True, help="cap on the heading σ without a heading aid"
     ),
+    "gyro_scale_noise": ParameterProperties(
+        "√s", 1e-5, 0.1, zero=True, help="gyro noise density per rad/s of rate (scale errors)"
+    ),
     "gyro_bias_sigma0": ParameterProperties("rad/s", 1e-7, 0.5, help="prior σ of a gyro bias"),
     "accel_bias_sigma0": ParameterProperties(
         "m/s²", 1e-5, 2.0, help="prior σ of an accelerometer bias"

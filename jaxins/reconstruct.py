@@ -135,6 +135,7 @@ ATTITUDE_OPTIONS: dict[str, float | None] = {
     # estimate wander and the tilt σ collapse (tests/test_long_records.py); a launch never
     # reaches 0.1 rad
     "heading_sigma_max": 0.1,
+    "gyro_scale_noise": 0.0,
 }
 #: model options of the translation block (:func:`jaxins.translation.translation_params`)
 TRANSLATION_OPTIONS: dict[str, float | None] = {

@@ -16,16 +16,16 @@ with what a record in free motion needs instead of a launch's events:
   motion's time scale, so each reading's σ is scaled by ``√(τ f_s)``
   (:attr:`TrackSettings.gravity_correlation` ``τ``, sample rate ``f_s``): ``τ`` seconds of
   readings carry the information of one, whatever the rate.  On the eight BROAD trials
-  (README) the tilt's RMS error is 0.44–0.95 times its σ on six, where it had been 4 to 7
-  times on five with one quasi-static reading per 0.25 s each taken as independent;
+  (README), with the gyro allowance below, the tilt's RMS error is 0.16–0.79 times its σ
+  on all eight, where it had been 4 to 7 times on five with one quasi-static reading per
+  0.25 s each taken as independent;
 * **a motion allowance decided in advance** (:class:`TrackSettings`): the gravity reading's
   σ (before the scaling) is the accelerometer's noise at rest and ``accel_motion_sigma``
   in quadrature (the acceleration the gates let through: a horizontal 3 m/s² changes
-  ``|f|`` by only 0.45 m/s²), and the gyro's white noise is
-  ``gyro_motion_factor`` times its value at rest (scale-factor and misalignment errors at
-  high rates, coning).  With the noise levels measured at rest and no gate, a
-  motion-capture record had gravity NIS of 86 to 265 and a heading drifting to 8–12° RMS;
-  with this allowance it beat grid-tuned Madgwick and Mahony filters (issue 13);
+  ``|f|`` by only 0.45 m/s²), and the gyro's white noise is ``gyro_motion_factor`` times
+  its value at rest, plus ``gyro_scale_noise`` times the rate (scale-factor and
+  misalignment errors at high rates).  With the noise levels measured at rest and no gate,
+  a motion-capture record had gravity NIS of 86 to 265 and a heading drifting to 8–12° RMS;
 * **heading from the magnetometer** (``magnetometer``, ``--mag``): a heading-only update
   (:class:`jaxins.attitude.HeadingMeasurement`, its gain projected onto the rotation about
   the vertical), the reference field the mean reading at the first rest, readings whose
@@ -81,6 +81,10 @@ class TrackSettings:
         accel_motion_sigma: added in quadrature to the accelerometer's noise at rest to
             give the gravity update's σ, m/s².
         gyro_motion_factor: the gyro white noise used, in multiples of its value at rest.
+        gyro_scale_noise: a gyro error proportional to the rate (scale factor,
+            misalignment: a MEMS gyro's 0.1–1 %), as white noise of density ``k |ω|``, √s
+            (:attr:`jaxins.attitude.AttitudeTheta.gyro_scale_noise`; 0.003: a 0.3 % error
+            correlated over 1 s).
         gravity_gate: use gravity only where ``| |f| - g |`` is below this, m/s².
         gravity_nis_gate: the gravity update's NIS gate (χ²₃; inf: none).
         quasi_static_rate: outside the rests, gravity is read only where ``|ω|`` stays
@@ -133,6 +137,7 @@ class TrackSettings:
     rest: rest_mod.RestSettings = field(default_factory=rest_mod.RestSettings)
     accel_motion_sigma: float = 1.0
     gyro_motion_factor: float = 3.0
+    gyro_scale_noise: float = 0.003
     gravity_gate: float = 0.5
     gravity_nis_gate: float = GRAVITY_NIS_GATE
     quasi_static_rate: float = 1.0
@@ -160,6 +165,8 @@ class TrackSettings:
             raise ValueError("the accelerometer's motion allowance must be a number >= 0 m/s²")
         if not (math.isfinite(self.gyro_motion_factor) and self.gyro_motion_factor >= 1):
             raise ValueError("the gyro's motion factor must be a number >= 1")
+        if not (math.isfinite(self.gyro_scale_noise) and self.gyro_scale_noise >= 0):
+            raise ValueError("the gyro's scale noise must be a number >= 0 √s")
         if not self.gravity_gate > 0:
             raise ValueError(f"the gravity gate must be positive, got {self.gravity_gate}")
         if not self.gravity_nis_gate > 0:
@@ -305,6 +312,7 @@ def _motion_levels(
         / math.sqrt(record.sample_rate),
         "gravity_gate": s.gravity_gate,
         "nis_gate": s.gravity_nis_gate,
+        "gyro_scale_noise": s.gyro_scale_noise,
         "heading_sigma_max": s.heading_sigma_max,
     }
     attitude.update(s.attitude)

@@ -12,28 +12,25 @@ from _scripts import load_experiment
 
 #: measured inclination RMSE (deg) with the defaults of jaxins.track at the time of writing
 MEASURED = {
-    "02_undisturbed_slow_rotation_B": 0.75,
-    "05_undisturbed_slow_rotation_with_breaks_B": 0.42,
-    "07_undisturbed_fast_rotation_B": 1.09,
-    "11_undisturbed_slow_translation_B": 0.48,
-    "16_undisturbed_fast_translation_B": 3.16,
-    "25_disturbed_tapping_B": 0.55,
-    "31_disturbed_stationary_magnet_D": 2.82,
-    "33_disturbed_attached_magnet_2cm": 0.69,
+    "02_undisturbed_slow_rotation_B": 0.64,
+    "05_undisturbed_slow_rotation_with_breaks_B": 0.37,
+    "07_undisturbed_fast_rotation_B": 1.23,
+    "11_undisturbed_slow_translation_B": 0.47,
+    "16_undisturbed_fast_translation_B": 2.67,
+    "25_disturbed_tapping_B": 0.56,
+    "31_disturbed_stationary_magnet_D": 1.82,
+    "33_disturbed_attached_magnet_2cm": 0.77,
 }
-#: the trials whose tilt σ was found honest (RMS error / σ 0.44 to 0.95); on 16 and 31 it
-#: is 2.7 to 2.9 times too small (fast translations and rotations the allowance does not cover)
-HONEST = {name for name in MEASURED if name[:2] not in ("16", "31")}
 #: measured 9-D (``magnetometer=True``) heading RMSE against magnetic north (deg)
 HEADING_9D = {
-    "02_undisturbed_slow_rotation_B": 0.96,
-    "05_undisturbed_slow_rotation_with_breaks_B": 0.83,
-    "07_undisturbed_fast_rotation_B": 1.30,
-    "11_undisturbed_slow_translation_B": 0.48,
-    "16_undisturbed_fast_translation_B": 1.04,
-    "25_disturbed_tapping_B": 1.74,
-    "31_disturbed_stationary_magnet_D": 8.68,
-    "33_disturbed_attached_magnet_2cm": 1.41,
+    "02_undisturbed_slow_rotation_B": 0.46,
+    "05_undisturbed_slow_rotation_with_breaks_B": 0.65,
+    "07_undisturbed_fast_rotation_B": 2.15,
+    "11_undisturbed_slow_translation_B": 0.44,
+    "16_undisturbed_fast_translation_B": 0.93,
+    "25_disturbed_tapping_B": 1.60,
+    "31_disturbed_stationary_magnet_D": 1.17,
+    "33_disturbed_attached_magnet_2cm": 1.28,
 }
 
 
@@ -56,8 +53,8 @@ def test_broad_inclination_no_worse_than_measured():
         inside, ratio = broad.tilt_honesty(
             q, np.asarray(result.core.attitude_P[:, qs, qs]), truth, scored
         )
-        if name in HONEST:
-            assert inside >= 0.85 and ratio <= 1.1, (name, inside, ratio)
+        # measured: 100 % inside on every trial, RMS error / σ 0.16 to 0.79
+        assert inside >= 0.95 and ratio <= 1.0, (name, inside, ratio)
         published = broad.published(name)
         below += inclination < min(published["madgwick"]["best"], published["mahony"]["best"])
     assert below >= 5
@@ -65,8 +62,9 @@ def test_broad_inclination_no_worse_than_measured():
 
 def test_broad_heading_with_the_magnetometer_no_worse_than_measured():
     """9-D: the heading against magnetic north within 0.1° of the measured RMSE on every
-    trial, and below both published bests on every undisturbed one (the issue's target;
-    the stationary-magnet trial 31 misses it by far: 8.7° against 1.05°)."""
+    trial, below both published bests on every undisturbed one (the issue's target), and on
+    the disturbed ones within 0.15° of the best (31, the stationary magnet: 1.17° against
+    Madgwick's 1.05°)."""
     pytest.importorskip("h5py")
     broad = load_experiment("broad")
     if not broad.DATA.is_dir():
@@ -87,6 +85,5 @@ def test_broad_heading_with_the_magnetometer_no_worse_than_measured():
         _, heading = broad.errors(q, truth, scored, remove_offset=False)
         assert heading <= measured + 0.1, (name, heading)
         published = broad.published(name)
-        if "undisturbed" in name:
-            best = min(published["madgwick"]["best_heading"], published["mahony"]["best_heading"])
-            assert heading < best, (name, heading, best)
+        best = min(published["madgwick"]["best_heading"], published["mahony"]["best_heading"])
+        assert heading < best + (0.0 if "undisturbed" in name else 0.15), (name, heading, best)

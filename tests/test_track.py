@@ -36,7 +36,14 @@ MOTIONS = {
         duration_s=40.0, rest_s=6.0, peak_rate_deg_s=100.0, peak_acceleration_g=0.5
     ),
 }
-SENSOR = sim.SensorConfig(imu_rate_hz=100.0, gyro_range_deg_s=2000.0, accel_range_g=16.0)
+#: a MEMS unit with gyro scale-factor errors of 0.2-0.4 % (what the track's gyro allowance
+#: is for)
+SENSOR = sim.SensorConfig(
+    imu_rate_hz=100.0,
+    gyro_range_deg_s=2000.0,
+    accel_range_g=16.0,
+    gyro_scale_error=(0.003, -0.002, 0.004),
+)
 
 
 def _errors(result, truth):
@@ -70,14 +77,14 @@ def runs():
 
 
 def test_attitude_sigma_holds_the_error_over_seeds_and_motions(runs):
-    """Over 3 motions × 3 seeds (rotations to 500 °/s, accelerations to 2 g, 100 Hz), the
-    smoothed attitude against the truth.  Measured: the inclination within 2σ at every
-    sample of every run (max |z| 0.76), its σ 2.5 to 18.5 times its RMS error (median 10:
-    the simulated gyro has no scale-factor error, and the gyro's motion allowance makes the
-    σ conservative through fast rotations, where gravity is not read; on the real BROAD
-    trials the same defaults give 1.05 to 2.3 on six of eight); the heading within 2σ at
-    every sample (max |z| 1.2), its σ 1.4 to 19 times its RMS error (median 2.9)."""
-    for quantity, largest, ratio_bound in ((0, 2.5, 12.0), (1, 3.5, 5.0)):
+    """Over 3 motions × 3 seeds (rotations to 500 °/s, accelerations to 2 g, 100 Hz, gyro
+    scale errors of 0.2-0.4 %), the smoothed attitude against the truth.  Measured: the
+    inclination within 2σ at every sample of every run (max |z| 0.75), its σ 2.6 to 14 times
+    its RMS error (median 5.6); the heading within 2σ at every sample (max |z| 0.9), its σ
+    3.9 to 13 times its RMS error (median 7.2).  Conservative: the gyro allowance (3 times
+    the rest noise, and a 0.3 % scale noise correlated over 1 s) is sized for real units; on
+    the BROAD trials the same defaults leave the tilt's RMS error at 0.16 to 0.79 of its σ."""
+    for quantity, largest, ratio_bound in ((0, 2.5, 10.0), (1, 3.5, 10.0)):
         z_all, ratio = [], []
         for truth, _, smoothed in runs.values():
             e, sd = _errors(smoothed, truth)[quantity]

@@ -26,6 +26,8 @@ _MOTION = (
      "added in quadrature to the accelerometer's noise at rest for the gravity update, m/s^2"),
     ("--gyro-motion-factor", "gyro_motion_factor", "K",
      "gyro white noise used, in multiples of its value at rest"),
+    ("--gyro-scale-noise", "gyro_scale_noise", "SQRT_S",
+     "gyro noise density per rad/s of rate (scale-factor and misalignment errors)"),
     ("--gravity-gate", "gravity_gate", "M_S2", "read gravity only where | |f| - g | is below this"),
     ("--gravity-nis-gate", "gravity_nis_gate", "CHI2",
      "NIS gate of the gravity update (inf: none)"),
