@@ -33,6 +33,14 @@ HEADING_9D = {
     "33_disturbed_attached_magnet_2cm": 1.28,
 }
 
+#: the trials the suite runs 9-D: two undisturbed, two disturbed
+SAMPLED_9D = (
+    "02_undisturbed_slow_rotation_B",
+    "16_undisturbed_fast_translation_B",
+    "31_disturbed_stationary_magnet_D",
+    "33_disturbed_attached_magnet_2cm",
+)
+
 
 def test_broad_inclination_no_worse_than_measured():
     pytest.importorskip("h5py")
@@ -61,10 +69,11 @@ def test_broad_inclination_no_worse_than_measured():
 
 
 def test_broad_heading_with_the_magnetometer_no_worse_than_measured():
-    """9-D: the heading against magnetic north within 0.1° of the measured RMSE on every
-    trial, below both published bests on every undisturbed one (the issue's target), and on
-    the disturbed ones within 0.15° of the best (31, the stationary magnet: 1.17° against
-    Madgwick's 1.05°)."""
+    """9-D: the heading against magnetic north within 0.1° of the measured RMSE, below both
+    published bests on the undisturbed trials (the issue's target), and on the disturbed
+    ones within 0.15° of the best (31, the stationary magnet: 1.17° against Madgwick's
+    1.05°).  Four of the eight trials (two undisturbed, two disturbed), to keep the suite
+    short: ``experiments/broad.py`` runs all eight."""
     pytest.importorskip("h5py")
     broad = load_experiment("broad")
     if not broad.DATA.is_dir():
@@ -73,7 +82,8 @@ def test_broad_heading_with_the_magnetometer_no_worse_than_measured():
     from jaxins.track import TrackSettings, track
 
     qs = ATTITUDE_STATE.quaternion
-    for name, measured in HEADING_9D.items():
+    for name in SAMPLED_9D:
+        measured = HEADING_9D[name]
         record, truth, scored = broad.load_trial(broad.DATA / f"{name}.hdf5")
         result = track(record, TrackSettings(magnetometer=True))
         field_n = np.asarray(result.problem.attitude.measurements[1].theta.field_n)

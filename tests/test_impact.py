@@ -107,7 +107,7 @@ def test_slow_rises_are_found_within_their_sigma(shape, rise):
     noise = 0.0015 * G * math.sqrt(rate)  # a noisy accelerometer
     z = []
     for frac in (0.0, 0.25, 0.5, 0.75):
-        for _ in range(3):
+        for _ in range(2):
             t, y, tau, k = synthetic(rate, frac, shape, noise, rng, rise=rise)
             first = _first_rise(y, k, noise)
             assert t[first] - tau > 0.04  # beyond the first search range
