@@ -300,10 +300,10 @@ class HeadingMeasurement:
     (a tilt error ε leaks about ``ε tan(dip)`` into it), so its Jacobian ``H = -∂ν/∂x`` is
     the full one and ``S = H P Hᵀ + R`` counts the tilt's uncertainty; but the gain is
     projected onto the heading (:meth:`project_gain`), so the update moves the rotation about
-    the vertical (and the biases correlated with it) and never the tilt: a field bent by steel
-    nearby cannot tilt the attitude.  The Joseph form keeps ``P`` exact for that gain.
-    ``R`` is ``(1, 1)``, rad².  ``h`` (the field the attitude predicts) stands in for
-    missing rows.
+    the vertical only, never the tilt nor the biases: a field bent by steel nearby cannot
+    tilt the attitude (through the gyro biases, in simulated motion, it did).  The Joseph
+    form keeps ``P`` exact for that gain.  ``R`` is ``(1, 1)``, rad².  ``h`` (the field the
+    attitude predicts) stands in for missing rows.
     """
 
     def h(self, x: Array, u: Array, theta: MagnetometerTheta) -> Array:
@@ -324,9 +324,9 @@ class HeadingMeasurement:
         return self._angle(x, z, theta), -jax.jacfwd(self._angle)(x, z, theta)
 
     def project_gain(self, x: Array, K: Array) -> Array:
-        """``K`` with its quaternion rows keeping only the rotation about the vertical:
-        ``δq = ½ L δθ`` with ``L`` the columns ``[0, e_i] ⊗ q`` (orthonormal for a unit
-        ``q``), so ``δq ← L e_z e_zᵀ Lᵀ δq``."""
+        """``K`` with its quaternion rows keeping only the rotation about the vertical
+        (``δq = ½ L δθ`` with ``L`` the columns ``[0, e_i] ⊗ q``, orthonormal for a unit
+        ``q``, so ``δq ← L e_z e_zᵀ Lᵀ δq``) and its bias rows zero."""
         a, b, c, d = x[:4] / jnp.linalg.norm(x[:4])
         vertical = jnp.stack([-d, -c, b, a])
         K = K.at[:4].set(jnp.outer(vertical, vertical @ K[:4]))

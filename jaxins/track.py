@@ -342,9 +342,9 @@ def heading_aid(
         raise ValueError("--mag needs magnetometer columns (mx, my, mz), and the record has none")
     mag = np.asarray(record.mag, dtype=float)
     finite = np.isfinite(mag).all(axis=1)
-    rows = np.zeros(record.n, dtype=bool)
-    rows[: min(10, record.n)] = True
-    at = (level_rows if level_rows is not None else rows) & finite
+    first = np.zeros(record.n, dtype=bool)
+    first[: min(10, record.n)] = True
+    at = (level_rows if level_rows is not None else first) & finite
     if not at.any():
         raise ValueError("the magnetometer has no reading where the attitude is levelled")
     reference = mag[at].mean(axis=0)
