@@ -276,15 +276,17 @@ def disturbed():
 
 def test_magnetometer_heading_within_three_sigma_through_a_disturbance(disturbed):
     """With the magnetometer as a heading aid and a 15 µT disturbance: the heading within
-    3σ at every sample (measured: max |z| 2.7), the disturbed readings left out and noted,
+    3σ at every sample (measured: max |z| 2.7), the inclination too, the disturbed readings
+    left out and noted,
     and the inclination's RMS error within 1.35 times its value without the magnetometer
     (measured 0.92 to 1.30: the update never moves the tilt, but a heading dragged by the
     disturbance's first, ungated moments changes what the smoother makes of the rest)."""
     for (name, seed), (truth, plain, mag) in disturbed.items():
         assert mag.aids[:2] == ("gravity", "heading")
         (e6, _), _ = _errors(plain, truth)
-        (e9, _), (h9, hs9) = _errors(mag, truth)
+        (e9, s9), (h9, hs9) = _errors(mag, truth)
         assert np.abs(h9 / hs9).max() < 3.0, (name, seed)
+        assert np.abs(e9 / s9).max() < 3.0, (name, seed)
         rms6, rms9 = np.sqrt(np.mean(e6**2)), np.sqrt(np.mean(e9**2))
         assert rms9 <= 1.35 * rms6 + 0.02, (name, seed, rms6, rms9)
         assert any("magnetometer was not used" in n for n in mag.notes), (name, seed)
