@@ -94,6 +94,7 @@ __all__ = [
     "probability_over",
     "reconstruct",
     "reconstruct_core",
+    "rest_noise",
     "results_from_summary",
     "summarize_core",
     "summary_markdown",
@@ -800,7 +801,7 @@ def _levels(
     return noise_levels.levels_from_mapping(values), sources
 
 
-def _noise(x: np.ndarray, rows: np.ndarray, floor: float) -> float:
+def rest_noise(x: np.ndarray, rows: np.ndarray, floor: float) -> float:
     """Per-sample white-noise σ of ``x`` (one or more columns), at least ``floor``.
 
     Over the rests (``rows``, when at least 20 pairs of consecutive samples are there) it is
@@ -944,12 +945,12 @@ def measure_noise(
     estimate over the whole series, never below the quantisation step's σ."""
     finite = np.isfinite(depth)
     measured: dict[str, float | None] = {
-        "gyro": _noise(gyro, rest, 1e-7),
-        "accel": _noise(accel, rest, 1e-4),
+        "gyro": rest_noise(gyro, rest, 1e-7),
+        "accel": rest_noise(accel, rest, 1e-4),
         "depth": None,
     }
     if np.count_nonzero(finite) >= 10:  # consecutive gauge samples, both at rest
-        measured["depth"] = _noise(depth[finite], rest[finite], 1e-3)
+        measured["depth"] = rest_noise(depth[finite], rest[finite], 1e-3)
     return measured
 
 

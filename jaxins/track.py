@@ -336,7 +336,8 @@ def heading_aid(
     other.  Its σ is the noise at the rests over the horizontal field and the allowance of
     :class:`TrackSettings`.  One sentence (ValueError) where the record has no usable
     magnetometer."""
-    from jaxins.reconstruct import HeadingAid
+    from jaxins import quaternion as quat
+    from jaxins.reconstruct import HeadingAid, rest_noise
 
     if record.mag is None:
         raise ValueError("--mag needs magnetometer columns (mx, my, mz), and the record has none")
@@ -362,17 +363,12 @@ def heading_aid(
             f"the field's horizontal part is {100 * horizontal / total:.1g} % of it, too "
             "small to give a heading (near a magnetic pole, or a disturbed field at the rest)"
         )
-    # the noise from consecutive readings at rest (the rests' attitudes differ)
-    pairs = rest[1:] & rest[:-1] & finite[1:] & finite[:-1]
-    steps = np.diff(mag, axis=0)[pairs]
-    noise = float(np.mean(np.std(steps, axis=0)) / math.sqrt(2.0)) if steps.shape[0] > 10 else 0.0
+    safe = np.where(finite[:, None], mag, reference)
+    noise = rest_noise(safe, rest & finite, 0.0)
     # the readings' σ counts a correlation time of them as one; the gate tests each reading
     # against its own σ (a heading off by more than a few single-reading σ is steel nearby)
     readings = max(s.mag_correlation * record.sample_rate, 1.0)
     sigma = math.hypot(noise / horizontal, s.mag_motion_sigma) * math.sqrt(readings)
-    from jaxins import quaternion as quat
-
-    safe = np.where(finite[:, None], mag, reference)
     field_n = np.asarray(quat.rotate(np.asarray(q, dtype=float), safe))
     size = np.linalg.norm(field_n, axis=1)
     dip = np.arcsin(np.clip(-field_n[:, 2] / np.maximum(size, 1e-300), -1.0, 1.0))
@@ -453,11 +449,15 @@ def track(record: ImuRecord, settings: TrackSettings | None = None) -> TrackResu
         at_rest_start=bool(runs) and runs[0][0] == 0,
     )
     gravity, zupt_rows = gravity_rows(record, rest, s), rest if zupt else np.zeros(record.n, bool)
-    if s.stances:
+
+    def first_pass() -> np.ndarray:
+        """The attitude (quaternions) of a forward gravity-only pass on the problem so far."""
         first = build(gravity_rows=gravity, zupt_rows=zupt_rows)
         forward = rc.attitude_filter(first.attitude, first.inputs, store="marginal")
-        q = np.asarray(forward.x_post)[:, ATTITUDE_STATE.quaternion]
-        a_n = rest_mod.navigation_acceleration(q, record.accel, g=s.g)
+        return np.asarray(forward.x_post)[:, ATTITUDE_STATE.quaternion]
+
+    if s.stances:
+        a_n = rest_mod.navigation_acceleration(first_pass(), record.accel, g=s.g)
         stance = rest_mod.detect_stance(
             record.t, a_n, threshold=s.stance_threshold, padding=s.stance_padding
         )
@@ -469,10 +469,7 @@ def track(record: ImuRecord, settings: TrackSettings | None = None) -> TrackResu
         build = functools.partial(build, settings=dataclasses.replace(model, attitude=static))
     heading = None
     if s.magnetometer:
-        first = build(gravity_rows=gravity, zupt_rows=zupt_rows)
-        forward = rc.attitude_filter(first.attitude, first.inputs, store="marginal")
-        q = np.asarray(forward.x_post)[:, ATTITUDE_STATE.quaternion]
-        heading, left_out = heading_aid(record, rest, level_rows, q, s)
+        heading, left_out = heading_aid(record, rest, level_rows, first_pass(), s)
         if left_out:
             notes.append(
                 f"the magnetometer was not used at {left_out} samples "
