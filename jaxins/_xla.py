@@ -5,7 +5,7 @@ no JAX itself).  ``JAXINS_XLA_LOOPS=0`` in the environment turns it off; the res
 same either way to the last bits (``tests/test_precision.py``).  A program that starts JAX's
 backend before importing jaxins keeps the speed by exporting the options itself, e.g.
 ``XLA_FLAGS="--xla_backend_extra_options=xla_cpu_small_while_loop_byte_threshold=1000000000000000
---xla_cpu_experimental_ynn_fusion_type=-individual_dot,-reduce"``.
+--xla_cpu_experimental_ynn_fusion_type=-individual_dot,-reduce --xla_cpu_prefer_vector_width=512"``.
 """
 
 from __future__ import annotations
@@ -25,11 +25,15 @@ __all__ = ["XLA_OPTIONS", "compile_loops_as_kernels"]
 # which a single kernel cannot call, and so is a multiply-and-sum over a batch of them once
 # it holds about 8,000 elements (a product of 10x10 matrices under `jax.vmap` over 8 or more
 # parameter sets, which made the vmapped filter 10x slower per member); leaving dots and
-# reductions to XLA's own code keeps the loop whole.  These options can only be given
+# reductions to XLA's own code keeps the loop whole.  With the walkers of a sampler as the
+# innermost axis (:mod:`jaxins._lanes`), 8 float64 members fill one 512-bit vector where the
+# machine has them; LLVM's default of 256-bit vectors made those loops up to 4x slower (it
+# changes no result: without fast-math LLVM does not reorder sums).  These options can only be given
 # through XLA_FLAGS before JAX starts its CPU backend, hence at import.
 XLA_OPTIONS = (
     ("--xla_backend_extra_options=", "xla_cpu_small_while_loop_byte_threshold", f"={10**15}"),
     ("--xla_cpu_experimental_ynn_fusion_type=", "", "-individual_dot,-reduce"),
+    ("--xla_cpu_prefer_vector_width=", "", "512"),
 )
 
 

@@ -44,9 +44,11 @@ def test_sampler_recovers_a_correlated_gaussian_and_stops_at_50_tau():
     assert calls[-1] == (steps, 4000) and len(calls) == steps
     assert result.chain.shape == (steps, 16, 3)
     assert result.chain_log_prob.shape == (steps, 16)
-    assert result.evaluations == steps * 16
-    # the Gaussian move mixes in a few steps where the stretch move needs ~35
-    assert result.autocorr_time.max() < 8
+    # the adaptation (ensemble moves, then a trial of the frozen t) comes before the chain
+    assert result.adaptation_steps >= 20
+    assert result.evaluations == (steps + result.adaptation_steps) * 16
+    # the frozen Student-t proposal mixes in about 1.5 steps, the stretch move needs ~35
+    assert result.autocorr_time.max() < 3
     n_eff = steps * 16 / result.autocorr_time.max()
     np.testing.assert_array_less(np.abs(result.samples.mean(0) - MEAN), 5 * SD / np.sqrt(n_eff))
     correlation = CORRELATED / np.outer(SD, SD)
@@ -100,6 +102,34 @@ def test_gaussian_move_is_exact_for_its_own_proposal():
     draws = sampler.get_chain(discard=20, flat=True)[:, 0]
     assert draws.var() == pytest.approx(1.0, rel=0.05)
     assert 0.2 < sampler.acceptance_fraction.mean() < 0.9
+
+
+@pytest.mark.parametrize("mean, scale", [(0.0, 1.0), (0.7, 0.5), (-0.3, 4.0)])
+def test_independence_move_is_exact_for_any_fixed_proposal(mean, scale):
+    """The Student-t independence move alone leaves a 1-D standard normal invariant whatever
+    its centre and scale (too narrow, too wide): 400 walkers started from it keep its mean
+    and variance, and its acceptance falls as the proposal departs from the target."""
+    rng = np.random.default_rng(6)
+    move = posterior.IndependenceMove(np.array([mean]), np.array([[scale]]), df=5.0)
+    sampler = emcee.EnsembleSampler(
+        400, 1, lambda x: -0.5 * np.sum(x * x, axis=1), vectorize=True, moves=move
+    )
+    sampler.run_mcmc(rng.standard_normal((400, 1)), 200)
+    draws = sampler.get_chain(discard=20, flat=True)[:, 0]
+    assert draws.mean() == pytest.approx(0.0, abs=0.03)
+    assert draws.var() == pytest.approx(1.0, rel=0.05)
+    acceptance = sampler.acceptance_fraction.mean()
+    assert (acceptance > 0.75) if (mean, scale) == (0.0, 1.0) else (0.2 < acceptance < 0.75)
+
+
+def test_independence_move_density_is_the_student_t():
+    """Its log density differs from scipy's multivariate t by a constant."""
+    scale = CORRELATED * 2.0
+    move = posterior.IndependenceMove(MEAN, scale, df=7.0)
+    x = MEAN + np.random.default_rng(7).standard_normal((20, 3)) @ np.linalg.cholesky(scale).T
+    reference = scipy.stats.multivariate_t(MEAN, scale, df=7.0).logpdf(x)
+    offset = move.log_density(x) - reference
+    np.testing.assert_allclose(offset, offset[0], atol=1e-12)
 
 
 def test_short_chain_is_flagged():

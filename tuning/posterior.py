@@ -3,8 +3,11 @@
 **The log-probability** is a JAX function ``log_prob(theta, *args)`` of one unconstrained
 parameter vector (log-likelihood from the filters plus a log-prior); ``args`` (the record's
 arrays) travel as arguments, not as constants baked into the compiled program.
-:class:`VectorizedLogProb` jit-compiles ``jax.vmap`` of it over the walkers, so that emcee's
-``vectorize=True`` evaluates a whole half-ensemble in one call.  With several JAX devices the
+:class:`VectorizedLogProb` jit-compiles it batched over the walkers, so that emcee's
+``vectorize=True`` evaluates an ensemble in one call.  The batch is every array's innermost
+axis (:func:`jaxins._lanes.vmap_innermost`, the same numbers as :func:`jax.vmap`), so that
+XLA:CPU's vector instructions work across walkers instead of inside one walker's 10 x 10
+matrices.  With several JAX devices the
 walker axis is sharded over them; on a single CPU device the walkers are cut into equal
 chunks evaluated concurrently by a thread pool, one per core (XLA runs one filter's
 ``lax.scan`` on one core, and JAX releases the GIL while it runs).
@@ -13,12 +16,27 @@ chunks evaluated concurrently by a thread pool, one per core (XLA runs one filte
 autocorrelation time (τ ≈ 35 to 45 steps for 3 to 4 parameters, measured on Gaussian
 targets), which makes 50 τ with 32 walkers some 70,000 filter runs.  The posterior of a few
 log noise levels from thousands of innovations is close to Gaussian, so the default here is
-mostly :class:`EnsembleGaussianMove`: an independence proposal from a Gaussian fitted to
-the complementary half of the ensemble (a one-kernel version of emcee's ``KDEMove``, exact
-under emcee's red-blue scheme because the proposal for one half depends only on the other),
-mixed with emcee's ``DEMove`` so that a non-Gaussian posterior is still explored.  On a
-correlated Gaussian in 3 (4) dimensions with 32 walkers τ is 3 (4) steps.
+an *adapted, then frozen* independence sampler:
 
+1. **adaptation**: rounds of ``adapt_steps`` (10 by default) of the ensemble moves
+   (:func:`default_moves`: mostly :class:`EnsembleGaussianMove`, an independence proposal
+   from a Gaussian fitted to the complementary half-ensemble, mixed with emcee's
+   ``DEMove``) carry the walkers from their start to the posterior, until a Student-t
+   (10 degrees of freedom, 1.2 times the spread) fitted to a round's walkers passes an
+   importance-weight test at no extra cost (:func:`_adapt`);
+2. that t is **frozen** and tried for ``adapt_steps``: every walker proposes independently
+   from it (:class:`IndependenceMove`, Metropolis-Hastings with the proposal's density
+   ratio), all walkers in one vectorised call;
+3. **the chain** runs with the frozen t where the trial accepted at least 65 % of its
+   proposals, and with the ensemble moves otherwise.  A fixed proposal leaves the
+   posterior invariant whatever its quality, and the t's heavy tails keep the sampler
+   uniformly ergodic where the posterior's tails are heavier than a Gaussian's.  On the
+   bundled launch the attitude block's chain then has τ ≈ 1.5 steps (3 with the ensemble
+   moves); the translation block's ZUPT σ has a skewed posterior, the trial accepts about
+   half, and its chain keeps the ensemble moves (τ ≈ 6).
+
+The adaptation is burn-in and is not part of the returned chain (its length and
+evaluations are reported).  Given ``moves``, the chain runs with them from the start.
 **Chain length** adapts: the sampler runs in rounds of ``check_every`` steps and stops when
 the chain is :data:`MIN_AUTOCORR_TIMES` integrated autocorrelation times long with τ stable
 to 10 % between rounds, or at ``steps``.  Burn-in is two τ, thinning half of one.
@@ -41,9 +59,12 @@ import jax.numpy as jnp
 import numpy as np
 from jaxtyping import Array, Float
 
+from jaxins._lanes import vmap_innermost
+
 __all__ = [
     "MIN_AUTOCORR_TIMES",
     "EnsembleGaussianMove",
+    "IndependenceMove",
     "Interval",
     "PosteriorSamples",
     "VectorizedLogProb",
@@ -79,7 +100,7 @@ class VectorizedLogProb:
         workers: int | None = None,
     ):
         self.args = tuple(args)
-        self._batched = jax.jit(jax.vmap(log_prob, in_axes=(0,) + (None,) * len(self.args)))
+        self._batched = jax.jit(vmap_innermost(log_prob, in_axes=(0,) + (None,) * len(self.args)))
         self._single = jax.jit(log_prob)
         devices = jax.devices()
         self._sharding = None
@@ -193,6 +214,60 @@ class EnsembleGaussianMove(emcee.moves.RedBlueMove):
         return q, log_density(s) - log_density(q)
 
 
+class IndependenceMove(emcee.moves.MHMove):
+    """Metropolis-Hastings with a fixed multivariate Student-t independence proposal.
+
+    Each walker proposes ``x' ~ t_ν(mean, scale)`` whatever its position and accepts with
+    probability ``min(1, p(x') q(x) / (p(x) q(x')))``: an exact sampler of ``p`` for any
+    fixed proposal with full support, efficient when the proposal is close to ``p``.  All
+    walkers are proposed at once (one vectorised evaluation of the whole ensemble).
+
+    Args:
+        mean: ``(k,)`` centre of the proposal.
+        scale: ``(k, k)`` scale matrix (the t's covariance is ``ν / (ν - 2)`` times it).
+        df: degrees of freedom ν.
+    """
+
+    def __init__(self, mean: np.ndarray, scale: np.ndarray, *, df: float = 5.0):
+        mean = np.asarray(mean, dtype=float)
+        scale = np.atleast_2d(np.asarray(scale, dtype=float))
+        if not df > 0:
+            raise ValueError(f"df must be positive, got {df}")
+        if scale.shape != (mean.size, mean.size):
+            raise ValueError("the scale matrix must be k x k for a k-vector mean")
+        self.mean, self.df = mean, float(df)
+        self.L = np.linalg.cholesky(0.5 * (scale + scale.T))
+        super().__init__(self._propose, ndim=mean.size)
+
+    def log_density(self, x: np.ndarray) -> np.ndarray:
+        """The proposal's log density at the rows of ``x``, up to a constant."""
+        z = np.linalg.solve(self.L, (np.atleast_2d(x) - self.mean).T)
+        k = self.mean.size
+        return -0.5 * (self.df + k) * np.log1p(np.sum(z * z, axis=0) / self.df)
+
+    def _propose(self, x: np.ndarray, random: np.random.RandomState):
+        n, k = x.shape
+        z = random.standard_normal((n, k))
+        w = random.chisquare(self.df, size=n) / self.df
+        q = self.mean + (z / np.sqrt(w)[:, None]) @ self.L.T
+        return q, self.log_density(x) - self.log_density(q)
+
+    @classmethod
+    def fitted(
+        cls, points: np.ndarray, *, df: float = 10.0, widen: float = 1.2
+    ) -> IndependenceMove:
+        """The t whose covariance is ``widen²`` times that of ``points`` (``(m, k)``, e.g.
+        the walkers of an adaptation): scale ``widen² (ν - 2) / ν`` times their covariance,
+        with a ridge of 1e-12 of its mean variance so that a collapsed set stays
+        factorisable.  The defaults (ν = 10, 1.2) gave the shortest autocorrelation time of
+        (5, 1), (5, 1.2), (10, 1), (10, 1.2), (20, 1.1) on the bundled launch."""
+        points = np.asarray(points, dtype=float)
+        k = points.shape[1]
+        cov = np.atleast_2d(np.cov(points, rowvar=False))
+        cov = cov + 1e-12 * max(float(np.trace(cov)) / k, 1e-300) * np.eye(k)
+        return cls(points.mean(axis=0), cov * (df - 2.0) / df * widen**2, df=df)
+
+
 def default_moves(walkers: int, dim: int) -> list[tuple[emcee.moves.Move, float]]:
     """The moves :func:`sample_posterior` uses by default (see the module docstring).
 
@@ -218,9 +293,12 @@ class PosteriorSamples(NamedTuple):
         chain_in_tau: chain length divided by the largest autocorrelation time.
         burn: steps discarded as burn-in; ``thin``: thinning interval.
         trustworthy: the chain is at least :data:`MIN_AUTOCORR_TIMES` autocorrelation times
-            long and the mean acceptance is between 0.1 and 0.9.
+            long and the mean acceptance is between 0.1 and 0.9 (0.1 and 1 for an
+            :class:`IndependenceMove`).
         warnings: sentences explaining why a chain is not trustworthy.
-        seconds: wall time of the sampling; ``evaluations``: log-probability calls (walkers).
+        seconds: wall time of the sampling; ``evaluations``: log-probability calls (walkers),
+            the adaptation's included.
+        adaptation_steps: steps of the adaptation before the chain (not in ``chain``).
     """
 
     samples: np.ndarray
@@ -236,6 +314,7 @@ class PosteriorSamples(NamedTuple):
     warnings: tuple[str, ...]
     seconds: float
     evaluations: int
+    adaptation_steps: int = 0
 
 
 def _autocorr(chain: np.ndarray) -> np.ndarray:
@@ -252,6 +331,67 @@ def _autocorr(chain: np.ndarray) -> np.ndarray:
         log.setLevel(level)
 
 
+#: the frozen proposal is kept for the chain where a trial of it accepts at least this
+#: fraction (an independence sampler's autocorrelation time is about (2 - a) / a steps;
+#: below it the ensemble moves do better)
+INDEPENDENCE_ACCEPTANCE = 0.65
+
+#: trials of a frozen proposal before the chain falls back to the ensemble moves
+MAX_TRIALS = 2
+
+#: the adaptation ends once the fitted proposal's importance weights ``p / q`` at the
+#: walkers have an effective sample size of at least this fraction of the walkers
+ADAPTED_ESS = 0.5
+
+
+def _adapt(evaluate, start, state, walkers: int, steps: int, rounds: int):
+    """Rounds of ``steps`` ensemble moves (:func:`default_moves`) from ``start``, until a
+    Student-t fitted to the second half of a round's walkers would be a good independence
+    proposal, judged at no extra cost: the walkers of the round's last step are (nearly)
+    draws from the posterior ``p`` once they have converged, and the importance weights
+    ``w = p / q`` at them are then nearly equal; their effective sample size
+    ``(Σ w)² / (m Σ w²)`` must reach :data:`ADAPTED_ESS`.  Walkers still moving towards the
+    posterior have ``p`` varying far more than ``q`` across them and fail it.  A trial of
+    ``steps`` with the frozen proposal follows; it is kept for the chain where its acceptance
+    reaches :data:`INDEPENDENCE_ACCEPTANCE`.  Otherwise the next round's fit also uses the
+    trial's draws (they are posterior draws: the kernel is exact), as a small ensemble's
+    half-round is too few points for a good fit; a posterior with a skewed or heavy direction
+    fails both trials (:data:`MAX_TRIALS`), and the chain then runs with the ensemble moves.
+
+    Returns the last state, the random state, the move for the chain (None: the ensemble
+    moves) and the number of adaptation steps run, the trial's included.
+    """
+    k = start.shape[1]
+    current, run, trials = start, 0, 0
+    trial_draws = np.zeros((0, k))
+    for _ in range(rounds):
+        ensemble = emcee.EnsembleSampler(
+            walkers, k, evaluate, vectorize=True, moves=default_moves(walkers, k)
+        )
+        ensemble.random_state = state
+        current = ensemble.run_mcmc(current, steps)  # a State: its values are reused
+        state, run = ensemble.random_state, run + steps
+        recent = ensemble.get_chain(discard=steps // 2, flat=True)
+        move = IndependenceMove.fitted(np.concatenate([recent, trial_draws]))
+        log_w = current.log_prob - move.log_density(current.coords)
+        if not np.all(np.isfinite(log_w)):
+            continue
+        w = np.exp(log_w - log_w.max())
+        if w.sum() ** 2 / (w.size * np.sum(w * w)) < ADAPTED_ESS:
+            continue
+        trial = emcee.EnsembleSampler(walkers, k, evaluate, vectorize=True, moves=move)
+        trial.random_state = state
+        current = trial.run_mcmc(current, steps)
+        state, run = trial.random_state, run + steps
+        if float(np.mean(trial.acceptance_fraction)) >= INDEPENDENCE_ACCEPTANCE:
+            return current, state, move, run
+        trials += 1
+        if trials == MAX_TRIALS:
+            break
+        trial_draws = trial.get_chain(flat=True)  # posterior draws: the next fit uses them
+    return current, state, None, run
+
+
 def sample_posterior(
     log_prob: Callable[..., Float[Array, ""]] | VectorizedLogProb,
     center: Float[np.ndarray, " k"],
@@ -263,6 +403,8 @@ def sample_posterior(
     check_every: int = 25,
     min_autocorr_times: float = MIN_AUTOCORR_TIMES,
     moves: Any = None,
+    adapt_steps: int = 10,
+    max_adapt_rounds: int = 10,
     seed: int = 0,
     progress: Callable[[int, int, float], None] | None = None,
 ) -> PosteriorSamples:
@@ -277,7 +419,12 @@ def sample_posterior(
         steps: the most steps; the run stops earlier once the chain is
             ``min_autocorr_times`` autocorrelation times long, τ checked every
             ``check_every`` steps and stable to 10 %.
-        moves: emcee moves (default :func:`default_moves`).
+        moves: emcee moves for the chain; by default ``adapt_steps`` of
+            :func:`default_moves`, then :class:`IndependenceMove` fitted to their second half
+            (see the module docstring).
+        adapt_steps: steps per round of the adaptation (with ``moves`` given: none).
+        max_adapt_rounds: the most rounds; where no round's proposal passes (see
+            :func:`_adapt`), the chain runs with :func:`default_moves`.
         seed: seeds the start and emcee's random state.
         progress: called after every step with the steps done, ``steps`` and the latest
             estimate of the largest autocorrelation time (NaN before the first check).
@@ -294,16 +441,22 @@ def sample_posterior(
     start = center + rng.standard_normal((walkers, k)) @ L.T
     own = not isinstance(log_prob, VectorizedLogProb)
     evaluate = VectorizedLogProb(log_prob, args) if own else log_prob
-    sampler = emcee.EnsembleSampler(
-        walkers,
-        k,
-        evaluate,
-        vectorize=True,
-        moves=default_moves(walkers, k) if moves is None else moves,
-    )
-    sampler.random_state = np.random.RandomState(seed).get_state()
+    state = np.random.RandomState(seed).get_state()
+    adapted = 0 if moves is not None else max(0, int(adapt_steps))
     began = time.perf_counter()
     try:
+        if adapted:
+            start, state, moves, adapted = _adapt(
+                evaluate, start, state, walkers, adapted, max_adapt_rounds
+            )
+        sampler = emcee.EnsembleSampler(
+            walkers,
+            k,
+            evaluate,
+            vectorize=True,
+            moves=default_moves(walkers, k) if moves is None else moves,
+        )
+        sampler.random_state = state
         current, previous, tau, done = start, math.inf, math.nan, 0
         while done < steps:
             n = min(check_every, steps - done)
@@ -338,8 +491,12 @@ def sample_posterior(
             f"{min_autocorr_times:g}: run more steps before trusting the intervals"
         )
     mean_acceptance = float(acceptance.mean())
-    if not 0.1 <= mean_acceptance <= 0.9:
-        notes.append(f"the mean acceptance fraction {mean_acceptance:.2f} is outside 0.1 to 0.9")
+    # an independence proposal close to the posterior rightly accepts nearly everything
+    high = 1.0 if isinstance(moves, IndependenceMove) else 0.9
+    if not 0.1 <= mean_acceptance <= high:
+        notes.append(
+            f"the mean acceptance fraction {mean_acceptance:.2f} is outside 0.1 to {high:g}"
+        )
     burn = min(int(np.ceil(2 * tau_max)), chain.shape[0] // 2)
     thin = max(1, int(tau_max // 2))
     return PosteriorSamples(
@@ -355,7 +512,8 @@ def sample_posterior(
         trustworthy=not notes,
         warnings=tuple(notes),
         seconds=seconds,
-        evaluations=chain.shape[0] * walkers,
+        evaluations=(chain.shape[0] + adapted) * walkers,
+        adaptation_steps=adapted,
     )
 
 
