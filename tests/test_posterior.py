@@ -110,7 +110,7 @@ def test_independence_move_is_exact_for_any_fixed_proposal(mean, scale):
     its centre and scale (too narrow, too wide): 400 walkers started from it keep its mean
     and variance, and its acceptance falls as the proposal departs from the target."""
     rng = np.random.default_rng(6)
-    move = posterior.IndependenceMove(np.array([mean]), np.array([[scale]]), df=5.0)
+    move = posterior.IndependenceMove([1.0], [[mean]], [[[scale]]], [5.0])
     sampler = emcee.EnsembleSampler(
         400, 1, lambda x: -0.5 * np.sum(x * x, axis=1), vectorize=True, moves=move
     )
@@ -122,14 +122,16 @@ def test_independence_move_is_exact_for_any_fixed_proposal(mean, scale):
     assert (acceptance > 0.75) if (mean, scale) == (0.0, 1.0) else (0.2 < acceptance < 0.75)
 
 
-def test_independence_move_density_is_the_student_t():
-    """Its log density differs from scipy's multivariate t by a constant."""
+def test_independence_move_density_is_the_student_t_mixture():
+    """Its log density is scipy's mixture of multivariate t's, normalisation included."""
     scale = CORRELATED * 2.0
-    move = posterior.IndependenceMove(MEAN, scale, df=7.0)
+    move = posterior.IndependenceMove([0.7, 0.3], [MEAN, MEAN + SD], [scale, 3 * scale], [7, 3])
     x = MEAN + np.random.default_rng(7).standard_normal((20, 3)) @ np.linalg.cholesky(scale).T
-    reference = scipy.stats.multivariate_t(MEAN, scale, df=7.0).logpdf(x)
-    offset = move.log_density(x) - reference
-    np.testing.assert_allclose(offset, offset[0], atol=1e-12)
+    reference = np.log(
+        0.7 * scipy.stats.multivariate_t(MEAN, scale, df=7).pdf(x)
+        + 0.3 * scipy.stats.multivariate_t(MEAN + SD, 3 * scale, df=3).pdf(x)
+    )
+    np.testing.assert_allclose(move.log_density(x), reference, rtol=1e-12)
 
 
 def test_short_chain_is_flagged():

@@ -22,8 +22,9 @@ an *adapted, then frozen* independence sampler:
    (:func:`default_moves`: mostly :class:`EnsembleGaussianMove`, an independence proposal
    from a Gaussian fitted to the complementary half-ensemble, mixed with emcee's
    ``DEMove``) carry the walkers from their start to the posterior, until a Student-t
-   (10 degrees of freedom, 1.2 times the spread) fitted to a round's walkers passes an
-   importance-weight test at no extra cost (:func:`_adapt`);
+   (10 degrees of freedom, 1.2 times the spread, with a 5 % defensive t of twice the spread)
+   fitted to a round's walkers passes an importance-weight test at no extra cost
+   (:func:`_adapt`);
 2. that t is **frozen** and tried for ``adapt_steps``: every walker proposes independently
    from it (:class:`IndependenceMove`, Metropolis-Hastings with the proposal's density
    ratio), all walkers in one vectorised call;
@@ -31,9 +32,9 @@ an *adapted, then frozen* independence sampler:
    proposals, and with the ensemble moves otherwise.  A fixed proposal leaves the
    posterior invariant whatever its quality, and the t's heavy tails keep the sampler
    uniformly ergodic where the posterior's tails are heavier than a Gaussian's.  On the
-   bundled launch the attitude block's chain then has τ ≈ 1.5 steps (3 with the ensemble
-   moves); the translation block's ZUPT σ has a skewed posterior, the trial accepts about
-   half, and its chain keeps the ensemble moves (τ ≈ 6).
+   bundled launch the attitude block's chain then has τ ≈ 1.1 to 1.7 steps (2.4 to 2.8
+   with the ensemble moves); the translation block's ZUPT σ has a long-tailed posterior,
+   the trial accepts about half, and its chain keeps the ensemble moves (τ ≈ 6).
 
 The adaptation is burn-in and is not part of the returned chain (its length and
 evaluations are reported).  Given ``moves``, the chain runs with them from the start.
@@ -215,57 +216,83 @@ class EnsembleGaussianMove(emcee.moves.RedBlueMove):
 
 
 class IndependenceMove(emcee.moves.MHMove):
-    """Metropolis-Hastings with a fixed multivariate Student-t independence proposal.
+    """Metropolis-Hastings with a fixed independence proposal, a mixture of Student-t's.
 
-    Each walker proposes ``x' ~ t_ν(mean, scale)`` whatever its position and accepts with
-    probability ``min(1, p(x') q(x) / (p(x) q(x')))``: an exact sampler of ``p`` for any
-    fixed proposal with full support, efficient when the proposal is close to ``p``.  All
-    walkers are proposed at once (one vectorised evaluation of the whole ensemble).
+    Each walker proposes ``x' ~ q`` whatever its position and accepts with probability
+    ``min(1, p(x') q(x) / (p(x) q(x')))``: an exact sampler of ``p`` for any fixed ``q``
+    with full support, efficient when ``q`` is close to ``p``.  All walkers are proposed at
+    once (one vectorised evaluation of the whole ensemble).
 
     Args:
-        mean: ``(k,)`` centre of the proposal.
-        scale: ``(k, k)`` scale matrix (the t's covariance is ``ν / (ν - 2)`` times it).
-        df: degrees of freedom ν.
+        weights: ``(c,)`` component weights (normalised here).
+        means: ``(c, k)`` component centres.
+        scales: ``(c, k, k)`` scale matrices (a t's covariance is ``ν / (ν - 2)`` times it).
+        dfs: ``(c,)`` degrees of freedom ν of each component.
     """
 
-    def __init__(self, mean: np.ndarray, scale: np.ndarray, *, df: float = 5.0):
-        mean = np.asarray(mean, dtype=float)
-        scale = np.atleast_2d(np.asarray(scale, dtype=float))
-        if not df > 0:
-            raise ValueError(f"df must be positive, got {df}")
-        if scale.shape != (mean.size, mean.size):
-            raise ValueError("the scale matrix must be k x k for a k-vector mean")
-        self.mean, self.df = mean, float(df)
-        self.L = np.linalg.cholesky(0.5 * (scale + scale.T))
-        super().__init__(self._propose, ndim=mean.size)
+    def __init__(self, weights, means, scales, dfs):
+        self.weights = np.asarray(weights, dtype=float) / np.sum(weights)
+        self.means = np.atleast_2d(np.asarray(means, dtype=float))
+        c, k = self.means.shape
+        scales = np.asarray(scales, dtype=float).reshape(c, k, k)
+        self.dfs = np.broadcast_to(np.asarray(dfs, dtype=float), (c,)).copy()
+        if not np.all(self.dfs > 0) or not np.all(self.weights >= 0):
+            raise ValueError("degrees of freedom must be positive and weights non-negative")
+        self.L = np.linalg.cholesky(0.5 * (scales + np.swapaxes(scales, 1, 2)))
+        half_log_det = np.sum(np.log(np.diagonal(self.L, axis1=1, axis2=2)), axis=1)
+        nu = self.dfs
+        self._log_norm = (
+            np.array([math.lgamma((v + k) / 2) - math.lgamma(v / 2) for v in nu])
+            - 0.5 * k * np.log(nu * math.pi)
+            - half_log_det
+        )
+        super().__init__(self._propose, ndim=k)
 
     def log_density(self, x: np.ndarray) -> np.ndarray:
-        """The proposal's log density at the rows of ``x``, up to a constant."""
-        z = np.linalg.solve(self.L, (np.atleast_2d(x) - self.mean).T)
-        k = self.mean.size
-        return -0.5 * (self.df + k) * np.log1p(np.sum(z * z, axis=0) / self.df)
+        """The proposal's normalised log density at the rows of ``x``."""
+        x = np.atleast_2d(x)
+        k = self.means.shape[1]
+        terms = []
+        for w, mean, L, nu, norm in zip(
+            self.weights, self.means, self.L, self.dfs, self._log_norm, strict=True
+        ):
+            z = np.linalg.solve(L, (x - mean).T)
+            r2 = np.sum(z * z, axis=0)
+            terms.append(np.log(w) + norm - 0.5 * (nu + k) * np.log1p(r2 / nu))
+        return np.logaddexp.reduce(np.stack(terms), axis=0)
 
     def _propose(self, x: np.ndarray, random: np.random.RandomState):
         n, k = x.shape
+        which = random.choice(self.weights.size, size=n, p=self.weights)
         z = random.standard_normal((n, k))
-        w = random.chisquare(self.df, size=n) / self.df
-        q = self.mean + (z / np.sqrt(w)[:, None]) @ self.L.T
+        scale = np.sqrt(random.chisquare(self.dfs[which]) / self.dfs[which])
+        q = self.means[which] + np.einsum("nij,nj->ni", self.L[which], z) / scale[:, None]
         return q, self.log_density(x) - self.log_density(q)
 
     @classmethod
     def fitted(
-        cls, points: np.ndarray, *, df: float = 10.0, widen: float = 1.2
+        cls, points: np.ndarray, *, df: float = 10.0, widen: float = 1.2, defensive: float = 0.05
     ) -> IndependenceMove:
-        """The t whose covariance is ``widen²`` times that of ``points`` (``(m, k)``, e.g.
-        the walkers of an adaptation): scale ``widen² (ν - 2) / ν`` times their covariance,
-        with a ridge of 1e-12 of its mean variance so that a collapsed set stays
-        factorisable.  The defaults (ν = 10, 1.2) gave the shortest autocorrelation time of
-        (5, 1), (5, 1.2), (10, 1), (10, 1.2), (20, 1.1) on the bundled launch."""
+        """The proposal fitted to ``points`` (``(m, k)``, draws near the posterior): a t with
+        ``df`` degrees of freedom whose covariance is ``widen²`` times theirs, and a
+        *defensive* component of weight ``defensive``, a t with 3 degrees of freedom and
+        twice their spread, so that the ratio ``p / q`` stays bounded where the fit misses a
+        tail.  A ridge of 1e-12 of the mean variance keeps a collapsed set factorisable.
+        The defaults were chosen on the bundled launch's two blocks over seeds 0 to 4,
+        among ν of 5 to 20, widening 1 to 1.2, defensive weights 0 to 0.1 and (no better)
+        mixtures of 2 and 3 fitted components.
+        """
         points = np.asarray(points, dtype=float)
         k = points.shape[1]
         cov = np.atleast_2d(np.cov(points, rowvar=False))
         cov = cov + 1e-12 * max(float(np.trace(cov)) / k, 1e-300) * np.eye(k)
-        return cls(points.mean(axis=0), cov * (df - 2.0) / df * widen**2, df=df)
+        mean = points.mean(axis=0)
+        return cls(
+            [1.0 - defensive, defensive],
+            [mean, mean],
+            [cov * widen**2 * (df - 2.0) / df, 4.0 * cov / 3.0],  # t₃: covariance 3 × scale
+            [df, 3.0],
+        )
 
 
 def default_moves(walkers: int, dim: int) -> list[tuple[emcee.moves.Move, float]]:
@@ -299,6 +326,8 @@ class PosteriorSamples(NamedTuple):
         seconds: wall time of the sampling; ``evaluations``: log-probability calls (walkers),
             the adaptation's included.
         adaptation_steps: steps of the adaptation before the chain (not in ``chain``).
+        proposal: the chain's moves: ``"frozen Student-t"`` (:class:`IndependenceMove`),
+            ``"ensemble"`` (:func:`default_moves`) or ``"given moves"``.
     """
 
     samples: np.ndarray
@@ -315,6 +344,7 @@ class PosteriorSamples(NamedTuple):
     seconds: float
     evaluations: int
     adaptation_steps: int = 0
+    proposal: str = "given moves"
 
 
 def _autocorr(chain: np.ndarray) -> np.ndarray:
@@ -332,8 +362,10 @@ def _autocorr(chain: np.ndarray) -> np.ndarray:
 
 
 #: the frozen proposal is kept for the chain where a trial of it accepts at least this
-#: fraction (an independence sampler's autocorrelation time is about (2 - a) / a steps;
-#: below it the ensemble moves do better)
+#: fraction.  An independence sampler's autocorrelation time is about (2 - a) / a steps at
+#: an acceptance a where the proposal fits; a lower acceptance on the bundled launch's
+#: translation block (0.5 to 0.6) came with a long-tailed ZUPT σ whose τ was 6 to 36 steps
+#: (the ensemble moves: 6)
 INDEPENDENCE_ACCEPTANCE = 0.65
 
 #: trials of a frozen proposal before the chain falls back to the ensemble moves
@@ -443,12 +475,14 @@ def sample_posterior(
     evaluate = VectorizedLogProb(log_prob, args) if own else log_prob
     state = np.random.RandomState(seed).get_state()
     adapted = 0 if moves is not None else max(0, int(adapt_steps))
+    proposal = "given moves" if moves is not None else "ensemble"
     began = time.perf_counter()
     try:
         if adapted:
             start, state, moves, adapted = _adapt(
                 evaluate, start, state, walkers, adapted, max_adapt_rounds
             )
+            proposal = "ensemble" if moves is None else "frozen Student-t"
         sampler = emcee.EnsembleSampler(
             walkers,
             k,
@@ -460,6 +494,8 @@ def sample_posterior(
         current, previous, tau, done = start, math.inf, math.nan, 0
         while done < steps:
             n = min(check_every, steps - done)
+            if math.isfinite(tau):  # a short τ is checked more often: the chain stops sooner
+                n = min(n, max(5, math.ceil(5 * tau)))
             for last in sampler.sample(current, iterations=n):
                 current = last
                 done += 1
@@ -514,6 +550,7 @@ def sample_posterior(
         seconds=seconds,
         evaluations=(chain.shape[0] + adapted) * walkers,
         adaptation_steps=adapted,
+        proposal=proposal,
     )
 
 

@@ -242,6 +242,8 @@ class PosteriorReport(NamedTuple):
                 "labels": list(b.labels),
                 "walkers": int(b.posterior.chain.shape[1]),
                 "steps": int(b.posterior.chain.shape[0]),
+                "proposal": b.posterior.proposal,
+                "adaptation_steps": int(b.posterior.adaptation_steps),
                 "acceptance_fraction": float(b.posterior.acceptance.mean()),
                 "autocorr_time_steps": dict(
                     zip(b.labels, map(float, b.posterior.autocorr_time), strict=True)

@@ -133,6 +133,7 @@ def run(args: argparse.Namespace) -> int:
         sp = b.speedup
         say(
             f"{name}: {b.posterior.chain.shape[0]} steps x {b.posterior.chain.shape[1]} walkers "
+            f"({b.posterior.proposal}, after {b.posterior.adaptation_steps} of adaptation) "
             f"= {b.posterior.chain_in_tau:.0f} autocorrelation times, acceptance "
             f"{b.posterior.acceptance.mean():.2f}, {b.posterior.seconds:.0f} s; vectorised "
             f"log-probability {sp['vectorized_s'] * 1e3:.0f} ms per {sp['walkers']} walkers "
