@@ -167,13 +167,19 @@ def test_vectorized_equals_walker_by_walker_and_is_timed(workers):
 
 
 def test_mixture_of_one_gaussian_has_its_quantiles():
+    """The intervals are the mixture's exact quantiles (no draw noise); the pooled draws for
+    the histograms follow the same distribution."""
     intervals, pooled = posterior.mixture_intervals(
         np.array([[3.0, -1.0]]), np.array([[0.5, 2.0]]), draws_per_sample=200_000, seed=3
     )
     assert pooled.shape == (200_000, 2)
-    for interval, (mu, sd) in zip(intervals, [(3.0, 0.5), (-1.0, 2.0)], strict=True):
+    for j, (interval, (mu, sd)) in enumerate(
+        zip(intervals, [(3.0, 0.5), (-1.0, 2.0)], strict=True)
+    ):
         expected = mu + sd * scipy.stats.norm.ppf([0.5, 0.16, 0.84, 0.025, 0.975])
-        np.testing.assert_allclose(interval, expected, atol=0.02 * sd)
+        np.testing.assert_allclose(interval, expected, rtol=0, atol=1e-9 * sd)
+        drawn = np.quantile(pooled[:, j], [0.5, 0.16, 0.84, 0.025, 0.975])
+        np.testing.assert_allclose(drawn, expected, atol=0.02 * sd)
 
 
 def test_mixture_counts_both_spreads():

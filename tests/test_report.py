@@ -129,7 +129,7 @@ def test_mixture_quantiles_by_bisection_match_root_finding():
     means = rng.normal(0.0, 1.0, (7, 3))
     sigmas = rng.uniform(0.2, 1.5, (7, 3))
     probs = np.array(report.BAND_PROBABILITIES)
-    q = np.asarray(report._mixture_quantiles(jnp.asarray(means), jnp.asarray(sigmas), probs))
+    q = np.asarray(posterior.mixture_quantiles(jnp.asarray(means), jnp.asarray(sigmas), probs))
     for col in range(3):
         for row, p in enumerate(probs):
 

@@ -58,6 +58,7 @@ import emcee
 import jax
 import jax.numpy as jnp
 import numpy as np
+from jax.scipy.special import ndtr
 from jaxtyping import Array, Float
 
 from jaxins._lanes import vmap_innermost
@@ -71,6 +72,7 @@ __all__ = [
     "VectorizedLogProb",
     "default_moves",
     "mixture_intervals",
+    "mixture_quantiles",
     "sample_posterior",
     "walker_speedup",
 ]
@@ -564,6 +566,30 @@ class Interval(NamedTuple):
     hi95: float
 
 
+@jax.jit
+def mixture_quantiles(
+    means: Float[Array, "m n"], sigmas: Float[Array, "m n"], probabilities: Float[Array, " p"]
+) -> Float[Array, "p n"]:
+    """Quantiles of the equal-weight Gaussian mixture of each column, exactly: bisection of
+    its CDF (60 halvings of the range ±8σ around the component means, to below 1e-15 of
+    it)."""
+    lo = jnp.min(means - 8.0 * sigmas, axis=0)
+    hi = jnp.max(means + 8.0 * sigmas, axis=0)
+
+    def quantile(p):
+        def halve(_, bounds):
+            a, b = bounds
+            mid = 0.5 * (a + b)
+            cdf = jnp.mean(ndtr((mid - means) / sigmas), axis=0)
+            below = cdf < p
+            return jnp.where(below, mid, a), jnp.where(below, b, mid)
+
+        a, b = jax.lax.fori_loop(0, 60, halve, (lo, hi))
+        return 0.5 * (a + b)
+
+    return jax.vmap(quantile)(probabilities)
+
+
 def mixture_intervals(
     means: Float[np.ndarray, "m q"],
     sigmas: Float[np.ndarray, "m q"],
@@ -576,7 +602,10 @@ def mixture_intervals(
     Each posterior sample of the tuning parameters gives, through the smoother, a mean and a
     standard deviation of each quantity of interest; the predictive distribution mixes them,
     so the spread from the uncertainty of Q and the spread from sensor noise both count.
-    Returns one :class:`Interval` per quantity and the pooled draws ``(m * draws, q)``.
+    Returns one :class:`Interval` per quantity, the mixture's exact quantiles
+    (:func:`mixture_quantiles`, so that their only Monte Carlo error is that of the posterior
+    samples), and ``draws_per_sample`` draws from each component pooled, ``(m * draws, q)``
+    (for histograms).
     """
     means = np.asarray(means, dtype=float)
     sigmas = np.asarray(sigmas, dtype=float)
@@ -585,6 +614,8 @@ def mixture_intervals(
         (means.shape[0], draws_per_sample, means.shape[1])
     )
     pooled = draws.reshape(-1, means.shape[1])
-    quantiles = np.quantile(pooled, [0.5, 0.16, 0.84, 0.025, 0.975], axis=0)
+    probabilities = jnp.asarray([0.5, 0.16, 0.84, 0.025, 0.975])
+    widths = jnp.asarray(np.maximum(sigmas, 1e-300))  # a zero σ: a step in the CDF
+    quantiles = np.asarray(mixture_quantiles(jnp.asarray(means), widths, probabilities))
     intervals = [Interval(*map(float, quantiles[:, j])) for j in range(means.shape[1])]
     return intervals, pooled

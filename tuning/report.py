@@ -43,7 +43,6 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 from jax.scipy.special import ndtr
-from jaxtyping import Array, Float
 
 from jaxins import attitude as att
 from jaxins import reconstruct as rc
@@ -60,6 +59,7 @@ from tuning.posterior import (
     PosteriorSamples,
     VectorizedLogProb,
     mixture_intervals,
+    mixture_quantiles,
     sample_posterior,
     walker_speedup,
 )
@@ -351,29 +351,6 @@ def _predict_batch(u_a, u_t, fixed, prep_params, inputs, summary_args, **static)
     return jax.vmap(one)(u_a, u_t)
 
 
-@jax.jit
-def _mixture_quantiles(
-    means: Float[Array, "m n"], sigmas: Float[Array, "m n"], probabilities: Float[Array, " p"]
-) -> Float[Array, "p n"]:
-    """Quantiles of the equal-weight Gaussian mixture at each column, by bisection of its
-    CDF (60 halvings of the range ±8σ around the component means)."""
-    lo = jnp.min(means - 8.0 * sigmas, axis=0)
-    hi = jnp.max(means + 8.0 * sigmas, axis=0)
-
-    def quantile(p):
-        def halve(_, bounds):
-            a, b = bounds
-            mid = 0.5 * (a + b)
-            cdf = jnp.mean(ndtr((mid - means) / sigmas), axis=0)
-            below = cdf < p
-            return jnp.where(below, mid, a), jnp.where(below, b, mid)
-
-        a, b = jax.lax.fori_loop(0, 60, halve, (lo, hi))
-        return 0.5 * (a + b)
-
-    return jax.vmap(quantile)(probabilities)
-
-
 def _predictive(
     prep: rc.Prepared,
     blocks: Mapping[str, BlockPosterior],
@@ -460,7 +437,7 @@ def _predictive(
         if not rows.any():
             return np.full((len(BAND_PROBABILITIES), v.shape[1]), np.nan)
         return np.asarray(
-            _mixture_quantiles(jnp.asarray(v[rows]), jnp.asarray(e[rows] + 1e-12), probs)
+            mixture_quantiles(jnp.asarray(v[rows]), jnp.asarray(e[rows] + 1e-12), probs)
         )
 
     return Predictive(
