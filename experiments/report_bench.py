@@ -7,7 +7,7 @@ Run from the repository root (about 10 minutes on the 2-core machine)::
 Runs the command twice in fresh processes with a new, empty persistent compilation cache
 (``JAXINS_CACHE_DIR``): the first run compiles everything, the second finds it in the cache.
 Prints, for each, the wall time of the whole command, the time per stage, each block's chain
-(steps, walkers, length in autocorrelation times) and the speed-up of the vmapped, threaded
+(steps, walkers, length in autocorrelation times) and the speed-up of the batched, threaded
 log-probability over walker-by-walker calls; writes ``experiments/out/report_bench.json``.
 """
 
