@@ -113,7 +113,7 @@ def _dot_general(eqn, values, flags, width):
     nc = math.prod(values[0].shape[i] for i in lc)
     lhs = lhs.reshape(nb, nl, nc, lhs.shape[-1])
     rhs = rhs.reshape(nb, nc, nr, rhs.shape[-1])
-    if nc > _UNROLL:
+    if nc > _UNROLL or nc == 0:
         out = jnp.sum(lhs[:, :, :, None, :] * rhs[:, None, :, :, :], axis=2)
     else:  # one slab product per contracted index, so that XLA fuses the sum into one loop
         out = lhs[:, :, 0, None, :] * rhs[:, None, 0, :, :]
