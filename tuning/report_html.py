@@ -345,7 +345,8 @@ def render_html(report: PosteriorReport, *, record_name: str = "") -> str:
                     float(post.chain.shape[0] / post.autocorr_time[j]),
                 ]
             )
-    parts.append(_table(rows, ["block", "parameter", "autocorrelation time (steps)", "chain / τ"]))
+    header = ["block", "parameter", "autocorrelation time (steps)", "chain / τ"]
+    parts.append(_table(rows, header, digits=3))  # diagnostics: three digits suffice
     rows = [
         [
             name,
@@ -380,6 +381,7 @@ def render_html(report: PosteriorReport, *, record_name: str = "") -> str:
                 "vectorised speed-up",
                 "trustworthy",
             ],
+            digits=3,
         )
     )
     parts.append(f"<img src='data:image/png;base64,{figs['traces']}'>")
