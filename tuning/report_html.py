@@ -14,6 +14,7 @@ import html
 import io
 import math
 import os
+import textwrap
 from typing import Any
 
 import numpy as np
@@ -142,7 +143,8 @@ def _corner(report: PosteriorReport, block: str) -> Figure:
     b = report.blocks[block]
     values = np.log10(b.values())
     center = np.log10(np.exp(b.center))
-    labels = [f"log10 {_readable(label)}" for label in b.labels]
+    # wrapped: a level's full name and unit is wider than its column
+    labels = [textwrap.fill(f"log10 {_readable(label)}", 28) for label in b.labels]
     k = values.shape[1]
     fig = Figure(figsize=(2.3 * k + 0.5, 2.3 * k + 0.5), layout="tight")
     axes = np.atleast_2d(fig.subplots(k, k, squeeze=False))
@@ -189,7 +191,8 @@ def _traces(report: PosteriorReport) -> Figure:
             ax = axes[i]
             ax.plot(chain[:, :, j] / math.log(10.0), color="k", lw=0.3, alpha=0.3)
             ax.axvline(b.posterior.burn, color="tab:red", lw=0.8, ls="--")
-            ax.set_ylabel(f"{name}\nlog10 {_readable(label)}", fontsize=7)
+            ax.set_title(f"{name} block: log10 {_readable(label)}", fontsize=8, loc="left")
+            ax.set_ylabel("log10 level", fontsize=7)
             ax.tick_params(labelsize=7)
             i += 1
     axes[-1].set_xlabel("step (red: end of burn-in)")
