@@ -267,18 +267,21 @@ def _flags(jaxpr: core.Jaxpr, flags: Sequence[bool]) -> list[bool]:
         return False if isinstance(v, core.Literal) else env.get(v, False)
 
     for eqn in jaxpr.eqns:
-        inflags = [read(v) for v in eqn.invars]
-        if eqn.primitive.name == "scan":
-            out = _scan_flags(eqn.params, inflags)
-        elif eqn.primitive.name in _CALLS:
-            inner = _CALL_JAXPR[eqn.primitive.name](eqn.params)
-            body = inner.jaxpr if isinstance(inner, core.ClosedJaxpr) else inner
-            out = _flags(body, inflags)
-        else:
-            out = [any(inflags)] * len(eqn.outvars)
-        for v, f in zip(eqn.outvars, out, strict=True):
+        for v, f in zip(eqn.outvars, _eqn_flags(eqn, [read(v) for v in eqn.invars]), strict=True):
             env[v] = f
     return [read(v) for v in jaxpr.outvars]
+
+
+def _eqn_flags(eqn: core.JaxprEqn, flags: Sequence[bool]) -> list[bool]:
+    """Which outputs of one equation carry the batch axis: those of its body for a scan or
+    a call, otherwise all of them where any input does."""
+    if eqn.primitive.name == "scan":
+        return _scan_flags(eqn.params, flags)
+    if eqn.primitive.name in _CALLS:
+        inner = _CALL_JAXPR[eqn.primitive.name](eqn.params)
+        body = inner.jaxpr if isinstance(inner, core.ClosedJaxpr) else inner
+        return _flags(body, flags)
+    return [any(flags)] * len(eqn.outvars)
 
 
 def _scan_flags(params: dict, flags: Sequence[bool]) -> list[bool]:
@@ -410,15 +413,8 @@ def _evaluate(
             outs = _bind(eqn, values)
             outflags = [False] * len(outs)
         else:
-            rule = _RULES.get(eqn.primitive.name, _fallback)
-            outs = rule(eqn, list(values), list(inflags), width)
-            outflags = [True] * len(outs)
-            if eqn.primitive.name == "scan":
-                outflags = _scan_flags(eqn.params, inflags)
-            elif eqn.primitive.name in _CALLS:
-                inner = _CALL_JAXPR[eqn.primitive.name](eqn.params)
-                body = inner.jaxpr if isinstance(inner, core.ClosedJaxpr) else inner
-                outflags = _flags(body, inflags)
+            outs = _RULES.get(name, _fallback)(eqn, values, inflags, width)
+            outflags = _eqn_flags(eqn, inflags)
         for v, out, f in zip(eqn.outvars, outs, outflags, strict=True):
             if not isinstance(v, core.DropVar):
                 env[v] = (out, f)

@@ -82,7 +82,7 @@ MIN_AUTOCORR_TIMES = 50
 
 
 class VectorizedLogProb:
-    """``(walkers, k)`` NumPy array -> ``(walkers,)`` log-probabilities, jitted and vmapped.
+    """``(walkers, k)`` NumPy array -> ``(walkers,)`` log-probabilities, jitted and batched.
 
     Args:
         log_prob: ``log_prob(theta, *args)`` -> scalar, a JAX function.
