@@ -453,8 +453,8 @@ def sample_posterior(
         steps: the most steps; the run stops earlier once the chain is
             ``min_autocorr_times`` autocorrelation times long, τ checked every
             ``check_every`` steps and stable to 10 %.
-        moves: emcee moves for the chain; by default ``adapt_steps`` of
-            :func:`default_moves`, then :class:`IndependenceMove` fitted to their second half
+        moves: emcee moves for the chain; by default the adaptation of :func:`_adapt`
+            chooses between a frozen :class:`IndependenceMove` and :func:`default_moves`
             (see the module docstring).
         adapt_steps: steps per round of the adaptation (with ``moves`` given: none).
         max_adapt_rounds: the most rounds; where no round's proposal passes (see
