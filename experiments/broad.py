@@ -80,18 +80,15 @@ def errors(
 
 
 def tilt_honesty(
-    q: np.ndarray, P_q: np.ndarray, truth: np.ndarray, scored: np.ndarray
+    q: np.ndarray, rotation_P: np.ndarray, truth: np.ndarray, scored: np.ndarray
 ) -> tuple[float, float]:
     """How well the reported σ holds the tilt error over the scored samples: the fraction
     within the 95 % radius of a 2-D Gaussian (``2.45 σ`` per horizontal axis, σ² the mean
     of the navigation-frame rotation covariance's two horizontal variances), and the RMS
-    error over ``√2`` times the RMS σ (1 when honest, above 1 when the σ is too small)."""
-    import jax
-
-    from jaxins.reconstruct import _rotation_covariance
-
+    error over ``√2`` times the RMS σ (1 when honest, above 1 when the σ is too small).
+    ``rotation_P``: the rotation error's covariance at each sample (rad², navigation)."""
     ok = scored & np.isfinite(truth).all(axis=1)
-    C = np.asarray(jax.vmap(_rotation_covariance)(q[ok], P_q[ok]))
+    C = rotation_P[ok]
     sigma = np.sqrt(0.5 * (C[:, 0, 0] + C[:, 1, 1]))
     e = np.asarray(quat.multiply(q[ok], quat.conjugate(truth[ok])))
     tilt = 2 * np.arccos(np.clip(np.sqrt(e[:, 0] ** 2 + e[:, 3] ** 2), 0.0, 1.0))
@@ -99,7 +96,9 @@ def tilt_honesty(
     return inside, float(np.sqrt(np.mean(tilt**2) / np.mean(2 * sigma**2)))
 
 
-def to_enu(q: np.ndarray, P_q: np.ndarray, field_n: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+def to_enu(
+    q: np.ndarray, rotation_P: np.ndarray, field_n: np.ndarray
+) -> tuple[np.ndarray, np.ndarray]:
     """The attitude and its covariance in an east-north-up frame whose north is the
     magnetic north of ``field_n`` (the heading aid's reference field in the navigation
     frame): a rotation about the vertical that turns the field's horizontal part onto +y.
@@ -108,19 +107,21 @@ def to_enu(q: np.ndarray, P_q: np.ndarray, field_n: np.ndarray) -> tuple[np.ndar
     c, s = math.cos(alpha / 2), math.sin(alpha / 2)
     # left multiplication by [c, 0, 0, s] as a matrix on [a, b, c, d]
     T = np.array([[c, 0, 0, -s], [0, c, -s, 0], [0, s, c, 0], [s, 0, 0, c]])
-    return q @ T.T, T @ P_q @ T.T
+    # the rotation error turns with the frame: δθ' = Rz(α) δθ
+    Rz = np.array(
+        [[math.cos(alpha), -math.sin(alpha), 0], [math.sin(alpha), math.cos(alpha), 0], [0, 0, 1]]
+    )
+    return q @ T.T, Rz @ rotation_P @ Rz.T
 
 
-def heading_honesty(q: np.ndarray, P_q: np.ndarray, truth: np.ndarray, scored: np.ndarray) -> float:
+def heading_honesty(
+    q: np.ndarray, rotation_P: np.ndarray, truth: np.ndarray, scored: np.ndarray
+) -> float:
     """The fraction of scored samples whose heading error, after one constant offset (the
     reported heading is relative to the initial one, and its σ too), lies within twice its
     reported σ."""
-    import jax
-
-    from jaxins.reconstruct import _rotation_covariance
-
     ok = scored & np.isfinite(truth).all(axis=1)
-    C = np.asarray(jax.vmap(_rotation_covariance)(q[ok], P_q[ok]))
+    C = rotation_P[ok]
     e = np.asarray(quat.multiply(q[ok], quat.conjugate(truth[ok])))
     heading = 2 * np.arctan2(e[:, 3], e[:, 0])
     offset = math.atan2(np.mean(np.sin(heading)), np.mean(np.cos(heading)))
@@ -170,9 +171,8 @@ def main(argv: list[str] | None = None) -> int:
         result = track(record, TrackSettings())
         seconds = time.perf_counter() - began
         q = np.asarray(result.core.attitude_x[:, qs])
-        P_q = np.asarray(result.core.attitude_P[:, qs, qs])
         incl, heading = errors(q, truth, scored)
-        inside, ratio = tilt_honesty(q, P_q, truth, scored)
+        inside, ratio = tilt_honesty(q, result.core.attitude_rotation_P, truth, scored)
         pub = published(path.stem)
         best = min(pub["madgwick"]["best"], pub["mahony"]["best"])
         rows.append((path.stem, incl, heading, inside, ratio, pub, best, seconds))
@@ -184,7 +184,7 @@ def main(argv: list[str] | None = None) -> int:
         field_n = np.asarray(nine.problem.attitude.measurements[1].theta.field_n)
         q9, P9 = to_enu(
             np.asarray(nine.core.attitude_x[:, qs]),
-            np.asarray(nine.core.attitude_P[:, qs, qs]),
+            np.asarray(nine.core.attitude_rotation_P),
             field_n,
         )
         incl9, heading9 = errors(q9, truth, scored, remove_offset=False)

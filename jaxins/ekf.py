@@ -29,6 +29,7 @@ The first sample only initialises: ``x0, P0`` are the prior at ``t[0]`` and meas
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from typing import NamedTuple, Protocol
 
 import jax
@@ -45,8 +46,10 @@ __all__ = [
     "MeasurementInfo",
     "MeasurementModel",
     "MeasurementParams",
+    "SmoothedRun",
     "SmootherResult",
     "filter",
+    "filter_smooth",
     "predict",
     "smooth",
     "update",
@@ -342,6 +345,36 @@ def _store(P: Array, store: str) -> Array:
     return _diagonal(P) if store == "marginal" else P
 
 
+def _step(
+    dynamics: DynamicsModel,
+    measurements: tuple[MeasurementModel, ...],
+    params: EKFParams,
+    *,
+    transition: bool,
+) -> Callable:
+    """One filter step as a function ``(x, P, total, dt, u, z) -> ((x⁺, P⁺, total),
+    (x⁻, P⁻, infos, Φ))``: the prediction over the interval, each model's update, the
+    constraint and the covariance bound (the module docstring's order)."""
+    bound = getattr(dynamics, "bound_covariance", None)
+
+    def step(x, P, total, dt_k, u_k, z_k):
+        x_prior, P_prior, Phi = predict(
+            dynamics, x, P, u_k, dt_k, params.Q, params.dynamics, transition=transition
+        )
+        x_post, P_post = x_prior, P_prior
+        infos = []
+        for model, z, mp in zip(measurements, z_k, params.measurements, strict=True):
+            x_post, P_post, info = update(model, x_post, P_post, z, u_k, mp)
+            infos.append(info)
+            total = total + info.loglik
+        x_post, P_post = _constrain(dynamics, x_prior, x_post, P_post)
+        if bound is not None:
+            P_post = bound(x_post, P_post, params.dynamics)
+        return (x_post, P_post, total), (x_prior, P_prior, tuple(infos), Phi)
+
+    return step
+
+
 def filter(
     dynamics: DynamicsModel,
     measurements: tuple[MeasurementModel, ...],
@@ -377,28 +410,16 @@ def filter(
     t = jnp.asarray(t)
     # steps from the stamps in their own precision (float64 stamps keep float32 runs exact)
     dt = jnp.diff(t, prepend=t[:1]).astype(jnp.asarray(params.x0).dtype)
-    bound = getattr(dynamics, "bound_covariance", None)
+    step_fn = _step(dynamics, measurements, params, transition=store == "full")
 
     def step(carry, xs):
         x, P, total = carry
-        dt_k, u_k, z_k = xs
-        x_prior, P_prior, Phi = predict(
-            dynamics, x, P, u_k, dt_k, params.Q, params.dynamics, transition=store == "full"
-        )
-        x_post, P_post = x_prior, P_prior
-        infos = []
-        for model, z, mp in zip(measurements, z_k, params.measurements, strict=True):
-            x_post, P_post, info = update(model, x_post, P_post, z, u_k, mp)
-            infos.append(info)
-            total = total + info.loglik
-        x_post, P_post = _constrain(dynamics, x_prior, x_post, P_post)
-        if bound is not None:
-            P_post = bound(x_post, P_post, params.dynamics)
+        (x_post, P_post, total), (x_prior, P_prior, infos, Phi) = step_fn(x, P, total, *xs)
         if store == "final":
             out = None
         else:
             P_prior_out, P_post_out = _store(P_prior, store), _store(P_post, store)
-            out = (x_prior, P_prior_out, x_post, P_post_out, tuple(infos), Phi)
+            out = (x_prior, P_prior_out, x_post, P_post_out, infos, Phi)
         return (x_post, P_post, total), out
 
     # Under jax.grad only each step's carry is kept and the step recomputed on the way back:
@@ -418,6 +439,33 @@ def filter(
     return FilterResult(x_prior, P_prior, x_post, P_post, infos, total, x_final, P_final, Phi)
 
 
+def _rts(
+    dynamics: DynamicsModel,
+    x_post: Array,
+    P_post: Array,
+    x_prior_next: Array,
+    P_prior_next: Array,
+    Phi_next: Array,
+    x_next: Array,
+    P_next: Array,
+) -> tuple[Array, Array, Array]:
+    """One Rauch-Tung-Striebel step back from sample ``k + 1`` to ``k``: the smoothed mean
+    and covariance at ``k`` and the gain ``C_k`` (see :func:`smooth`)."""
+    N = dynamics.null_space(x_prior_next)
+    # a jitter at round-off level keeps the solve defined where P⁻ is singular beyond the
+    # null space (a repeated stamp, dt = 0, right after an exact prior): there P⁺ is
+    # singular in the same directions and their gain is 0 either way
+    d = P_prior_next.shape[-1]
+    jitter = 16 * d * jnp.finfo(P_prior_next.dtype).eps * jnp.max(jnp.diag(P_prior_next))
+    L = jnp.linalg.cholesky(P_prior_next + N @ N.T + jitter * jnp.eye(d, dtype=N.dtype))
+    # C = P⁺ Φᵀ (P⁻)⁻¹, i.e. Cᵀ = (P⁻)⁻¹ Φ P⁺
+    C = jax.scipy.linalg.cho_solve((L, True), Phi_next @ P_post).T
+    x = x_post + C @ (x_next - x_prior_next)
+    x, _ = dynamics.constrain(x, x)
+    P = _symmetrize(P_post + C @ (P_next - P_prior_next) @ C.T)
+    return x, P, C
+
+
 def smooth(dynamics: DynamicsModel, result: FilterResult) -> SmootherResult:
     """Rauch-Tung-Striebel smoother over a filter run (``store="full"``), under a reverse scan.
 
@@ -432,20 +480,7 @@ def smooth(dynamics: DynamicsModel, result: FilterResult) -> SmootherResult:
         raise ValueError("smoothing needs a filter run with store='full'")
 
     def step(carry, xs):
-        x_next, P_next = carry
-        x_post, P_post, x_prior_next, P_prior_next, Phi_next = xs
-        N = dynamics.null_space(x_prior_next)
-        # a jitter at round-off level keeps the solve defined where P⁻ is singular beyond
-        # the null space (a repeated stamp, dt = 0, right after an exact prior): there P⁺ is
-        # singular in the same directions and their gain is 0 either way
-        d = P_prior_next.shape[-1]
-        jitter = 16 * d * jnp.finfo(P_prior_next.dtype).eps * jnp.max(jnp.diag(P_prior_next))
-        L = jnp.linalg.cholesky(P_prior_next + N @ N.T + jitter * jnp.eye(d, dtype=N.dtype))
-        # C = P⁺ Φᵀ (P⁻)⁻¹, i.e. Cᵀ = (P⁻)⁻¹ Φ P⁺
-        C = jax.scipy.linalg.cho_solve((L, True), Phi_next @ P_post).T
-        x = x_post + C @ (x_next - x_prior_next)
-        x, _ = dynamics.constrain(x, x)
-        P = _symmetrize(P_post + C @ (P_next - P_prior_next) @ C.T)
+        x, P, _ = _rts(dynamics, *xs, *carry)
         return (x, P), (x, P)
 
     xs = (
@@ -460,3 +495,186 @@ def smooth(dynamics: DynamicsModel, result: FilterResult) -> SmootherResult:
     return SmootherResult(
         x=jnp.concatenate([x, last[0][None]]), P=jnp.concatenate([P, last[1][None]])
     )
+
+
+class SmoothedRun(NamedTuple):
+    """Output of :func:`filter_smooth`: what ``keep`` and ``keep_info`` chose to store of
+    every sample (leading axis: samples), and the full mean and covariance at both ends.
+
+    Attributes:
+        kept: ``keep(x, P, M, u)`` at every sample, of the smoothed states (of the forward
+            filter's posterior with ``smooth=False``).
+        measurements: ``keep_info(info)`` of each measurement model's forward update at
+            every sample (:class:`MeasurementInfo` without its sample axis in).
+        loglik: the forward filter's innovation log-likelihood.
+        x_first, P_first: the state and covariance at ``t[0]`` (smoothed, or filtered).
+        x_final, P_final: at the last sample (the smoother's equal the filter's there).
+        cross_first: ``Cov(x_0, x_N)`` (with ``cross=True`` and smoothing; else None).
+    """
+
+    kept: PyTree
+    measurements: tuple[PyTree, ...]
+    loglik: Float[Array, ""]
+    x_first: Float[Array, " d"]
+    P_first: Float[Array, "d d"]
+    x_final: Float[Array, " d"]
+    P_final: Float[Array, "d d"]
+    cross_first: Float[Array, "d d"] | None = None
+
+
+#: :func:`filter_smooth` smooths records of more samples than this by segments (below it,
+#: storing every step's covariances costs less than running the filter twice)
+SEGMENTED_FROM = 200_000
+
+
+def _pad(tree: PyTree, n: int, fill: float | None = None) -> PyTree:
+    """Extend every leaf's leading axis by ``n`` rows: copies of its last row, or ``fill``."""
+
+    def one(a):
+        shape = (n, *a.shape[1:])
+        tail = jnp.broadcast_to(a[-1:], shape) if fill is None else jnp.full(shape, fill, a.dtype)
+        return jnp.concatenate([a, tail])
+
+    return jax.tree.map(one, tree)
+
+
+def _where(flag: Array, new: PyTree, old: PyTree) -> PyTree:
+    return jax.tree.map(lambda a, b: jnp.where(flag, a, b), new, old)
+
+
+def filter_smooth(
+    dynamics: DynamicsModel,
+    measurements: tuple[MeasurementModel, ...],
+    params: EKFParams,
+    t: Float[Array, " n"],
+    inputs: PyTree,
+    observations: tuple[Float[Array, "n _"], ...],
+    *,
+    keep: Callable[[Array, Array, Array | None, PyTree], PyTree],
+    keep_info: Callable[[MeasurementInfo], PyTree] = lambda info: info,
+    smooth: bool = True,
+    cross: bool = False,
+    segment: int | None = None,
+) -> SmoothedRun:
+    """Forward filter and RTS smoother over a record, storing only what ``keep`` asks for.
+
+    :func:`filter` with ``store="full"`` and :func:`smooth` keep every step's covariances,
+    about ``3 d²`` numbers a sample (2.5 kB for the attitude block, 25 GB over 10⁷ samples).
+    Here each sample's smoothed mean ``x`` and covariance ``P`` are reduced by ``keep`` as
+    soon as they are known, and each forward update's :class:`MeasurementInfo` by
+    ``keep_info``.  A record of more than :data:`SEGMENTED_FROM` samples is smoothed by
+    segments of ``segment`` samples (by default ``⌈√n⌉``): the forward pass stores the
+    filter's state at the start of each segment only; the backward pass reruns each
+    segment's filter from its start, storing that segment's steps, and smooths back through
+    it.  The memory then grows as ``n`` times what ``keep`` and ``keep_info`` return (plus
+    ``√n`` steps), for one more forward pass of arithmetic.  The numbers are the same
+    either way (the same steps in the same order).
+
+    Args:
+        dynamics, measurements, params, t, inputs, observations: as for :func:`filter`.
+        keep: ``keep(x, P, M, u)`` of the state ``x`` and covariance ``P`` at a sample,
+            ``M = Cov(x_k, x_N | all data)`` (with ``cross``; else None) and the sample's
+            input ``u``; returns a pytree of arrays.
+        keep_info: reduces one model's :class:`MeasurementInfo` at one sample.
+        smooth: smooth (default), or keep the forward filter's posteriors.
+        cross: also carry ``M_N = P_N``, ``M_k = C_k M_{k+1}`` (``C_k``: the smoother's
+            gain), for the σ of a difference of two states, such as the penetration (an
+            unconstrained state only).
+        segment: the segment length, samples (None: the default above; ``n`` or more: one
+            segment, every step stored).
+
+    Returns:
+        A :class:`SmoothedRun`.
+    """
+    if len(observations) != len(measurements) or len(params.measurements) != len(measurements):
+        raise ValueError("give one observation array and one MeasurementParams per model")
+    t = jnp.asarray(t)
+    n = t.shape[0]
+    x0, P0 = jnp.asarray(params.x0), jnp.asarray(params.P0)
+    dt = jnp.diff(t, prepend=t[:1]).astype(x0.dtype)
+    zero = jnp.zeros((), dtype=x0.dtype)
+    index = jnp.arange(n)
+    observations = tuple(observations)
+
+    def infos_kept(infos):
+        return tuple(keep_info(info) for info in infos)
+
+    if not smooth:
+        step = _step(dynamics, measurements, params, transition=False)
+
+        def forward(carry, xs):
+            (x, P, total), first = carry
+            k, dt_k, u, z = xs
+            (x, P, total), (_, _, infos, _) = step(x, P, total, dt_k, u, z)
+            first = _where(k == 0, (x, P), first)
+            return ((x, P, total), first), (keep(x, P, None, u), infos_kept(infos))
+
+        ((x_f, P_f, total), (x_1, P_1)), (kept, infos) = lax.scan(
+            forward, ((x0, P0, zero), (x0, P0)), (index, dt, inputs, observations)
+        )
+        return SmoothedRun(kept, infos, total, x_1, P_1, x_f, P_f)
+
+    size = segment if segment is not None else n if n <= SEGMENTED_FROM else math.isqrt(n - 1) + 1
+    size = max(1, min(int(size), n))
+    count = -(-n // size)
+    single = count == 1
+    extra = count * size - n
+    # padded steps (index ≥ n) are computed and thrown away: neither pass's carry takes them
+    xs = (
+        jnp.arange(n + extra),
+        _pad(dt, extra, 0.0),
+        _pad(inputs, extra),
+        _pad(observations, extra, math.nan),
+    )
+    segments = jax.tree.map(lambda a: a.reshape(count, size, *a.shape[1:]), xs)
+    step = _step(dynamics, measurements, params, transition=True)
+
+    def run_segment(carry, segment_xs, out):
+        def one(c, xs):
+            k, dt_k, u, z = xs
+            new, (x_prior, P_prior, infos, Phi) = step(*c, dt_k, u, z)
+            return _where(k < n, new, c), out(x_prior, P_prior, *new[:2], infos, Phi)
+
+        return lax.scan(one, carry, segment_xs)
+
+    def steps(x_prior, P_prior, x_post, P_post, infos, Phi):
+        return x_prior, P_prior, x_post, P_post, Phi
+
+    def forward(carry, segment_xs):
+        def out(*args):
+            return infos_kept(args[4]), steps(*args) if single else None
+
+        end, (infos, stored) = run_segment(carry, segment_xs, out)
+        return end, (carry[:2], infos, stored)
+
+    (x_f, P_f, total), (starts, infos, stored) = lax.scan(forward, (x0, P0, zero), segments)
+
+    def backward(carry, xs):
+        start, segment_xs, stored = xs
+        if stored is None:  # rerun this segment's filter from its stored start
+            _, stored = run_segment((*start, zero), segment_xs, steps)
+        k, _, u, _ = segment_xs
+
+        def one(c, ys):
+            x_next, P_next, M_next, x_prior_next, P_prior_next, Phi_next = c
+            kk, x_prior, P_prior, x_post, P_post, Phi, uu = ys
+            x, P, C = _rts(
+                dynamics, x_post, P_post, x_prior_next, P_prior_next, Phi_next, x_next, P_next
+            )
+            last = kk == n - 1  # smoothed = filtered at the last sample
+            x, P = _where(last, (x_post, P_post), (x, P))
+            M = jnp.where(last, P_post, C @ M_next) if cross else None
+            new = (x, P, M, x_prior, P_prior, Phi)
+            return _where(kk < n, new, c), keep(x, P, M, uu)
+
+        return lax.scan(one, carry, (k, *stored, u), reverse=True)
+
+    eye = jnp.eye(x0.shape[0], dtype=x0.dtype)
+    init = (x0, eye, eye if cross else None, x0, eye, eye)
+    (x_1, P_1, M_1, *_), kept = lax.scan(backward, init, (starts, segments, stored), reverse=True)
+
+    def flat(a):
+        return a.reshape(count * size, *a.shape[2:])[:n]
+
+    kept, infos = jax.tree.map(flat, (kept, infos))
+    return SmoothedRun(kept, infos, total, x_1, P_1, x_f, P_f, M_1)

@@ -35,9 +35,11 @@ __all__ = [
     "multiply",
     "normalize",
     "omega_matrix",
+    "quaternion_covariance",
     "quaternion_from_euler",
     "rotate",
     "rotate_inverse",
+    "rotation_covariance",
     "tilt_azimuth",
     "to_dcm",
     "to_rotation_vector",
@@ -276,3 +278,30 @@ def quaternion_from_euler(
     q_mount = from_dcm(jnp.asarray(long_axis_matrix(long_axis).T, dtype=euler.dtype))
     q = multiply(q_pile, q_mount)
     return jnp.where(q[..., :1] < 0, -q, q)
+
+
+def _error_basis(q: Array) -> Array:
+    """``(…, 4, 3)`` columns ``[0, e_i] ⊗ q``: ``δq = ½ L δθ`` for a navigation-frame
+    rotation error ``δθ`` (orthonormal, and orthogonal to ``q``, for a unit ``q``)."""
+    a, b, c, d = (q[..., i] for i in range(4))
+    rows = [[-b, -c, -d], [a, d, -c], [-d, a, b], [c, -b, a]]
+    return jnp.stack([jnp.stack(row, axis=-1) for row in rows], axis=-2)
+
+
+def rotation_covariance(
+    q: Float[ArrayLike, "... 4"], P_q: Float[ArrayLike, "... 4 4"]
+) -> Float[Array, "... 3 3"]:
+    """Covariance (rad²) of the navigation-frame rotation error ``δθ`` of a unit quaternion
+    whose covariance is ``P_q``: ``δq = ½ [0, δθ] ⊗ q``, so ``δθ = 2 Lᵀ δq``."""
+    L = _error_basis(jnp.asarray(q))
+    return 4.0 * jnp.swapaxes(L, -1, -2) @ jnp.asarray(P_q) @ L
+
+
+def quaternion_covariance(
+    q: Float[ArrayLike, "... 4"], rotation_P: Float[ArrayLike, "... 3 3"]
+) -> Float[Array, "... 4 4"]:
+    """The quaternion's covariance ``¼ L Σθ Lᵀ`` from that of its rotation error (the
+    inverse of :func:`rotation_covariance` for a covariance in the tangent space at ``q``,
+    as the attitude filter keeps it)."""
+    L = _error_basis(jnp.asarray(q))
+    return 0.25 * L @ jnp.asarray(rotation_P) @ jnp.swapaxes(L, -1, -2)

@@ -15,7 +15,7 @@ The pipeline (:func:`reconstruct`):
    alone decides.  The gyro-bias prior is centred on the gyro's mean at rest; the component
    along the vertical (which gravity never sees) gets the σ of that mean plus the Earth's
    rate, the horizontal ones the datasheet σ (gravity estimates those).
-4. **RTS smoothing** (``lax.scan(..., reverse=True)``, :func:`jaxins.ekf.smooth`) of the
+4. **RTS smoothing** (``lax.scan(..., reverse=True)``, :func:`jaxins.ekf.filter_smooth`) of the
    attitude block.  At rest a horizontal accelerometer bias reads as tilt (about 0.06° per
    mg); the spin during the fall turns the bias against gravity between the two rests, so
    the smoother, carrying the biases through the whole launch, separates them.
@@ -26,7 +26,7 @@ The pipeline (:func:`reconstruct`):
    updates (ZUPTs) over the rests.  Then RTS smoothing of this block too.
 6. **Results** with 1σ from the smoothed covariances: final inclination and tilt azimuth,
    final depth, depth at impact, penetration (final depth minus depth at impact; its σ uses
-   the smoothed cross-covariance between the two times, :func:`cross_covariance_to_final`),
+   the smoothed cross-covariance between the two times, carried by the smoother),
    impact speed, peak deceleration, fall time, end point relative to the start.
 
 Offline results are smoothed by default; ``smoothed=False`` gives the forward (causal)
@@ -52,7 +52,6 @@ from typing import Any, NamedTuple
 import jax
 import jax.numpy as jnp
 import numpy as np
-from jax import lax
 from jaxtyping import Array, Bool, Float
 
 from jaxins import attitude as att
@@ -85,7 +84,6 @@ __all__ = [
     "check_gaps",
     "check_health",
     "check_memory",
-    "cross_covariance_to_final",
     "format_probability",
     "format_value",
     "measure_noise",
@@ -96,6 +94,7 @@ __all__ = [
     "reconstruct_core",
     "rest_noise",
     "results_from_summary",
+    "subtracted_accel_bias",
     "summarize_core",
     "summary_markdown",
     "tip_and_seabed",
@@ -295,67 +294,106 @@ class CoreInputs(NamedTuple):
 
 
 class CoreResult(NamedTuple):
-    """Output of :func:`reconstruct_core` (leading axis: samples).
+    """Output of :func:`reconstruct_core` (leading axis: samples), smoothed (or filtered).
 
-    ``attitude_x``/``attitude_P``: the attitude block's states (q, gyro bias [, accel bias])
-    and covariances; ``translation_x``/``translation_P``: position (nav, m), body velocity
-    (m/s), residual accelerometer bias (m/s²); ``cross_final[k] = Cov(x_k, x_N)`` of the
-    translation block (zeros for the forward filter); ``accel_bias``: the accelerometer bias
-    subtracted before the translation block (m/s², body).  The ``*_innovation``, ``*_S``,
-    ``*_accepted`` and ``*_gain`` fields are the forward filters' (the paper's residues,
-    eq. 25): gravity (attitude), depth and ZUPT (translation), and with a magnetometer the
-    heading (attitude; None without).  ``attitude_loglik`` and
-    ``translation_loglik``: the forward filters' innovation log-likelihoods (what ``jaxins
-    tune`` maximises, there with the innovation gates open).
+    Only what the results, the trajectory and the figures read is kept of each sample, so
+    that the memory grows by about 0.6 kB a sample, not by the ~8 kB of every covariance
+    (:func:`jaxins.ekf.filter_smooth`).
+
+    Attitude block: ``attitude_x`` (q, gyro bias rad/s [, accel bias m/s²]),
+    ``attitude_variance`` (the diagonal of its covariance), ``attitude_rotation_P`` (rad²,
+    the covariance of the rotation error ``δθ`` in the navigation frame,
+    :func:`jaxins.quaternion.rotation_covariance`; the quaternion's own is
+    :func:`jaxins.quaternion.quaternion_covariance` of it).
+
+    Translation block: ``translation_x`` (position nav m, body velocity m/s, residual
+    accelerometer bias m/s²), ``translation_variance`` (its covariance's diagonal),
+    ``velocity_variance`` (m²/s², the navigation-frame velocity's, with the attitude taken
+    as exact), ``speed_variance`` (of ``|v|``), ``depth_cross_final[k] = Cov(z_k, z_N)``
+    (m²; zero for the forward filter) and at the two ends the full covariances
+    ``translation_P_first``, ``translation_P_final`` and ``cross_first = Cov(x_0, x_N)``.
+    ``accel_bias_subtracted``: whether the attitude block's accelerometer-bias estimate was
+    removed from the specific force first (:func:`subtracted_accel_bias`).
+
+    The ``*_innovation``, ``*_variance`` (the diagonal of ``S``), ``*_nis``, ``*_accepted``
+    and ``*_gain`` fields are the forward filters' (the paper's residues, eq. 25): gravity
+    (attitude), depth and ZUPT (translation), and with a magnetometer the heading
+    (attitude; None without).  ``attitude_loglik`` and ``translation_loglik``: the forward
+    filters' innovation log-likelihoods (what ``jaxins tune`` maximises, there with the
+    innovation gates open).
     """
 
     attitude_x: Float[Array, "n da"]
-    attitude_P: Float[Array, "n da da"]
+    attitude_variance: Float[Array, "n da"]
+    attitude_rotation_P: Float[Array, "n 3 3"]
+    attitude_P_final: Float[Array, "da da"]
     translation_x: Float[Array, "n 9"]
-    translation_P: Float[Array, "n 9 9"]
-    cross_final: Float[Array, "n 9 9"]
-    accel_bias: Float[Array, "n 3"]
+    translation_variance: Float[Array, "n 9"]
+    velocity_variance: Float[Array, "n 3"]
+    speed_variance: Float[Array, " n"]
+    depth_cross_final: Float[Array, " n"]
+    translation_P_first: Float[Array, "9 9"]
+    translation_P_final: Float[Array, "9 9"]
+    cross_first: Float[Array, "9 9"]
+    accel_bias_subtracted: Bool[Array, ""]
     gravity_innovation: Float[Array, "n 3"]
-    gravity_S: Float[Array, "n 3 3"]
+    gravity_variance: Float[Array, "n 3"]
+    gravity_nis: Float[Array, " n"]
     gravity_accepted: Bool[Array, " n"]
     gravity_gain: Float[Array, " n"]
     depth_innovation: Float[Array, "n 1"]
-    depth_S: Float[Array, "n 1 1"]
+    depth_variance: Float[Array, "n 1"]
+    depth_nis: Float[Array, " n"]
     depth_accepted: Bool[Array, " n"]
     depth_gain: Float[Array, " n"]
     zupt_innovation: Float[Array, "n 3"]
-    zupt_S: Float[Array, "n 3 3"]
+    zupt_variance: Float[Array, "n 3"]
+    zupt_nis: Float[Array, " n"]
     zupt_accepted: Bool[Array, " n"]
     zupt_gain: Float[Array, " n"]
     attitude_loglik: Float[Array, ""]
     translation_loglik: Float[Array, ""]
     heading_innovation: Float[Array, "n 1"] | None = None
-    heading_S: Float[Array, "n 1 1"] | None = None
+    heading_variance: Float[Array, "n 1"] | None = None
+    heading_nis: Float[Array, " n"] | None = None
     heading_accepted: Bool[Array, " n"] | None = None
     heading_gain: Float[Array, " n"] | None = None
 
 
-def cross_covariance_to_final(result: ekf.FilterResult) -> Float[Array, "n d d"]:
-    """``Cov(x_k, x_N | all data)`` of an RTS smoother, for every sample ``k``.
+def subtracted_accel_bias(core: CoreResult) -> Float[Array, "n 3"]:
+    """The accelerometer bias removed from the specific force before the translation block
+    (m/s², body axes, at every sample; zeros where none was)."""
+    x = core.attitude_x
+    a = att.ATTITUDE_STATE
+    if not a.has_accel_bias(x):
+        return jnp.zeros((*x.shape[:-1], 3), dtype=x.dtype)
+    return jnp.where(core.accel_bias_subtracted[..., None, None], x[..., a.accel_bias], 0.0)
 
-    With the smoother gain ``C_k = P⁺_k Φᵀ_{k+1} (P⁻_{k+1})⁻¹`` the smoothed errors obey
-    ``e_k = C_k e_{k+1} + (independent of e_{k+1..N})``, so ``M_k = Cov(x_k, x_N)`` follows
-    ``M_N = P_N``, ``M_k = C_k M_{k+1}`` under a reverse scan.  It gives the σ of a
-    difference of two smoothed states, e.g. the penetration ``z(impact) - z(N)``.  For an
-    unconstrained state (``null_space`` empty), from a ``store="full"`` filter run.
-    """
 
-    def step(M_next, xs):
-        P_post, P_prior_next, Phi_next = xs
-        L = jnp.linalg.cholesky(P_prior_next)
-        C = jax.scipy.linalg.cho_solve((L, True), Phi_next @ P_post).T
-        M = C @ M_next
-        return M, M
+def _diagonal(P: Array) -> Array:
+    return jnp.stack([P[..., i, i] for i in range(P.shape[-1])], axis=-1)
 
-    last = result.P_post[-1]
-    xs = (result.P_post[:-1], result.P_prior[1:], result.transition[1:])
-    _, M = lax.scan(step, last, xs, reverse=True)
-    return jnp.concatenate([M, last[None]])
+
+def _info_kept(info: ekf.MeasurementInfo) -> tuple:
+    """What :class:`CoreResult` keeps of one update: innovation, the diagonal of ``S``,
+    NIS, whether it was used, the gain's norm."""
+    return info.innovation, _diagonal(info.S), info.nis, info.accepted, info.gain_norm
+
+
+def _attitude_kept(x: Array, P: Array, M: None, u: Array) -> tuple:
+    q = att.ATTITUDE_STATE.quaternion
+    return x, _diagonal(P), quat.rotation_covariance(x[q], P[q, q])
+
+
+def _translation_kept(x: Array, P: Array, M: Array | None, u: tr.TranslationInput) -> tuple:
+    vel, z = _T.velocity, _T.depth
+    R = quat.to_dcm(u.q_end)
+    P_v = P[vel, vel]
+    v = x[vel]
+    speed = jnp.sqrt(v @ v)
+    unit = v / jnp.where(speed > 0, speed, 1.0)
+    cross = jnp.zeros((), x.dtype) if M is None else M[z, z]
+    return x, _diagonal(P), _diagonal(R @ P_v @ R.T), unit @ P_v @ unit, cross
 
 
 def attitude_filter(
@@ -365,12 +403,15 @@ def attitude_filter(
     ``inputs.gravity`` has a row, and the heading where ``inputs.mag`` has one
     (:class:`jaxins.attitude.HeadingMeasurement`).  ``result.loglik`` is its innovation
     log-likelihood, the one :mod:`tuning` maximises."""
+    return ekf.filter(*_attitude_problem(attitude, inputs), store=store)
+
+
+def _attitude_problem(attitude: ekf.EKFParams, inputs: CoreInputs) -> tuple:
+    """The arguments of :func:`jaxins.ekf.filter` for the attitude block."""
     mag = inputs.mag is not None
     dynamics, measurements = cascade.attitude_models(magnetometer=mag, heading_only=True)
     observations = (inputs.gravity, inputs.mag) if mag else (inputs.gravity,)
-    return ekf.filter(
-        dynamics, measurements, attitude, inputs.t, inputs.gyro, observations, store=store
-    )
+    return dynamics, measurements, attitude, inputs.t, inputs.gyro, observations
 
 
 def translation_filter(
@@ -390,6 +431,22 @@ def translation_filter(
     becomes ``N(0, σ_att² + floor²)`` per axis, with ``σ_att`` the attitude block's σ of
     that bias at the first sample (``attitude_P0``).  Depth updates then ZUPTs.
     """
+    args, bias = _translation_problem(
+        translation, inputs, attitude_x, attitude_P0, subtract_bias=subtract_bias
+    )
+    return ekf.filter(*args, store=store), bias
+
+
+def _translation_problem(
+    translation: ekf.EKFParams,
+    inputs: CoreInputs,
+    attitude_x: Array,
+    attitude_P0: Array,
+    *,
+    subtract_bias: bool,
+) -> tuple[tuple, Array]:
+    """The arguments of :func:`jaxins.ekf.filter` for the translation block (see
+    :func:`translation_filter`), and the accelerometer bias subtracted."""
     a = att.ATTITUDE_STATE
     if subtract_bias and a.has_accel_bias(attitude_x):
         bias = attitude_x[:, a.accel_bias]
@@ -404,19 +461,11 @@ def translation_filter(
     t_in = cascade.translation_input(inputs.gyro, inputs.accel - bias, attitude_x)
     dynamics, measurements = cascade.translation_models(depth=True, zupt=True)
     zupt = cascade.zero_velocity_observations(inputs.rest, dtype=inputs.accel.dtype)
-    result = ekf.filter(
-        dynamics,
-        measurements,
-        translation,
-        inputs.t,
-        t_in,
-        (inputs.depth[:, None], zupt),
-        store=store,
-    )
-    return result, bias
+    observations = (inputs.depth[:, None], zupt)
+    return (dynamics, measurements, translation, inputs.t, t_in, observations), bias
 
 
-@partial(jax.jit, static_argnames=("smoothed", "subtract_bias"))
+@partial(jax.jit, static_argnames=("smoothed", "subtract_bias", "segment"))
 def reconstruct_core(
     attitude: ekf.EKFParams,
     translation: ekf.EKFParams,
@@ -424,59 +473,55 @@ def reconstruct_core(
     *,
     smoothed: bool = True,
     subtract_bias: bool = True,
+    segment: int | None = None,
 ) -> CoreResult:
     """The cascade of one record: attitude block (+ RTS), translation block (+ RTS).
 
     ``attitude`` has one measurement model (gravity); ``translation`` two (depth, then ZUPT),
     as built by :func:`prepare`; the blocks run as :func:`attitude_filter` and
-    :func:`translation_filter`.  Pure JAX: ``jax.vmap`` over all three arguments batches
-    records of one length.
+    :func:`translation_filter`, through :func:`jaxins.ekf.filter_smooth` (``segment``: its
+    segment length; None: its default).  Pure JAX: ``jax.vmap`` over all three arguments
+    batches records of one length.
     """
-    a_dyn, _ = cascade.attitude_models()
-    a_run = attitude_filter(attitude, inputs)
-    if smoothed:
-        a_s = ekf.smooth(a_dyn, a_run)
-        a_x, a_P = a_s.x, a_s.P
-    else:
-        a_x, a_P = a_run.x_post, a_run.P_post
-    t_run, bias = translation_filter(translation, inputs, a_x, a_P[0], subtract_bias=subtract_bias)
-    t_dyn, _ = cascade.translation_models(depth=True, zupt=True)
-    if smoothed:
-        t_s = ekf.smooth(t_dyn, t_run)
-        t_x, t_P = t_s.x, t_s.P
-        cross = cross_covariance_to_final(t_run)
-    else:
-        t_x, t_P = t_run.x_post, t_run.P_post
-        cross = jnp.zeros_like(t_P)
-    g_info = a_run.measurements[0]
-    h_info = a_run.measurements[1] if len(a_run.measurements) > 1 else None
-    d_info, z_info = t_run.measurements
+    run = partial(ekf.filter_smooth, keep_info=_info_kept, smooth=smoothed, segment=segment)
+    a = run(*_attitude_problem(attitude, inputs), keep=_attitude_kept)
+    a_x, a_var, a_rot = a.kept
+    subtract = subtract_bias and att.ATTITUDE_STATE.has_accel_bias(a_x)
+    args, _ = _translation_problem(translation, inputs, a_x, a.P_first, subtract_bias=subtract)
+    tr_run = run(*args, keep=_translation_kept, cross=True)
+    t_x, t_var, v_var, s_var, cross = tr_run.kept
+    g_info = a.measurements[0]
+    h_info = a.measurements[1] if len(a.measurements) > 1 else None
+    d_info, z_info = tr_run.measurements
+    d = t_x.shape[-1]
     return CoreResult(
         attitude_x=a_x,
-        attitude_P=a_P,
+        attitude_variance=a_var,
+        attitude_rotation_P=a_rot,
+        attitude_P_final=a.P_final,
         translation_x=t_x,
-        translation_P=t_P,
-        cross_final=cross,
-        accel_bias=bias,
-        gravity_innovation=g_info.innovation,
-        gravity_S=g_info.S,
-        gravity_accepted=g_info.accepted,
-        gravity_gain=g_info.gain_norm,
-        depth_innovation=d_info.innovation,
-        depth_S=d_info.S,
-        depth_accepted=d_info.accepted,
-        depth_gain=d_info.gain_norm,
-        zupt_innovation=z_info.innovation,
-        zupt_S=z_info.S,
-        zupt_accepted=z_info.accepted,
-        zupt_gain=z_info.gain_norm,
-        attitude_loglik=a_run.loglik,
-        translation_loglik=t_run.loglik,
-        heading_innovation=None if h_info is None else h_info.innovation,
-        heading_S=None if h_info is None else h_info.S,
-        heading_accepted=None if h_info is None else h_info.accepted,
-        heading_gain=None if h_info is None else h_info.gain_norm,
+        translation_variance=t_var,
+        velocity_variance=v_var,
+        speed_variance=s_var,
+        depth_cross_final=cross,
+        translation_P_first=tr_run.P_first,
+        translation_P_final=tr_run.P_final,
+        cross_first=jnp.zeros((d, d), t_x.dtype)
+        if tr_run.cross_first is None
+        else tr_run.cross_first,
+        accel_bias_subtracted=jnp.asarray(subtract),
+        **_infos("gravity", g_info),
+        **_infos("depth", d_info),
+        **_infos("zupt", z_info),
+        **(_infos("heading", h_info) if h_info is not None else {}),
+        attitude_loglik=a.loglik,
+        translation_loglik=tr_run.loglik,
     )
+
+
+def _infos(name: str, info: tuple) -> dict[str, Array]:
+    fields = ("innovation", "variance", "nis", "accepted", "gain")
+    return {f"{name}_{f}": v for f, v in zip(fields, info, strict=True)}
 
 
 def _angle_sigma(fun: Callable, q: Array, P_q: Array) -> tuple[Array, Array]:
@@ -491,14 +536,6 @@ def _interp(t: Array, tau: Array) -> tuple[Array, Array]:
     span = t[k] - t[k - 1]
     w = jnp.clip((tau - t[k - 1]) / jnp.where(span > 0, span, 1.0), 0.0, 1.0)
     return k, jnp.where(jnp.isfinite(tau), w, jnp.nan)
-
-
-def _rotation_covariance(q: Float[Array, " 4"], P_q: Float[Array, "4 4"]) -> Float[Array, "3 3"]:
-    """Covariance (rad²) of the navigation-frame rotation error ``δθ`` of a quaternion:
-    ``δq = ½ [0, δθ] ⊗ q``, so ``δθ = 2 Lᵀ δq`` with ``L`` the columns ``[0, e_i] ⊗ q``."""
-    a, b, c, d = q
-    left = jnp.array([[-b, -c, -d], [a, d, -c], [-d, a, b], [c, -b, a]])
-    return 4.0 * left.T @ P_q @ left
 
 
 _PEAK_HALF = 10  # samples each side of the peak in its quadratic fit
@@ -575,27 +612,27 @@ def summarize_core(
     qs = att.ATTITUDE_STATE.quaternion
     z, vel, pos, bias = _T.depth, _T.velocity, _T.position, _T.accel_bias
     q = core.attitude_x[:, qs]
-    P_q = core.attitude_P[:, qs, qs]
-    x, P, M = core.translation_x, core.translation_P, core.cross_final
+    P_q_final = core.attitude_P_final[qs, qs]
+    x, var = core.translation_x, core.translation_variance
     out: dict[str, Array] = {}
 
-    incl, incl_s = _angle_sigma(lambda qq: quat.inclination(qq, long_axis), q[-1], P_q[-1])
+    incl, incl_s = _angle_sigma(lambda qq: quat.inclination(qq, long_axis), q[-1], P_q_final)
     out["final_inclination_deg"] = incl * _DEG
     out["final_inclination_deg_sigma"] = incl_s * _DEG
-    az, az_s = _angle_sigma(lambda qq: quat.tilt_azimuth(qq, long_axis), q[-1], P_q[-1])
+    az, az_s = _angle_sigma(lambda qq: quat.tilt_azimuth(qq, long_axis), q[-1], P_q_final)
     out["tilt_azimuth_deg"] = az * _DEG
     out["tilt_azimuth_deg_sigma"] = az_s * _DEG
 
     out["final_depth_m"] = -x[-1, z]
-    out["final_depth_m_sigma"] = jnp.sqrt(P[-1, z, z])
+    out["final_depth_m_sigma"] = jnp.sqrt(var[-1, z])
 
     k, w = _interp(rel, impact)
-    sd = jnp.sqrt(P[:, z, z])
+    sd = jnp.sqrt(var[:, z])
     depth_imp = -((1 - w) * x[k - 1, z] + w * x[k, z])
     # adjacent samples' errors are almost fully correlated: interpolate the σ
     var_imp = ((1 - w) * sd[k - 1] + w * sd[k]) ** 2
-    cov_imp_final = (1 - w) * M[k - 1, z, z] + w * M[k, z, z]
-    var_pen = P[-1, z, z] + var_imp - 2.0 * cov_imp_final
+    cov_imp_final = (1 - w) * core.depth_cross_final[k - 1] + w * core.depth_cross_final[k]
+    var_pen = var[-1, z] + var_imp - 2.0 * cov_imp_final
 
     def velocity_before(tau):
         """Body velocity at ``tau`` extrapolated from the two samples before it: a sample
@@ -617,9 +654,8 @@ def summarize_core(
     out["penetration_m"] = out["final_depth_m"] - depth_imp
     out["penetration_m_sigma"] = jnp.sqrt(jnp.maximum(var_pen, 0.0))
 
-    P_v = (1 - w) * P[k - 1, vel, vel] + w * P[k, vel, vel]
+    var_speed = (1 - w) * core.speed_variance[k - 1] + w * core.speed_variance[k]
     speed = jnp.linalg.norm(v)
-    unit = v / jnp.where(speed > 0, speed, 1.0)
 
     def speed_after(tau):
         kk, ww = _interp(rel, tau)
@@ -632,14 +668,15 @@ def summarize_core(
         speed_after(impact + sigma_tau) - jnp.linalg.norm(velocity_before(impact - sigma_tau))
     )
     out["impact_speed_m_s"] = speed
-    out["impact_speed_m_s_sigma"] = jnp.sqrt(jnp.maximum(unit @ P_v @ unit, 0.0) + speed_step**2)
+    out["impact_speed_m_s_sigma"] = jnp.sqrt(jnp.maximum(var_speed, 0.0) + speed_step**2)
 
-    cov_end = P[-1, pos, pos] + P[0, pos, pos] - M[0, pos, pos] - M[0, pos, pos].T
+    M_0 = core.cross_first[pos, pos]
+    cov_end = core.translation_P_final[pos, pos] + core.translation_P_first[pos, pos] - M_0 - M_0.T
     displacement = x[-1, pos] - x[0, pos]
     # the translation block takes the attitude as exact (open loop): add the horizontal
     # error a tilt error δθ (navigation frame, at impact) makes of the vertical path,
     # δp = δθ × d, so δp_x = δθ_y d_z and δp_y = -δθ_x d_z
-    theta = _rotation_covariance(q[k], P_q[k])
+    theta = core.attitude_rotation_P[k]
     cov_end = cov_end.at[0, 0].add(displacement[2] ** 2 * theta[1, 1])
     cov_end = cov_end.at[1, 1].add(displacement[2] ** 2 * theta[0, 0])
     out["final_position_m"] = displacement
@@ -649,9 +686,9 @@ def summarize_core(
     e_long = jnp.asarray(quat.long_axis_matrix(long_axis)[:, 2], dtype=x.dtype)
     u_z = quat.rotate(q, e_long)[:, 2]
     residual = x[:, bias]
-    decel = ((inputs.accel - core.accel_bias - residual) @ e_long - g * u_z) / g
+    decel = ((inputs.accel - subtracted_accel_bias(core) - residual) @ e_long - g * u_z) / g
     peak, peak_var, j = _peak(rel, decel, impact, stop)
-    var_b = e_long @ P[j, bias, bias] @ e_long
+    var_b = (e_long * e_long) @ var[j, bias]  # e_long is a body axis: a diagonal element
     out["peak_deceleration_g"] = peak
     out["peak_deceleration_g_sigma"] = jnp.sqrt(peak_var * accel_sigma**2 + var_b) / g
     out["fall_time_s"] = impact - release
@@ -660,7 +697,10 @@ def summarize_core(
     out["impact_time_s_sigma"] = jnp.where(jnp.isfinite(impact), sigma_tau, jnp.nan)
     out["release_time_s"] = release
     out["release_time_s_sigma"] = jnp.asarray(jnp.nan, dtype=x.dtype)
-    incl_imp, incl_imp_s = _angle_sigma(lambda qq: quat.inclination(qq, long_axis), q[k], P_q[k])
+    P_q_impact = quat.quaternion_covariance(q[k], core.attitude_rotation_P[k])
+    incl_imp, incl_imp_s = _angle_sigma(
+        lambda qq: quat.inclination(qq, long_axis), q[k], P_q_impact
+    )
     out["impact_inclination_deg"] = incl_imp * _DEG
     out["impact_inclination_deg_sigma"] = incl_imp_s * _DEG
     out["stop_time_s"] = stop
@@ -1243,11 +1283,8 @@ class Reconstruction:
     @cached_property
     def euler_deg(self) -> np.ndarray:
         """The paper's Euler angles ``[φ, θ, ψ]`` (deg, z-x-z of the pile frame), (n, 3)."""
-        qs = att.ATTITUDE_STATE.quaternion
-        q = jnp.asarray(self.core.attitude_x[:, qs])
-        P_q = jnp.asarray(self.core.attitude_P[:, qs, qs])
-        long_axis = self.prepared.settings.long_axis
-        return np.asarray(attitude_track(q, P_q, long_axis=long_axis)[3]) * _DEG
+        q = jnp.asarray(self.core.attitude_x[:, att.ATTITUDE_STATE.quaternion])
+        return np.asarray(quat.euler_from_quaternion(q, self.prepared.settings.long_axis)) * _DEG
 
 
 #: peak memory of :func:`reconstruct` per sample, bytes, smoothed and forward-filtered
@@ -1305,29 +1342,50 @@ HEALTH_SAMPLES = 100_000
 
 def check_health(core: CoreResult, t: np.ndarray) -> None:
     """Refuse a filter output whose states are not finite or whose covariances are not
-    symmetric positive semi-definite (:func:`jaxins.precision.covariance_health`), with one
-    sentence; in float32 that is how a long record fails."""
+    symmetric positive semi-definite (:func:`jaxins.precision.covariance_health`: the
+    rotation error's at every sample up to :data:`HEALTH_SAMPLES` and a regular subset
+    beyond, the full ones at the ends; and no variance below zero), with one sentence; in
+    float32 that is how a long record fails."""
+    per_sample = ("attitude_x", "attitude_variance", "attitude_rotation_P")
+    per_sample += ("translation_x", "translation_variance")
     bad = np.zeros(t.size, dtype=bool)
-    for field_ in ("attitude_x", "attitude_P", "translation_x", "translation_P"):
-        values = getattr(core, field_)
+    for field_ in per_sample:
+        values = np.asarray(getattr(core, field_))
         bad |= ~np.isfinite(values.reshape(values.shape[0], -1)).all(axis=1)
     problem = None
     if bad.any():
         k = int(np.argmax(bad))
         problem = "the filters' states became non-finite"
     else:
+        dtype = np.asarray(core.attitude_x).dtype
+        rtol = 1e3 * float(np.finfo(dtype).eps)
+        for field_ in ("attitude_variance", "translation_variance"):
+            var = np.asarray(getattr(core, field_), dtype=np.float64)
+            scale = np.maximum(np.abs(var).max(axis=1), np.finfo(np.float64).tiny)
+            negative = var.min(axis=1) / scale < -rtol
+            if negative.any():
+                k = int(np.argmax(negative))
+                problem = "the filters' covariances broke down (a negative variance)"
+                break
+    if problem is None:
         rows = np.unique(np.linspace(0, t.size - 1, min(t.size, HEALTH_SAMPLES)).astype(int))
-        for field_ in ("attitude_P", "translation_P"):
-            unhealthy = covariance_health(np.asarray(getattr(core, field_))[rows])
+        checks = (
+            (np.asarray(core.attitude_rotation_P)[rows], rows),
+            (np.asarray(core.attitude_P_final)[None], [t.size - 1]),
+            (np.asarray(core.translation_P_first)[None], [0]),
+            (np.asarray(core.translation_P_final)[None], [t.size - 1]),
+        )
+        for P, where in checks:
+            unhealthy = covariance_health(P)
             if unhealthy is not None:
-                k = int(rows[unhealthy[0]])
+                k = int(where[unhealthy[0]])
                 problem = f"the filters' covariances broke down ({unhealthy[1]})"
                 break
     if problem is None:
         return
     hint = (
         "report the record to the jaxins developers"
-        if core.attitude_P.dtype == np.float64
+        if np.asarray(core.attitude_x).dtype == np.float64
         else "the filters ran in float32 (JAXINS_X64=0, or a program that did not call "
         "jaxins.enable_float64()): run in float64"
     )
@@ -1608,31 +1666,43 @@ def reconstruct(
 
 @partial(jax.jit, static_argnames=("long_axis",))
 def attitude_track(
-    q: Float[Array, "n 4"], P_q: Float[Array, "n 4 4"], *, long_axis: str
-) -> tuple[Float[Array, "n 3 3"], Float[Array, " n"], Float[Array, " n"], Float[Array, "n 3"]]:
-    """``R(q)``, the inclination (rad) and its 1σ, and the Euler angles (rad) at every
-    sample."""
+    q: Float[Array, "n 4"],
+    rotation_P: Float[Array, "n 3 3"],
+    velocity: Float[Array, "n 3"] | None = None,
+    *,
+    long_axis: str,
+) -> tuple[Float[Array, "n 3"] | None, Float[Array, " n"], Float[Array, " n"]]:
+    """At every sample: the body ``velocity`` turned to the navigation frame (None without
+    one), the inclination (rad) and its 1σ from the rotation error's covariance
+    (:attr:`CoreResult.attitude_rotation_P`)."""
 
-    def one(qq, pp):
-        return _angle_sigma(lambda a: quat.inclination(a, long_axis), qq, pp)
+    def one(qq, rot):
+        P_q = quat.quaternion_covariance(qq, rot)
+        return _angle_sigma(lambda a: quat.inclination(a, long_axis), qq, P_q)
 
-    incl, incl_s = jax.vmap(one)(q, P_q)
-    return quat.to_dcm(q), incl, incl_s, quat.euler_from_quaternion(q, long_axis)
+    incl, incl_s = jax.vmap(one)(q, rotation_P)
+    v_n = None if velocity is None else quat.rotate(q, velocity)
+    return v_n, incl, incl_s
 
 
 def _trajectory(recon: Reconstruction) -> dict[str, np.ndarray]:
     core, prep = recon.core, recon.prepared
     long_axis = prep.settings.long_axis
     t = np.asarray(prep.inputs.t)
-    x, P = core.translation_x, core.translation_P
+    x = core.translation_x
     qs, vel, pos, z = att.ATTITUDE_STATE.quaternion, _T.velocity, _T.position, _T.depth
-    q, P_q = core.attitude_x[:, qs], core.attitude_P[:, qs, qs]
-    R, incl, incl_s, _ = attitude_track(jnp.asarray(q), jnp.asarray(P_q), long_axis=long_axis)
-    R = np.asarray(R)
-    v_n = np.einsum("nij,nj->ni", R, x[:, vel])
-    P_vn = R @ P[:, vel, vel] @ np.swapaxes(R, 1, 2)
+    q = core.attitude_x[:, qs]
+    v_n, incl, incl_s = (
+        np.asarray(a)
+        for a in attitude_track(
+            jnp.asarray(q),
+            jnp.asarray(core.attitude_rotation_P),
+            jnp.asarray(x[:, vel]),
+            long_axis=long_axis,
+        )
+    )
     cols: dict[str, np.ndarray] = {"t": t}
-    pos_s = np.sqrt(np.diagonal(P[:, pos, pos], axis1=1, axis2=2))
+    pos_s = np.sqrt(np.maximum(core.translation_variance[:, pos], 0.0))
     for i, name in enumerate("xyz"):
         cols[name] = x[:, pos][:, i]
         cols[name + "_sigma"] = pos_s[:, i]
@@ -1640,11 +1710,11 @@ def _trajectory(recon: Reconstruction) -> dict[str, np.ndarray]:
         cols["depth"], cols["depth_sigma"] = -x[:, z], pos_s[:, z - pos.start]
     else:
         cols["depth"] = cols["depth_sigma"] = np.full(t.shape, np.nan)
-    vel_s = np.sqrt(np.diagonal(P_vn, axis1=1, axis2=2))
+    vel_s = np.sqrt(np.maximum(core.velocity_variance, 0.0))
     for i, name in enumerate(("vx", "vy", "vz")):
         cols[name] = v_n[:, i]
         cols[name + "_sigma"] = vel_s[:, i]
-    q_s = np.sqrt(np.maximum(np.diagonal(P_q, axis1=1, axis2=2), 0.0))
+    q_s = np.sqrt(np.maximum(core.attitude_variance[:, qs], 0.0))
     for i in range(4):
         cols[f"q{i}"] = q[:, i]
         cols[f"q{i}_sigma"] = q_s[:, i]

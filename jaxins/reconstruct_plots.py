@@ -147,13 +147,13 @@ def _attitude(recon: Reconstruction) -> Figure:
 def _biases(recon: Reconstruction) -> Figure:
     core, prep = recon.core, recon.prepared
     t = np.asarray(prep.inputs.t) - float(prep.inputs.t[0])
-    x, P = core.attitude_x, core.attitude_P
+    x = core.attitude_x
     layout = ATTITUDE_STATE
     ten = layout.has_accel_bias(x)
     fig = Figure(figsize=(9, 6 if ten else 3.5), layout="tight")
     axes = np.atleast_1d(fig.subplots(2 if ten else 1, 1, sharex=True))
     colours = ("tab:orange", "tab:green", "tab:blue")
-    sig = np.sqrt(np.maximum(np.diagonal(P, axis1=1, axis2=2), 0.0))
+    sig = np.sqrt(np.maximum(core.attitude_variance, 0.0))
     gyro, gyro_s = x[:, layout.gyro_bias] * _DEG, sig[:, layout.gyro_bias] * _DEG
     for i, axis in enumerate("xyz"):
         _band(axes[0], t, gyro[:, i], gyro_s[:, i], colours[i], f"gyro {axis}")
@@ -181,13 +181,13 @@ def _innovations(recon: Reconstruction) -> Figure:
     used = core.gravity_accepted
     for i, axis in enumerate("xyz"):
         ax = axes[i]
-        band = 2 * np.sqrt(core.gravity_S[:, i, i])
+        band = 2 * np.sqrt(core.gravity_variance[:, i])
         ax.plot(t, _only(used, core.gravity_innovation[:, i]), ".", ms=1.5, color="tab:blue")
         ax.plot(t, _only(used, band), color="tab:red", lw=0.8)
         ax.plot(t, _only(used, -band), color="tab:red", lw=0.8)
         ax.set_ylabel(f"gravity {axis} (m/s²)")
     used = core.depth_accepted
-    band = 2 * np.sqrt(core.depth_S[used, 0, 0])  # gauge samples only (sparser than the IMU)
+    band = 2 * np.sqrt(core.depth_variance[used, 0])  # gauge samples only (sparser than the IMU)
     axes[3].plot(t[used], core.depth_innovation[used, 0], ".", ms=2, color="tab:blue")
     axes[3].plot(t[used], band, color="tab:red", lw=0.8)
     axes[3].plot(t[used], -band, color="tab:red", lw=0.8)
@@ -195,7 +195,7 @@ def _innovations(recon: Reconstruction) -> Figure:
     used = core.zupt_accepted
     for i, colour in enumerate(("tab:orange", "tab:green", "tab:blue")):
         axes[4].plot(t, _only(used, core.zupt_innovation[:, i]), ".", ms=1.5, color=colour)
-    band = 2 * np.sqrt(np.max(np.diagonal(core.zupt_S, axis1=1, axis2=2), axis=1))
+    band = 2 * np.sqrt(np.max(core.zupt_variance, axis=1))
     axes[4].plot(t, _only(used, band), color="tab:red", lw=0.8)
     axes[4].plot(t, _only(used, -band), color="tab:red", lw=0.8)
     axes[4].set_ylabel("ZUPT (m/s)")

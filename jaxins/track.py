@@ -492,9 +492,9 @@ def track(record: ImuRecord, settings: TrackSettings | None = None) -> TrackResu
     nis = {}
     for aid in aids:
         nu = getattr(core, f"{aid}_innovation")
-        S = getattr(core, f"{aid}_S")
         used = getattr(core, f"{aid}_accepted")
-        nis[aid] = summarize_nis(aid, _nis(nu, S, used), used, nu.shape[1])
+        values = np.where(used, getattr(core, f"{aid}_nis"), 0.0)
+        nis[aid] = summarize_nis(aid, values, used, nu.shape[1])
     gap = _longest_unaided(np.asarray(record.t, dtype=float), zupt_rows) if zupt else math.inf
     position = zupt and gap <= s.max_unaided_s
     if not position:
@@ -560,23 +560,15 @@ def _longest_unaided(t: np.ndarray, rest: np.ndarray) -> float:
     return float(np.max(np.diff(edges)))
 
 
-def _nis(nu: np.ndarray, S: np.ndarray, used: np.ndarray) -> np.ndarray:
-    """``νᵀ S⁻¹ ν`` at the steps that made an update (0 elsewhere), by Cholesky solves."""
-    out = np.zeros(nu.shape[0])
-    rows = np.flatnonzero(used)
-    if rows.size:
-        L = np.linalg.cholesky(S[rows])
-        w = np.linalg.solve(L, nu[rows][..., None])[..., 0]
-        out[rows] = np.einsum("ni,ni->n", w, w)
-    return out
-
-
 @functools.cache
 def _rpy_with_sigma():
     """Roll, pitch, yaw (rad; z-y-x, body to navigation) of unit quaternions ``(n, 4)`` and
-    their 1σ from ``P_q`` by the delta method (jitted on first use)."""
+    their 1σ by the delta method, from the rotation error's covariance ``(n, 3, 3)``
+    (jitted on first use)."""
     import jax
     import jax.numpy as jnp
+
+    from jaxins import quaternion as quat
 
     def rpy(q):
         a, b, c, d = q
@@ -585,7 +577,8 @@ def _rpy_with_sigma():
         yaw = jnp.arctan2(2 * (a * d + b * c), 1 - 2 * (c * c + d * d))
         return jnp.stack([roll, pitch, yaw])
 
-    def one(qq, pp):
+    def one(qq, rot):
+        pp = quat.quaternion_covariance(qq, rot)
         J = jax.jacfwd(rpy)(qq)
         return rpy(qq), jnp.sqrt(jnp.maximum(jnp.diagonal(J @ pp @ J.T), 0.0))
 
@@ -601,11 +594,10 @@ def _columns(result: TrackResult) -> dict[str, np.ndarray]:
 
     core = result.core
     qs = ATTITUDE_STATE.quaternion
-    q, P_q = core.attitude_x[:, qs], core.attitude_P[:, qs, qs]
-    _, incl, incl_s, _ = rc.attitude_track(
-        jnp.asarray(q), jnp.asarray(P_q), long_axis=result.settings.long_axis
-    )
-    rpy, rpy_s = (np.asarray(a) for a in _rpy_with_sigma()(jnp.asarray(q), jnp.asarray(P_q)))
+    q, rot = jnp.asarray(core.attitude_x[:, qs]), jnp.asarray(core.attitude_rotation_P)
+    _, incl, incl_s = rc.attitude_track(q, rot, long_axis=result.settings.long_axis)
+    rpy, rpy_s = (np.asarray(a) for a in _rpy_with_sigma()(q, rot))
+    q = np.asarray(q)
     t = np.asarray(result.problem.inputs.t)
     cols: dict[str, np.ndarray] = {"t": t}
     for i in range(4):
@@ -617,9 +609,9 @@ def _columns(result: TrackResult) -> dict[str, np.ndarray]:
     for i, name in enumerate(("roll_deg", "pitch_deg", "yaw_deg")):
         angle = np.unwrap(rpy[:, i]) if name == "yaw_deg" else rpy[:, i]
         cols[name], cols[name + "_sigma"] = angle * _DEG, rpy_s[:, i] * _DEG
-    x, P = core.translation_x, core.translation_P
+    x = core.translation_x
     pos, vel = TRANSLATION_STATE.position, TRANSLATION_STATE.velocity
-    sd = np.sqrt(np.maximum(np.diagonal(P, axis1=1, axis2=2), 0.0))
+    sd = np.sqrt(np.maximum(core.translation_variance, 0.0))
     if not result.position_sigma:
         sd = np.full_like(sd, np.nan)
     axes = "xyz" if result.position else "z" if result.height else ""

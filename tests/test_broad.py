@@ -59,7 +59,7 @@ def test_broad_inclination_no_worse_than_measured():
         inclination, _ = broad.errors(q, truth, scored)
         assert inclination <= measured + 0.05, (name, inclination)
         inside, ratio = broad.tilt_honesty(
-            q, np.asarray(result.core.attitude_P[:, qs, qs]), truth, scored
+            q, np.asarray(result.core.attitude_rotation_P), truth, scored
         )
         # measured: 100 % inside on every trial, RMS error / σ 0.16 to 0.79
         assert inside >= 0.95 and ratio <= 1.0, (name, inside, ratio)
@@ -89,7 +89,7 @@ def test_broad_heading_with_the_magnetometer_no_worse_than_measured():
         field_n = np.asarray(result.problem.attitude.measurements[1].theta.field_n)
         q, _ = broad.to_enu(
             np.asarray(result.core.attitude_x[:, qs]),
-            np.asarray(result.core.attitude_P[:, qs, qs]),
+            np.asarray(result.core.attitude_rotation_P),
             field_n,
         )
         _, heading = broad.errors(q, truth, scored, remove_offset=False)

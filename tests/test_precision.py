@@ -102,12 +102,15 @@ def test_covariance_health_accepts_spd_and_names_each_fault():
 
 
 def _core(n: int, dtype) -> SimpleNamespace:
-    P = np.broadcast_to(np.eye(9, dtype=dtype), (n, 9, 9)).copy()
     return SimpleNamespace(
         attitude_x=np.zeros((n, 10), dtype),
-        attitude_P=np.broadcast_to(np.eye(10, dtype=dtype), (n, 10, 10)).copy(),
+        attitude_variance=np.ones((n, 10), dtype),
+        attitude_rotation_P=np.broadcast_to(np.eye(3, dtype=dtype), (n, 3, 3)).copy(),
+        attitude_P_final=np.eye(10, dtype=dtype),
         translation_x=np.zeros((n, 9), dtype),
-        translation_P=P,
+        translation_variance=np.ones((n, 9), dtype),
+        translation_P_first=np.eye(9, dtype=dtype),
+        translation_P_final=np.eye(9, dtype=dtype),
     )
 
 
@@ -120,7 +123,7 @@ def test_reconstruct_refuses_a_broken_covariance_in_one_sentence(dtype):
     t = np.arange(n) / 100.0
     rc.check_health(_core(n, dtype), t)  # healthy: no error
     core = _core(n, dtype)
-    core.translation_P[700, 0, 0] = -1e28
+    core.translation_variance[700, 0] = -1e28
     with pytest.raises(ValueError) as info:
         rc.check_health(core, t)
     message = str(info.value)
@@ -134,7 +137,7 @@ def test_health_check_subsamples_long_records():
     that always holds the last sample."""
     n = rc.HEALTH_SAMPLES * 3
     core = _core(n, np.float64)
-    core.attitude_P[-1, 2, 2] = -1.0
+    core.attitude_rotation_P[-1, 2, 2] = -1.0
     with pytest.raises(ValueError, match=f"sample {n} of {n}"):
         rc.check_health(core, np.arange(n) / 100.0)
 

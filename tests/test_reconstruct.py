@@ -181,10 +181,12 @@ class _Position:
         return jnp.asarray(True)
 
 
-def test_cross_covariance_matches_the_batch_solution():
-    """``Cov(x_k, x_N | all)`` from the reverse scan against the inverse of the joint
-    information matrix of all states (linear-Gaussian model with the filter's own
-    transitions and process covariances)."""
+@pytest.mark.parametrize("segment", [None, 7])
+def test_cross_covariance_matches_the_batch_solution(segment):
+    """``Cov(x_k, x_N | all)`` and the smoothed covariances of
+    :func:`jaxins.ekf.filter_smooth` (in one pass, and by segments of 7 samples that do not
+    divide the 30) against the inverse of the joint information matrix of all states
+    (linear-Gaussian model with the filter's own transitions and process covariances)."""
     rng = np.random.default_rng(4)
     n = 30
     t = np.cumsum(np.concatenate([[0.0], rng.uniform(0.05, 0.2, n - 1)]))
@@ -197,9 +199,20 @@ def test_cross_covariance_matches_the_batch_solution():
         measurements=(MeasurementParams(R=jnp.eye(1) * 0.2),),
     )
     dyn = _ConstantVelocity()
-    result = ekf.filter(dyn, (_Position(),), params, t, jnp.asarray(rng.normal(size=n)), (z,))
-    M = np.asarray(rc.cross_covariance_to_final(result))
-    smoothed = ekf.smooth(dyn, result)
+    u = jnp.asarray(rng.normal(size=n))
+    result = ekf.filter(dyn, (_Position(),), params, t, u, (z,))
+    run = ekf.filter_smooth(
+        dyn,
+        (_Position(),),
+        params,
+        t,
+        u,
+        (z,),
+        keep=lambda x, P, M, u: (P, M),
+        cross=True,
+        segment=segment,
+    )
+    smoothed_P, M = (np.asarray(a) for a in run.kept)
     Phi = np.asarray(result.transition)
     P_post, P_prior = np.asarray(result.P_post), np.asarray(result.P_prior)
     info = np.zeros((2 * n, 2 * n))
@@ -219,7 +232,7 @@ def test_cross_covariance_matches_the_batch_solution():
         block = joint[2 * k : 2 * k + 2, 2 * (n - 1) :]
         np.testing.assert_allclose(M[k], block, rtol=1e-6, atol=1e-10)
         np.testing.assert_allclose(
-            np.asarray(smoothed.P[k]), joint[2 * k : 2 * k + 2, 2 * k : 2 * k + 2], rtol=1e-6
+            smoothed_P[k], joint[2 * k : 2 * k + 2, 2 * k : 2 * k + 2], rtol=1e-6
         )
 
 

@@ -114,7 +114,7 @@ def test_position_withheld_without_aids_and_noted(runs):
     assert any("horizontal position is not reported" in n for n in result.notes)
     # what the translation block would have claimed, and how far off it was
     x = result.core.translation_x
-    claimed = np.sqrt(np.diagonal(result.core.translation_P[-1])[:3])
+    claimed = np.sqrt(result.core.translation_variance[-1, :3])
     assert np.linalg.norm(x[-1, :3] - x[0, :3]) > 3 * np.max(claimed)  # 1.27 m, σ 0.34 m
 
 

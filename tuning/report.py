@@ -337,14 +337,14 @@ def _predict_batch(u_a, u_t, fixed, prep_params, inputs, summary_args, **static)
         )
         summary = rc.summarize_core(core, inputs, *summary_args, long_axis=static["long_axis"])
         q = att.ATTITUDE_STATE.quaternion
-        _, incl, incl_s, _ = rc.attitude_track(
-            core.attitude_x[:, q], core.attitude_P[:, q, q], long_axis=static["long_axis"]
+        _, incl, incl_s = rc.attitude_track(
+            core.attitude_x[:, q], core.attitude_rotation_P, long_axis=static["long_axis"]
         )
         scalars = jnp.stack([summary[k] for k in QUANTITIES])
         sigmas = jnp.stack([summary[k + "_sigma"] for k in QUANTITIES])
         z = tr.TRANSLATION_STATE.depth
         depth = -core.translation_x[:, z]
-        depth_s = jnp.sqrt(core.translation_P[:, z, z])
+        depth_s = jnp.sqrt(core.translation_variance[:, z])
         deg = 180.0 / math.pi
         return scalars, sigmas, depth, depth_s, incl * deg, incl_s * deg
 
