@@ -33,6 +33,7 @@ __all__ = [
     "run_cascade",
     "run_translation",
     "translation_input",
+    "translation_input_at",
     "translation_models",
     "zero_velocity_observations",
 ]
@@ -114,11 +115,25 @@ def translation_input(
 
     The interval ending at sample ``k`` runs from attitude ``k-1`` to attitude ``k`` (the first
     interval has zero length); the body rate has the gyro bias estimated at ``k`` removed.
+    One sample's: :func:`translation_input_at`.
     """
-    q = attitude_states[:, ATTITUDE_STATE.quaternion]
-    q_start = jnp.concatenate([q[:1], q[:-1]], axis=0)
-    omega = jnp.asarray(gyro) - attitude_states[:, ATTITUDE_STATE.gyro_bias]
-    return TranslationInput(accel=jnp.asarray(accel), omega=omega, q_start=q_start, q_end=q)
+    states = jnp.asarray(attitude_states)
+    previous = jnp.concatenate([states[:1], states[:-1]], axis=0)
+    return translation_input_at(jnp.asarray(gyro), jnp.asarray(accel), previous, states)
+
+
+def translation_input_at(
+    gyro: Float[ArrayLike, "... 3"],
+    accel: Float[ArrayLike, "... 3"],
+    previous_state: Float[Array, "... _"],
+    state: Float[Array, "... _"],
+) -> TranslationInput:
+    """The translation block's input over the interval from the attitude state
+    ``previous_state`` to ``state`` (:func:`translation_input`, one sample or a batch)."""
+    a = ATTITUDE_STATE
+    omega = jnp.asarray(gyro) - state[..., a.gyro_bias]
+    q_start, q_end = previous_state[..., a.quaternion], state[..., a.quaternion]
+    return TranslationInput(accel=jnp.asarray(accel), omega=omega, q_start=q_start, q_end=q_end)
 
 
 def run_translation(

@@ -527,19 +527,56 @@ class SmoothedRun(NamedTuple):
 SEGMENTED_FROM = 200_000
 
 
-def _pad(tree: PyTree, n: int, fill: float | None = None) -> PyTree:
-    """Extend every leaf's leading axis by ``n`` rows: copies of its last row, or ``fill``."""
-
-    def one(a):
-        shape = (n, *a.shape[1:])
-        tail = jnp.broadcast_to(a[-1:], shape) if fill is None else jnp.full(shape, fill, a.dtype)
-        return jnp.concatenate([a, tail])
-
-    return jax.tree.map(one, tree)
+def _at(data: PyTree | Callable[[Array], PyTree], k: Array) -> PyTree:
+    """Sample ``k`` of a pytree with leading axis ``n``, or ``data(k)`` of a function."""
+    if callable(data):
+        return data(k)
+    return jax.tree.map(lambda a: lax.dynamic_index_in_dim(a, k, keepdims=False), data)
 
 
 def _where(flag: Array, new: PyTree, old: PyTree) -> PyTree:
     return jax.tree.map(lambda a, b: jnp.where(flag, a, b), new, old)
+
+
+def _zeros(shapes: PyTree, n: int) -> PyTree:
+    return jax.tree.map(lambda s: jnp.zeros((n, *s.shape), s.dtype), shapes)
+
+
+def _write(buffers: PyTree, values: PyTree, start: Array) -> PyTree:
+    return jax.tree.map(
+        lambda b, v: lax.dynamic_update_slice_in_dim(b, v, start, 0), buffers, values
+    )
+
+
+def _segments(
+    n: int, size: int, body: Callable, carry: PyTree, buffers: PyTree, *, reverse: bool = False
+) -> tuple[PyTree, PyTree]:
+    """Run ``body(carry, start, length) -> (carry, values)`` over consecutive segments of
+    ``size`` samples covering ``[0, n)`` (the last one shorter), in order or reversed, and
+    write each segment's ``values`` (leading axis ``length``) into ``buffers`` in place."""
+    count, tail = divmod(n, size)
+
+    def full(j, state):
+        carry, buffers = state
+        start = j * size
+        carry, values = body(carry, start, size)
+        return carry, _write(buffers, values, start)
+
+    def last(state):
+        carry, buffers = state
+        if tail == 0:
+            return state
+        carry, values = body(carry, jnp.asarray(count * size), tail)
+        return carry, _write(buffers, values, count * size)
+
+    state = (carry, buffers)
+    if reverse:
+        state = last(state)
+        state = lax.fori_loop(0, count, lambda i, st: full(count - 1 - i, st), state)
+    else:
+        state = lax.fori_loop(0, count, full, state)
+        state = last(state)
+    return state
 
 
 def filter_smooth(
@@ -547,8 +584,8 @@ def filter_smooth(
     measurements: tuple[MeasurementModel, ...],
     params: EKFParams,
     t: Float[Array, " n"],
-    inputs: PyTree,
-    observations: tuple[Float[Array, "n _"], ...],
+    inputs: PyTree | Callable[[Array], PyTree],
+    observations: tuple[Float[Array, "n _"] | Callable[[Array], Array], ...],
     *,
     keep: Callable[[Array, Array, Array | None, PyTree], PyTree],
     keep_info: Callable[[MeasurementInfo], PyTree] = lambda info: info,
@@ -568,10 +605,14 @@ def filter_smooth(
     segment's filter from its start, storing that segment's steps, and smooths back through
     it.  The memory then grows as ``n`` times what ``keep`` and ``keep_info`` return (plus
     ``√n`` steps), for one more forward pass of arithmetic.  The numbers are the same
-    either way (the same steps in the same order).
+    either way (the same steps in the same order).  Inputs and observations may be given
+    as functions of the sample index, so that what they are computed from need not be
+    stored twice (the translation block's inputs from the attitude states).
 
     Args:
-        dynamics, measurements, params, t, inputs, observations: as for :func:`filter`.
+        dynamics, measurements, params, t: as for :func:`filter`.
+        inputs: as for :func:`filter`, or a function ``inputs(k)`` giving sample ``k``'s.
+        observations: as for :func:`filter`; each may also be a function of ``k``.
         keep: ``keep(x, P, M, u)`` of the state ``x`` and covariance ``P`` at a sample,
             ``M = Cov(x_k, x_N | all data)`` (with ``cross``; else None) and the sample's
             input ``u``; returns a pytree of arrays.
@@ -591,90 +632,97 @@ def filter_smooth(
     t = jnp.asarray(t)
     n = t.shape[0]
     x0, P0 = jnp.asarray(params.x0), jnp.asarray(params.P0)
-    dt = jnp.diff(t, prepend=t[:1]).astype(x0.dtype)
     zero = jnp.zeros((), dtype=x0.dtype)
-    index = jnp.arange(n)
-    observations = tuple(observations)
+    step = _step(dynamics, measurements, params, transition=smooth)
 
-    def infos_kept(infos):
+    def sample(k):
+        dt = (t[k] - t[jnp.maximum(k - 1, 0)]).astype(x0.dtype)
+        return dt, _at(inputs, k), tuple(_at(z, k) for z in observations)
+
+    def forward_step(carry, k):
+        dt, u, z = sample(k)
+        new, (x_prior, P_prior, infos, Phi) = step(*carry, dt, u, z)
+        return new, (u, x_prior, P_prior, infos, Phi)
+
+    def kept_infos(infos):
         return tuple(keep_info(info) for info in infos)
 
+    k0 = jnp.zeros((), jnp.int32)
+    infos_shape = jax.eval_shape(forward_step, (x0, P0, zero), k0)[1][3]
+    info_buffers = _zeros(jax.eval_shape(kept_infos, infos_shape), n)
+    kept_shape = jax.eval_shape(
+        lambda: keep(x0, P0, P0 if cross and smooth else None, _at(inputs, k0))
+    )
+    kept_buffers = _zeros(kept_shape, n)
+
     if not smooth:
-        step = _step(dynamics, measurements, params, transition=False)
 
-        def forward(carry, xs):
-            (x, P, total), first = carry
-            k, dt_k, u, z = xs
-            (x, P, total), (_, _, infos, _) = step(x, P, total, dt_k, u, z)
-            first = _where(k == 0, (x, P), first)
-            return ((x, P, total), first), (keep(x, P, None, u), infos_kept(infos))
+        def forward(state, start, length):
+            def one(c, k):
+                new, (u, _, _, infos, _) = forward_step(c[:3], k)
+                first = _where(k == 0, new[:2], c[3:])
+                return (*new, *first), (keep(*new[:2], None, u), kept_infos(infos))
 
-        ((x_f, P_f, total), (x_1, P_1)), (kept, infos) = lax.scan(
-            forward, ((x0, P0, zero), (x0, P0)), (index, dt, inputs, observations)
+            return lax.scan(one, state, start + jnp.arange(length))
+
+        size = n if segment is None else max(1, min(int(segment), n))
+        (x_f, P_f, total, x_1, P_1), (kept, infos) = _segments(
+            n, size, forward, (x0, P0, zero, x0, P0), (kept_buffers, info_buffers)
         )
         return SmoothedRun(kept, infos, total, x_1, P_1, x_f, P_f)
 
     size = segment if segment is not None else n if n <= SEGMENTED_FROM else math.isqrt(n - 1) + 1
     size = max(1, min(int(size), n))
+    single = size == n
     count = -(-n // size)
-    single = count == 1
-    extra = count * size - n
-    # padded steps (index ≥ n) are computed and thrown away: neither pass's carry takes them
-    xs = (
-        jnp.arange(n + extra),
-        _pad(dt, extra, 0.0),
-        _pad(inputs, extra),
-        _pad(observations, extra, math.nan),
+
+    def run_segment(carry, start, length):
+        """The filter over one segment from ``carry``: each step's input, prior, posterior
+        and transition, and what ``keep_info`` keeps of its updates."""
+
+        def one(c, k):
+            new, (u, x_prior, P_prior, infos, Phi) = forward_step(c, k)
+            return new, ((u, x_prior, P_prior, *new[:2], Phi), kept_infos(infos))
+
+        return lax.scan(one, carry, start + jnp.arange(length))
+
+    # forward: each segment's starting state (and, in one segment, every step) is stored
+    starts = (jnp.zeros((count, *x0.shape), x0.dtype), jnp.zeros((count, *P0.shape), P0.dtype))
+
+    def forward(state, start, length):
+        carry, starts, stored = state
+        starts = _write(starts, jax.tree.map(lambda a: a[None], carry[:2]), start // size)
+        carry, (steps, infos) = run_segment(carry, start, length)
+        return (carry, starts, steps if single else stored), infos
+
+    stored = jax.eval_shape(lambda: run_segment((x0, P0, zero), k0, n)[1][0]) if single else None
+    stored = None if stored is None else jax.tree.map(lambda s: jnp.zeros(s.shape, s.dtype), stored)
+    ((x_f, P_f, total), starts, stored), infos = _segments(
+        n, size, forward, ((x0, P0, zero), starts, stored), info_buffers
     )
-    segments = jax.tree.map(lambda a: a.reshape(count, size, *a.shape[1:]), xs)
-    step = _step(dynamics, measurements, params, transition=True)
 
-    def run_segment(carry, segment_xs, out):
-        def one(c, xs):
-            k, dt_k, u, z = xs
-            new, (x_prior, P_prior, infos, Phi) = step(*c, dt_k, u, z)
-            return _where(k < n, new, c), out(x_prior, P_prior, *new[:2], infos, Phi)
-
-        return lax.scan(one, carry, segment_xs)
-
-    def steps(x_prior, P_prior, x_post, P_post, infos, Phi):
-        return x_prior, P_prior, x_post, P_post, Phi
-
-    def forward(carry, segment_xs):
-        def out(*args):
-            return infos_kept(args[4]), steps(*args) if single else None
-
-        end, (infos, stored) = run_segment(carry, segment_xs, out)
-        return end, (carry[:2], infos, stored)
-
-    (x_f, P_f, total), (starts, infos, stored) = lax.scan(forward, (x0, P0, zero), segments)
-
-    def backward(carry, xs):
-        start, segment_xs, stored = xs
-        if stored is None:  # rerun this segment's filter from its stored start
-            _, stored = run_segment((*start, zero), segment_xs, steps)
-        k, _, u, _ = segment_xs
+    def backward(carry, start, length):
+        if single:
+            steps = stored
+        else:  # rerun this segment's filter from its stored start
+            first = jax.tree.map(lambda a: a[start // size], starts)
+            _, (steps, _) = run_segment((*first, zero), start, length)
+        index = start + jnp.arange(length)
 
         def one(c, ys):
             x_next, P_next, M_next, x_prior_next, P_prior_next, Phi_next = c
-            kk, x_prior, P_prior, x_post, P_post, Phi, uu = ys
+            k, u, x_prior, P_prior, x_post, P_post, Phi = ys
             x, P, C = _rts(
                 dynamics, x_post, P_post, x_prior_next, P_prior_next, Phi_next, x_next, P_next
             )
-            last = kk == n - 1  # smoothed = filtered at the last sample
+            last = k == n - 1  # smoothed = filtered at the last sample
             x, P = _where(last, (x_post, P_post), (x, P))
             M = jnp.where(last, P_post, C @ M_next) if cross else None
-            new = (x, P, M, x_prior, P_prior, Phi)
-            return _where(kk < n, new, c), keep(x, P, M, uu)
+            return (x, P, M, x_prior, P_prior, Phi), keep(x, P, M, u)
 
-        return lax.scan(one, carry, (k, *stored, u), reverse=True)
+        return lax.scan(one, carry, (index, *steps), reverse=True)
 
     eye = jnp.eye(x0.shape[0], dtype=x0.dtype)
     init = (x0, eye, eye if cross else None, x0, eye, eye)
-    (x_1, P_1, M_1, *_), kept = lax.scan(backward, init, (starts, segments, stored), reverse=True)
-
-    def flat(a):
-        return a.reshape(count * size, *a.shape[2:])[:n]
-
-    kept, infos = jax.tree.map(flat, (kept, infos))
+    (x_1, P_1, M_1, *_), kept = _segments(n, size, backward, init, kept_buffers, reverse=True)
     return SmoothedRun(kept, infos, total, x_1, P_1, x_f, P_f, M_1)

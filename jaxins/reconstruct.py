@@ -444,22 +444,38 @@ def _translation_problem(
     attitude_P0: Array,
     *,
     subtract_bias: bool,
-) -> tuple[tuple, Array]:
+    lazy: bool = False,
+) -> tuple[tuple, Array | None]:
     """The arguments of :func:`jaxins.ekf.filter` for the translation block (see
-    :func:`translation_filter`), and the accelerometer bias subtracted."""
+    :func:`translation_filter`), and the accelerometer bias subtracted.  With ``lazy`` the
+    inputs and observations are functions of the sample index for
+    :func:`jaxins.ekf.filter_smooth` (nothing of the record's length is built), and the
+    bias returned is None."""
     a = att.ATTITUDE_STATE
-    if subtract_bias and a.has_accel_bias(attitude_x):
-        bias = attitude_x[:, a.accel_bias]
+    subtract = subtract_bias and a.has_accel_bias(attitude_x)
+    if subtract:
         sigma_b = jnp.sqrt(jnp.diagonal(attitude_P0)[a.accel_bias] + inputs.bias_floor**2)
         b = tr.TRANSLATION_STATE.accel_bias
         translation = translation._replace(
             x0=translation.x0.at[b].set(0.0),
             P0=translation.P0.at[b, b].set(jnp.diag(sigma_b**2)),
         )
-    else:
-        bias = jnp.zeros_like(inputs.accel)
-    t_in = cascade.translation_input(inputs.gyro, inputs.accel - bias, attitude_x)
     dynamics, measurements = cascade.translation_models(depth=True, zupt=True)
+    if lazy:
+
+        def t_in(k):
+            state, previous = attitude_x[k], attitude_x[jnp.maximum(k - 1, 0)]
+            accel = inputs.accel[k] - state[a.accel_bias] if subtract else inputs.accel[k]
+            return cascade.translation_input_at(inputs.gyro[k], accel, previous, state)
+
+        nan = jnp.full(3, jnp.nan, inputs.accel.dtype)
+        observations = (
+            lambda k: inputs.depth[k][None],
+            lambda k: jnp.where(inputs.rest[k], jnp.zeros_like(nan), nan),
+        )
+        return (dynamics, measurements, translation, inputs.t, t_in, observations), None
+    bias = attitude_x[:, a.accel_bias] if subtract else jnp.zeros_like(inputs.accel)
+    t_in = cascade.translation_input(inputs.gyro, inputs.accel - bias, attitude_x)
     zupt = cascade.zero_velocity_observations(inputs.rest, dtype=inputs.accel.dtype)
     observations = (inputs.depth[:, None], zupt)
     return (dynamics, measurements, translation, inputs.t, t_in, observations), bias
@@ -487,7 +503,9 @@ def reconstruct_core(
     a = run(*_attitude_problem(attitude, inputs), keep=_attitude_kept)
     a_x, a_var, a_rot = a.kept
     subtract = subtract_bias and att.ATTITUDE_STATE.has_accel_bias(a_x)
-    args, _ = _translation_problem(translation, inputs, a_x, a.P_first, subtract_bias=subtract)
+    args, _ = _translation_problem(
+        translation, inputs, a_x, a.P_first, subtract_bias=subtract, lazy=True
+    )
     tr_run = run(*args, keep=_translation_kept, cross=True)
     t_x, t_var, v_var, s_var, cross = tr_run.kept
     g_info = a.measurements[0]
@@ -1287,16 +1305,19 @@ class Reconstruction:
         return np.asarray(quat.euler_from_quaternion(q, self.prepared.settings.long_axis)) * _DEG
 
 
-#: peak memory of :func:`reconstruct` per sample, bytes, smoothed and forward-filtered
-#: (measured on records of 6e3 and 3e5 samples: 8.3 and 3.1 KB; README)
-BYTES_PER_SAMPLE = {True: 8.5e3, False: 3.2e3}
+#: peak memory of :func:`reconstruct` per sample, bytes: with every step's covariances
+#: stored (smoothed records of up to :data:`jaxins.ekf.SEGMENTED_FROM` samples), and with
+#: only what :class:`CoreResult` keeps (longer records, and the forward filter alone);
+#: measured, README
+BYTES_PER_SAMPLE = {"stored": 8.5e3, "kept": 1.2e3}
 #: and what it needs whatever the record's length (JAX, XLA, compiled programs), bytes
 BASE_BYTES = 0.5e9
 
 
 def memory_needed(n: int, *, smoothed: bool = True) -> float:
     """Peak memory of :func:`reconstruct` on ``n`` samples, bytes (:data:`BYTES_PER_SAMPLE`)."""
-    return BASE_BYTES + BYTES_PER_SAMPLE[bool(smoothed)] * n
+    stored = smoothed and n <= ekf.SEGMENTED_FROM
+    return BASE_BYTES + BYTES_PER_SAMPLE["stored" if stored else "kept"] * n
 
 
 def available_memory() -> float | None:
@@ -1327,7 +1348,7 @@ def check_memory(prep: Prepared, available: float | None = None) -> None:
             f", e.g. --interval {max(ev.release_time - 60.0, 0.0):.0f}:{ev.stop_time + 60.0:.0f}"
             " (a minute of rest on each side of the release and the stop)"
         )
-    fits = int((available - BASE_BYTES) / BYTES_PER_SAMPLE[bool(s.smoothed)])
+    fits = int((available - BASE_BYTES) / BYTES_PER_SAMPLE["kept"])
     raise ValueError(
         f"the record has {n} samples; reconstructing it needs about {need / 1e9:.3g} GB of "
         f"memory, more than the {available / 1e9:.3g} GB available (about {max(fits, 0)} "

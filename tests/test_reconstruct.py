@@ -340,7 +340,10 @@ def test_memory_is_checked_up_front_with_an_interval_that_fits(runs):
     start, end = map(float, str(info.value).split("--interval ")[-1].split(" ")[0].split(":"))
     ev = recon.events
     assert start <= ev.release_time - 1.0 and end >= ev.stop_time + 1.0
-    assert rc.memory_needed(10_000_000) > 8e10 > rc.memory_needed(10_000_000, smoothed=False)
+    # beyond ekf.SEGMENTED_FROM samples only what CoreResult keeps grows with the record
+    longest_stored = ekf.SEGMENTED_FROM
+    assert rc.memory_needed(longest_stored + 1) < rc.memory_needed(longest_stored) / 5
+    assert rc.memory_needed(10_000_000) == rc.memory_needed(10_000_000, smoothed=False)
 
 
 def test_an_interval_of_the_record_reconstructs_the_same_launch(runs):
