@@ -1752,15 +1752,26 @@ def write_trajectory(path: str | os.PathLike[str], recon: Reconstruction) -> Non
     write_columns(path, recon.trajectory())
 
 
+#: rows of :func:`write_columns` formatted at a time (bounds the memory of a long record's)
+WRITE_ROWS = 65_536
+
+
 def write_columns(path: str | os.PathLike[str], cols: Mapping[str, np.ndarray]) -> None:
     """Write equal-length columns as CSV with a header row (10 significant digits; an
-    empty cell where a value is not finite)."""
+    empty cell where a value is not finite), :data:`WRITE_ROWS` rows at a time."""
     names = list(cols)
-    data = np.column_stack([cols[k] for k in names])
+    n = len(cols[names[0]]) if names else 0
+    row = ",".join(["%.10g"] * len(names))
     with open(path, "w", encoding="utf-8", newline="\n") as handle:
         handle.write(",".join(names) + "\n")
-        for row in data:
-            handle.write(",".join("" if not np.isfinite(v) else f"{v:.10g}" for v in row) + "\n")
+        for start in range(0, n, WRITE_ROWS):
+            block = np.column_stack(
+                [np.asarray(cols[k][start : start + WRITE_ROWS], dtype=float) for k in names]
+            )
+            text = "\n".join(row % tuple(values) for values in block.tolist())
+            # "%g" writes a non-finite value as nan, inf or -inf, which no number contains
+            text = text.replace("-inf", "").replace("inf", "").replace("nan", "")
+            handle.write(text + "\n")
 
 
 def _digits(sigma: float, digits: int) -> int:

@@ -280,3 +280,15 @@ def test_paper_eq16_matrix_is_never_a_rotation(alpha, axis):
     assert np.linalg.norm(p - r) == pytest.approx(2 * np.sin(alpha), rel=1e-9)
     not_rotation = max(np.abs(p @ p.T - np.eye(3)).max(), abs(np.linalg.det(p) - 1))
     assert not_rotation > 1e-3
+
+
+def test_rotation_and_quaternion_covariances_are_inverse():
+    """``quaternion_covariance`` undoes ``rotation_covariance`` for a covariance in the
+    tangent space at ``q`` (as the attitude filter keeps it), and the other way round."""
+    rng = np.random.default_rng(3)
+    q = np.asarray(Q.normalize(rng.normal(size=4)))
+    A = rng.normal(size=(3, 3))
+    rotation_P = A @ A.T
+    P_q = np.asarray(Q.quaternion_covariance(q, rotation_P))
+    np.testing.assert_allclose(P_q @ q, 0.0, atol=1e-14)
+    np.testing.assert_allclose(Q.rotation_covariance(q, P_q), rotation_P, rtol=1e-12)

@@ -342,7 +342,11 @@ def test_memory_is_checked_up_front_with_an_interval_that_fits(runs):
     assert start <= ev.release_time - 1.0 and end >= ev.stop_time + 1.0
     # beyond ekf.SEGMENTED_FROM samples only what CoreResult keeps grows with the record
     longest_stored = ekf.SEGMENTED_FROM
-    assert rc.memory_needed(longest_stored + 1) < rc.memory_needed(longest_stored) / 5
+
+    def grows(n):
+        return rc.memory_needed(n) - rc.BASE_BYTES
+
+    assert grows(longest_stored + 1) < grows(longest_stored) / 5
     assert rc.memory_needed(10_000_000) == rc.memory_needed(10_000_000, smoothed=False)
 
 
@@ -385,3 +389,27 @@ def test_the_summary_opens_with_the_answer_and_its_95_percent_intervals(runs):
     assert f"P(inclination > 3°) {rc.format_probability(p, relation=True)}" in head
     assert rc.probability_over(None, 1.0, 3.0) is None
     assert rc.probability_over(4.0, 0.0, 3.0) == 1.0
+
+
+def test_segmented_smoother_gives_the_same_numbers(runs):
+    """:func:`jaxins.ekf.filter_smooth` by segments (577 samples, which do not divide the
+    record) against one segment, and without smoothing against :func:`jaxins.ekf.filter`:
+    the same steps in the same order, so the same numbers to round-off."""
+    _record, _truth, recon = runs[5]
+    prep = recon.prepared
+    whole = rc.reconstruct_core(prep.attitude, prep.translation, prep.inputs)
+    parts = rc.reconstruct_core(prep.attitude, prep.translation, prep.inputs, segment=577)
+    for name, a, b in zip(whole._fields, whole, parts, strict=True):
+        if a is not None:
+            np.testing.assert_allclose(
+                np.asarray(b), np.asarray(a), rtol=1e-12, atol=1e-15, err_msg=name
+            )
+    dyn, meas, params, t, gyro, obs = rc._attitude_problem(prep.attitude, prep.inputs)
+    forward = ekf.filter(dyn, meas, params, t, gyro, obs, store="marginal")
+    run = ekf.filter_smooth(
+        dyn, meas, params, t, gyro, obs, keep=lambda x, P, M, u: x, smooth=False, segment=577
+    )
+    np.testing.assert_allclose(np.asarray(run.kept), np.asarray(forward.x_post), rtol=1e-12)
+    np.testing.assert_allclose(np.asarray(run.P_final), np.asarray(forward.P_final), rtol=1e-12)
+    first = np.diagonal(np.asarray(run.P_first))
+    np.testing.assert_allclose(first, np.asarray(forward.P_post[0]), rtol=1e-12)

@@ -50,7 +50,7 @@ def _errors(result, truth):
     cols = result.trajectory
     incl = np.degrees(np.asarray(quat.inclination(truth.q, "z")))
     yaw_true = np.unwrap(
-        np.asarray(_rpy_with_sigma()(truth.q, np.zeros((truth.q.shape[0], 4, 4)))[0])[:, 2]
+        np.asarray(_rpy_with_sigma()(truth.q, np.zeros((truth.q.shape[0], 3, 3)))[0])[:, 2]
     )
     yaw_true = np.degrees(yaw_true - yaw_true[0])
     yaw = cols["yaw_deg"] - cols["yaw_deg"][0]
@@ -306,10 +306,12 @@ def test_help_imports_no_jax():
 
 
 def test_rpy_sigma_matches_finite_differences():
-    """The roll/pitch/yaw σ of the delta method against central differences."""
+    """The roll/pitch/yaw σ of the delta method (from the rotation error's covariance)
+    against central differences on the quaternion's covariance."""
     q = np.asarray(quat.normalize(np.array([0.9, 0.2, -0.3, 0.25])))
-    P = np.diag([1e-5, 2e-5, 3e-5, 1e-5])
-    angles, sigma = (np.asarray(a) for a in _rpy_with_sigma()(q[None], P[None]))
+    rotation_P = np.array([[4e-5, 1e-5, 0.0], [1e-5, 8e-5, -2e-5], [0.0, -2e-5, 1.2e-4]])
+    angles, sigma = (np.asarray(a) for a in _rpy_with_sigma()(q[None], rotation_P[None]))
+    P = np.asarray(quat.quaternion_covariance(q, rotation_P))
     h = 1e-7
     J = np.zeros((3, 4))
     for i in range(4):
@@ -317,8 +319,8 @@ def test_rpy_sigma_matches_finite_differences():
         d[i] = h
         f = _rpy_with_sigma()
         J[:, i] = (
-            np.asarray(f((q + d)[None], P[None])[0])[0]
-            - np.asarray(f((q - d)[None], P[None])[0])[0]
+            np.asarray(f((q + d)[None], rotation_P[None])[0])[0]
+            - np.asarray(f((q - d)[None], rotation_P[None])[0])[0]
         ) / (2 * h)
     np.testing.assert_allclose(sigma[0], np.sqrt(np.diagonal(J @ P @ J.T)), rtol=1e-6)
     assert jax.numpy.isfinite(angles).all()
