@@ -44,7 +44,7 @@ from __future__ import annotations
 
 import math
 import os
-from collections.abc import Callable, Mapping
+from collections.abc import Callable, Iterable, Mapping
 from dataclasses import dataclass, field
 from functools import cached_property, partial
 from typing import Any, NamedTuple
@@ -52,6 +52,7 @@ from typing import Any, NamedTuple
 import jax
 import jax.numpy as jnp
 import numpy as np
+from jax import lax
 from jaxtyping import Array, Bool, Float
 
 from jaxins import attitude as att
@@ -557,6 +558,9 @@ def _interp(t: Array, tau: Array) -> tuple[Array, Array]:
 
 
 _PEAK_HALF = 10  # samples each side of the peak in its quadratic fit
+#: samples from just before the impact in which :func:`summarize_core` looks for the peak
+#: deceleration (the whole record when shorter): 65 s at 1 kHz, far beyond any penetration
+_PEAK_WINDOW = 65_536
 
 
 def _peak(
@@ -701,11 +705,25 @@ def summarize_core(
     out["final_position_m_sigma"] = jnp.sqrt(jnp.maximum(jnp.diagonal(cov_end), 0.0))
 
     # deceleration along the path, a·u = (f - b)·e_long - g u_z (u: long axis, navigation)
+    # only a window from just before the impact is read: the peak lies between impact and
+    # stop, and a whole long record's deceleration would cost ~150 B a sample
+    size = min(rel.shape[0], _PEAK_WINDOW)
+    start = jnp.clip(
+        jnp.searchsorted(rel, jnp.where(jnp.isfinite(impact), impact, 0.0)) - 2 * _PEAK_HALF,
+        0,
+        rel.shape[0] - size,
+    )
+
+    def window(a):
+        return lax.dynamic_slice_in_dim(a, start, size)
+
     e_long = jnp.asarray(quat.long_axis_matrix(long_axis)[:, 2], dtype=x.dtype)
-    u_z = quat.rotate(q, e_long)[:, 2]
-    residual = x[:, bias]
-    decel = ((inputs.accel - subtracted_accel_bias(core) - residual) @ e_long - g * u_z) / g
-    peak, peak_var, j = _peak(rel, decel, impact, stop)
+    u_z = quat.rotate(window(q), e_long)[:, 2]
+    residual = window(x)[:, bias]
+    subtracted = subtracted_accel_bias(core._replace(attitude_x=window(core.attitude_x)))
+    decel = ((window(inputs.accel) - subtracted - residual) @ e_long - g * u_z) / g
+    peak, peak_var, j = _peak(window(rel), decel, impact, stop)
+    j = start + j
     var_b = (e_long * e_long) @ var[j, bias]  # e_long is a body axis: a diagonal element
     out["peak_deceleration_g"] = peak
     out["peak_deceleration_g_sigma"] = jnp.sqrt(peak_var * accel_sigma**2 + var_b) / g
@@ -1292,17 +1310,12 @@ class Reconstruction:
 
     @cached_property
     def _columns(self) -> dict[str, np.ndarray]:
-        return _trajectory(self)
+        return _trajectory(self, slice(None))
 
-    def trajectory(self) -> dict[str, np.ndarray]:
-        """The reconstructed trajectory as columns (see :func:`write_trajectory`)."""
-        return dict(self._columns)
-
-    @cached_property
-    def euler_deg(self) -> np.ndarray:
-        """The paper's Euler angles ``[φ, θ, ψ]`` (deg, z-x-z of the pile frame), (n, 3)."""
-        q = jnp.asarray(self.core.attitude_x[:, att.ATTITUDE_STATE.quaternion])
-        return np.asarray(quat.euler_from_quaternion(q, self.prepared.settings.long_axis)) * _DEG
+    def trajectory(self, rows: slice | np.ndarray | None = None) -> dict[str, np.ndarray]:
+        """The reconstructed trajectory as columns (see :func:`write_trajectory`), of every
+        sample or of the samples ``rows`` (a slice or indices: computed for those alone)."""
+        return dict(self._columns) if rows is None else _trajectory(self, rows)
 
 
 #: peak memory of :func:`reconstruct` per sample, bytes: with every step's covariances
@@ -1706,24 +1719,24 @@ def attitude_track(
     return v_n, incl, incl_s
 
 
-def _trajectory(recon: Reconstruction) -> dict[str, np.ndarray]:
+def _trajectory(recon: Reconstruction, rows: slice | np.ndarray) -> dict[str, np.ndarray]:
     core, prep = recon.core, recon.prepared
     long_axis = prep.settings.long_axis
-    t = np.asarray(prep.inputs.t)
-    x = core.translation_x
+    t = np.asarray(prep.inputs.t)[rows]
+    x = core.translation_x[rows]
     qs, vel, pos, z = att.ATTITUDE_STATE.quaternion, _T.velocity, _T.position, _T.depth
-    q = core.attitude_x[:, qs]
+    q = core.attitude_x[rows][:, qs]
     v_n, incl, incl_s = (
         np.asarray(a)
         for a in attitude_track(
             jnp.asarray(q),
-            jnp.asarray(core.attitude_rotation_P),
+            jnp.asarray(core.attitude_rotation_P[rows]),
             jnp.asarray(x[:, vel]),
             long_axis=long_axis,
         )
     )
     cols: dict[str, np.ndarray] = {"t": t}
-    pos_s = np.sqrt(np.maximum(core.translation_variance[:, pos], 0.0))
+    pos_s = np.sqrt(np.maximum(core.translation_variance[rows][:, pos], 0.0))
     for i, name in enumerate("xyz"):
         cols[name] = x[:, pos][:, i]
         cols[name + "_sigma"] = pos_s[:, i]
@@ -1731,47 +1744,58 @@ def _trajectory(recon: Reconstruction) -> dict[str, np.ndarray]:
         cols["depth"], cols["depth_sigma"] = -x[:, z], pos_s[:, z - pos.start]
     else:
         cols["depth"] = cols["depth_sigma"] = np.full(t.shape, np.nan)
-    vel_s = np.sqrt(np.maximum(core.velocity_variance, 0.0))
+    vel_s = np.sqrt(np.maximum(core.velocity_variance[rows], 0.0))
     for i, name in enumerate(("vx", "vy", "vz")):
         cols[name] = v_n[:, i]
         cols[name + "_sigma"] = vel_s[:, i]
-    q_s = np.sqrt(np.maximum(core.attitude_variance[:, qs], 0.0))
+    q_s = np.sqrt(np.maximum(core.attitude_variance[rows][:, qs], 0.0))
     for i in range(4):
         cols[f"q{i}"] = q[:, i]
         cols[f"q{i}_sigma"] = q_s[:, i]
-    cols["inclination_deg"] = np.asarray(incl) * _DEG
-    cols["inclination_deg_sigma"] = np.asarray(incl_s) * _DEG
+    cols["inclination_deg"] = incl * _DEG
+    cols["inclination_deg_sigma"] = incl_s * _DEG
     return cols
+
+
+#: rows of a CSV formatted at a time (:func:`write_columns`; bounds a long record's memory)
+WRITE_ROWS = 65_536
 
 
 def write_trajectory(path: str | os.PathLike[str], recon: Reconstruction) -> None:
     """Write ``trajectory.csv``: ``t`` (the record's stamps, s), ``x, y, z`` (m, navigation
     frame, z up), ``depth`` (m, positive down; empty without a depth channel), ``vx, vy, vz``
     (m/s, navigation frame), ``q0..q3`` (body to navigation), ``inclination_deg``, each
-    estimated column followed by its ``_sigma`` (1σ, same unit)."""
-    write_columns(path, recon.trajectory())
+    estimated column followed by its ``_sigma`` (1σ, same unit).  Computed and written
+    :data:`WRITE_ROWS` samples at a time."""
+    n = recon.prepared.inputs.t.shape[0]
+    blocks = (recon.trajectory(slice(k, k + WRITE_ROWS)) for k in range(0, n, WRITE_ROWS))
+    write_columns(path, blocks)
 
 
-#: rows of :func:`write_columns` formatted at a time (bounds the memory of a long record's)
-WRITE_ROWS = 65_536
-
-
-def write_columns(path: str | os.PathLike[str], cols: Mapping[str, np.ndarray]) -> None:
+def write_columns(
+    path: str | os.PathLike[str],
+    cols: Mapping[str, np.ndarray] | Iterable[Mapping[str, np.ndarray]],
+) -> None:
     """Write equal-length columns as CSV with a header row (10 significant digits; an
-    empty cell where a value is not finite), :data:`WRITE_ROWS` rows at a time."""
-    names = list(cols)
-    n = len(cols[names[0]]) if names else 0
-    row = ",".join(["%.10g"] * len(names))
+    empty cell where a value is not finite).  ``cols`` may also be consecutive blocks of
+    rows with the same columns (written as they come)."""
+    blocks = [cols] if isinstance(cols, Mapping) else cols
     with open(path, "w", encoding="utf-8", newline="\n") as handle:
-        handle.write(",".join(names) + "\n")
-        for start in range(0, n, WRITE_ROWS):
-            block = np.column_stack(
-                [np.asarray(cols[k][start : start + WRITE_ROWS], dtype=float) for k in names]
-            )
-            text = "\n".join(row % tuple(values) for values in block.tolist())
-            # "%g" writes a non-finite value as nan, inf or -inf, which no number contains
-            text = text.replace("-inf", "").replace("inf", "").replace("nan", "")
-            handle.write(text + "\n")
+        names = None
+        for block in blocks:
+            if names is None:
+                names = list(block)
+                handle.write(",".join(names) + "\n")
+                row = ",".join(["%.10g"] * len(names))
+            n = len(block[names[0]]) if names else 0
+            for start in range(0, n, WRITE_ROWS):
+                values = np.column_stack(
+                    [np.asarray(block[k][start : start + WRITE_ROWS], dtype=float) for k in names]
+                )
+                text = "\n".join(row % tuple(v) for v in values.tolist())
+                # "%g" writes a non-finite value as nan, inf or -inf, which no number holds
+                text = text.replace("-inf", "").replace("inf", "").replace("nan", "")
+                handle.write(text + "\n")
 
 
 def _digits(sigma: float, digits: int) -> int:

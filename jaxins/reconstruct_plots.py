@@ -28,14 +28,59 @@ import numpy as np
 from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 
+from jaxins import quaternion as quat
 from jaxins.attitude import ATTITUDE_STATE
 from jaxins.reconstruct import Reconstruction
 
-__all__ = ["FIGURES", "figures", "mark_events", "save_figures"]
+__all__ = ["FIGURES", "PLOT_SAMPLES", "figures", "mark_events", "plot_rows", "save_figures"]
 
 FIGURES = ("depth_velocity", "attitude", "biases", "innovations", "gain")
 _DEG = 180.0 / math.pi
 _EVENTS = (("release_time_s", "tab:green"), ("impact_time_s", "tab:red"), ("stop_time_s", "k"))
+#: a record of more samples than this is drawn at every sample from 10 s before the release
+#: to 10 s after the stop, and at a regular subset elsewhere (this many in all)
+PLOT_SAMPLES = 100_000
+_LAUNCH_MARGIN_S = 10.0
+
+
+def plot_rows(recon: Reconstruction) -> tuple[slice | np.ndarray, int]:
+    """The samples the figures draw and the stride outside the launch (1: every sample)."""
+    t = np.asarray(recon.prepared.inputs.t)
+    n = t.size
+    if n <= PLOT_SAMPLES:
+        return slice(None), 1
+    rel = t - t[0]
+    start, stop = recon.values["release_time_s"], recon.values["stop_time_s"]
+    launch = np.zeros(n, dtype=bool)
+    if start is not None and stop is not None:
+        launch = (rel >= start - _LAUNCH_MARGIN_S) & (rel <= stop + _LAUNCH_MARGIN_S)
+    stride = max(1, -(-(n - int(launch.sum())) // max(PLOT_SAMPLES - int(launch.sum()), 1)))
+    every = np.zeros(n, dtype=bool)
+    every[::stride] = True
+    every[-1] = True
+    return np.flatnonzero(launch | every), stride
+
+
+class _Drawn:
+    """What the figures draw: the trajectory and the filters' per-sample values at
+    :func:`plot_rows`, times in s from the record's first stamp."""
+
+    def __init__(self, recon: Reconstruction) -> None:
+        self.recon = recon
+        self.rows, self.stride = plot_rows(recon)
+        self.traj = recon.trajectory(self.rows)
+        self.t = self.traj["t"] - float(recon.prepared.inputs.t[0])
+
+    def __getattr__(self, name: str) -> np.ndarray:
+        return np.asarray(getattr(self.recon.core, name))[self.rows]
+
+    def gauge(self) -> np.ndarray:
+        return np.asarray(self.recon.prepared.inputs.depth)[self.rows]
+
+    def euler_deg(self) -> np.ndarray:
+        q = self.recon.core.attitude_x[self.rows][:, ATTITUDE_STATE.quaternion]
+        long_axis = self.recon.prepared.settings.long_axis
+        return np.degrees(np.asarray(quat.euler_from_quaternion(q, long_axis)))
 
 
 def mark_events(ax, recon: Reconstruction, *, label: bool = False) -> None:
@@ -48,12 +93,19 @@ def mark_events(ax, recon: Reconstruction, *, label: bool = False) -> None:
             ax.axvline(value, color=colour, lw=0.8, ls="--", alpha=0.7, label=name)
 
 
-def _title(fig: Figure, recon: Reconstruction, what: str, *, mode: bool = True) -> None:
+def _title(fig: Figure, drawn: _Drawn, what: str, *, mode: bool = True) -> None:
     """``what: record (smoothed | forward filter)``; ``mode=False`` for the forward filters'
-    own quantities (innovations, gains)."""
+    own quantities (innovations, gains).  A long record's says which samples are drawn."""
+    recon = drawn.recon
     source = os.path.basename(recon.prepared.record.source or "record")
     which = "smoothed" if recon.prepared.settings.smoothed else "forward filter"
-    fig.suptitle(f"{what}: {source}" + (f" ({which})" if mode else ""), fontsize=10)
+    title = f"{what}: {source}" + (f" ({which})" if mode else "")
+    if drawn.stride > 1:
+        title += (
+            f"\nevery sample from {_LAUNCH_MARGIN_S:g} s before the release to "
+            f"{_LAUNCH_MARGIN_S:g} s after the stop, one in {drawn.stride} elsewhere"
+        )
+    fig.suptitle(title, fontsize=10)
 
 
 def _band(ax, t, y, sigma, colour, label) -> None:
@@ -67,16 +119,15 @@ def _only(mask: np.ndarray, y: np.ndarray) -> np.ndarray:
     return y
 
 
-def _depth_velocity(recon: Reconstruction) -> Figure:
-    traj = recon.trajectory()
+def _depth_velocity(drawn: _Drawn) -> Figure:
+    recon, traj, t = drawn.recon, drawn.traj, drawn.t
     prep = recon.prepared
-    t = traj["t"] - traj["t"][0]
     fig = Figure(figsize=(9, 9), layout="tight")
     ax1, ax_res, ax2 = fig.subplots(3, 1, sharex=True, height_ratios=(2, 1, 2))
     mark_events(ax1, recon, label=True)
     if prep.has_depth:
         _band(ax1, t, traj["depth"], traj["depth_sigma"], "tab:blue", "depth ±2σ")
-        gauge = np.asarray(prep.inputs.depth)
+        gauge = drawn.gauge()
         ax1.plot(t, gauge, ".", ms=2, color="0.5", label="gauge")
         ax1.set_ylabel("depth (m, positive down)")
         ax1.invert_yaxis()
@@ -110,14 +161,13 @@ def _depth_velocity(recon: Reconstruction) -> Figure:
         if ax is not ax1:
             mark_events(ax, recon)
         ax.grid(alpha=0.3)
-    _title(fig, recon, "Depth and velocity")
+    _title(fig, drawn, "Depth and velocity")
     return fig
 
 
-def _attitude(recon: Reconstruction) -> Figure:
-    traj = recon.trajectory()
-    t = traj["t"] - traj["t"][0]
-    euler = recon.euler_deg
+def _attitude(drawn: _Drawn) -> Figure:
+    recon, traj, t = drawn.recon, drawn.traj, drawn.t
+    euler = drawn.euler_deg()
     fig = Figure(figsize=(9, 7), layout="tight")
     axes = fig.subplots(3, 1, sharex=True)
     mark_events(axes[0], recon, label=True)
@@ -140,13 +190,13 @@ def _attitude(recon: Reconstruction) -> Figure:
         if ax is not axes[0]:
             mark_events(ax, recon)
         ax.grid(alpha=0.3)
-    _title(fig, recon, "Attitude (the paper's z-x-z angles of the pile)")
+    _title(fig, drawn, "Attitude (the paper's z-x-z angles of the pile)")
     return fig
 
 
-def _biases(recon: Reconstruction) -> Figure:
-    core, prep = recon.core, recon.prepared
-    t = np.asarray(prep.inputs.t) - float(prep.inputs.t[0])
+def _biases(drawn: _Drawn) -> Figure:
+    recon, core, t = drawn.recon, drawn, drawn.t
+    prep = recon.prepared
     x = core.attitude_x
     layout = ATTITUDE_STATE
     ten = layout.has_accel_bias(x)
@@ -169,13 +219,12 @@ def _biases(recon: Reconstruction) -> Figure:
         mark_events(ax, recon, label=i == 0)
         ax.legend(loc="best", fontsize=8)
         ax.grid(alpha=0.3)
-    _title(fig, recon, "Bias estimates ±2σ")
+    _title(fig, drawn, "Bias estimates ±2σ")
     return fig
 
 
-def _innovations(recon: Reconstruction) -> Figure:
-    core, prep = recon.core, recon.prepared
-    t = np.asarray(prep.inputs.t) - float(prep.inputs.t[0])
+def _innovations(drawn: _Drawn) -> Figure:
+    recon, core, t = drawn.recon, drawn, drawn.t
     fig = Figure(figsize=(9, 9), layout="tight")
     axes = fig.subplots(5, 1, sharex=True)
     used = core.gravity_accepted
@@ -205,14 +254,13 @@ def _innovations(recon: Reconstruction) -> Figure:
         ax.grid(alpha=0.3)
     axes[0].legend(loc="upper right", fontsize=8)
     _title(
-        fig, recon, "Innovations (residues, eq. 25) of the forward filters, ±2σ bands", mode=False
+        fig, drawn, "Innovations (residues, eq. 25) of the forward filters, ±2σ bands", mode=False
     )
     return fig
 
 
-def _gain(recon: Reconstruction) -> Figure:
-    core, prep = recon.core, recon.prepared
-    t = np.asarray(prep.inputs.t) - float(prep.inputs.t[0])
+def _gain(drawn: _Drawn) -> Figure:
+    recon, core, t = drawn.recon, drawn, drawn.t
     fig = Figure(figsize=(9, 6), layout="tight")
     axes = fig.subplots(3, 1, sharex=True)
     for ax, gain, used, label in (
@@ -226,18 +274,19 @@ def _gain(recon: Reconstruction) -> Figure:
         ax.grid(alpha=0.3)
     axes[0].legend(loc="upper right", fontsize=8)
     axes[2].set_xlabel("t (s)")
-    _title(fig, recon, "Norm of the Kalman gain of each forward update", mode=False)
+    _title(fig, drawn, "Norm of the Kalman gain of each forward update", mode=False)
     return fig
 
 
 def figures(recon: Reconstruction) -> dict[str, Figure]:
     """The figures of :data:`FIGURES`, by name."""
+    drawn = _Drawn(recon)
     return {
-        "depth_velocity": _depth_velocity(recon),
-        "attitude": _attitude(recon),
-        "biases": _biases(recon),
-        "innovations": _innovations(recon),
-        "gain": _gain(recon),
+        "depth_velocity": _depth_velocity(drawn),
+        "attitude": _attitude(drawn),
+        "biases": _biases(drawn),
+        "innovations": _innovations(drawn),
+        "gain": _gain(drawn),
     }
 
 
