@@ -65,7 +65,7 @@ from jaxins import translation as tr
 from jaxins.noise_levels import AttitudeNoise, NoiseLevels, TranslationNoise
 from jaxins.parameter_properties import check_parameter
 from jaxins.precision import covariance_health
-from jaxins.record import ImuRecord
+from jaxins.record import ImuRecord, aligned
 
 __all__ = [
     "ATTITUDE_TUNABLE",
@@ -302,7 +302,8 @@ class CoreResult(NamedTuple):
     (:func:`jaxins.ekf.filter_smooth`).
 
     Attitude block: ``attitude_x`` (q, gyro bias rad/s [, accel bias m/s²]),
-    ``attitude_variance`` (the diagonal of its covariance), ``attitude_rotation_P`` (rad²,
+    ``attitude_bias_variance`` (the diagonal of its covariance after the quaternion's: the
+    biases' variances), ``attitude_rotation_P`` (rad²,
     the covariance of the rotation error ``δθ`` in the navigation frame,
     :func:`jaxins.quaternion.rotation_covariance`; the quaternion's own is
     :func:`jaxins.quaternion.quaternion_covariance` of it).
@@ -325,7 +326,7 @@ class CoreResult(NamedTuple):
     """
 
     attitude_x: Float[Array, "n da"]
-    attitude_variance: Float[Array, "n da"]
+    attitude_bias_variance: Float[Array, "n db"]
     attitude_rotation_P: Float[Array, "n 3 3"]
     attitude_P_final: Float[Array, "da da"]
     translation_x: Float[Array, "n 9"]
@@ -383,7 +384,8 @@ def _info_kept(info: ekf.MeasurementInfo) -> tuple:
 
 def _attitude_kept(x: Array, P: Array, M: None, u: Array) -> tuple:
     q = att.ATTITUDE_STATE.quaternion
-    return x, _diagonal(P), quat.rotation_covariance(x[q], P[q, q])
+    biases = slice(q.stop, None)
+    return x, _diagonal(P[biases, biases]), quat.rotation_covariance(x[q], P[q, q])
 
 
 def _translation_kept(x: Array, P: Array, M: Array | None, u: tr.TranslationInput) -> tuple:
@@ -515,7 +517,7 @@ def reconstruct_core(
     d = t_x.shape[-1]
     return CoreResult(
         attitude_x=a_x,
-        attitude_variance=a_var,
+        attitude_bias_variance=a_var,
         attitude_rotation_P=a_rot,
         attitude_P_final=a.P_final,
         translation_x=t_x,
@@ -1171,12 +1173,13 @@ def build_problem(
         heading_args,
         accel_bias=s.accel_bias_states,
     )
+    # device_put of an aligned float64 array shares the record's memory (no second copy)
     inputs = CoreInputs(
-        t=jnp.asarray(t),
-        gyro=jnp.asarray(gyro),
-        accel=jnp.asarray(accel),
+        t=jax.device_put(aligned(t)),
+        gyro=jax.device_put(aligned(gyro)),
+        accel=jax.device_put(aligned(accel)),
         gravity=jnp.asarray(np.where(gravity_rows[:, None], accel, np.nan)),
-        depth=jnp.asarray(depth),
+        depth=jax.device_put(aligned(depth)),
         rest=jnp.asarray(rest if zupt_rows is None else zupt_rows),
         bias_floor=jnp.asarray(s.residual_bias_floor),
         mag=None if mag_rows is None else jnp.asarray(np.where(mag_rows[:, None], mag, np.nan)),
@@ -1380,7 +1383,7 @@ def check_health(core: CoreResult, t: np.ndarray) -> None:
     rotation error's at every sample up to :data:`HEALTH_SAMPLES` and a regular subset
     beyond, the full ones at the ends; and no variance below zero), with one sentence; in
     float32 that is how a long record fails."""
-    per_sample = ("attitude_x", "attitude_variance", "attitude_rotation_P")
+    per_sample = ("attitude_x", "attitude_bias_variance", "attitude_rotation_P")
     per_sample += ("translation_x", "translation_variance")
     bad = np.zeros(t.size, dtype=bool)
     for field_ in per_sample:
@@ -1393,7 +1396,7 @@ def check_health(core: CoreResult, t: np.ndarray) -> None:
     else:
         dtype = np.asarray(core.attitude_x).dtype
         rtol = 1e3 * float(np.finfo(dtype).eps)
-        for field_ in ("attitude_variance", "translation_variance"):
+        for field_ in ("attitude_bias_variance", "translation_variance"):
             var = np.asarray(getattr(core, field_), dtype=np.float64)
             scale = np.maximum(np.abs(var).max(axis=1), np.finfo(np.float64).tiny)
             negative = var.min(axis=1) / scale < -rtol
@@ -1705,18 +1708,19 @@ def attitude_track(
     velocity: Float[Array, "n 3"] | None = None,
     *,
     long_axis: str,
-) -> tuple[Float[Array, "n 3"] | None, Float[Array, " n"], Float[Array, " n"]]:
+) -> tuple[Float[Array, "n 3"] | None, Float[Array, " n"], Float[Array, " n"], Float[Array, "n 4"]]:
     """At every sample: the body ``velocity`` turned to the navigation frame (None without
-    one), the inclination (rad) and its 1σ from the rotation error's covariance
-    (:attr:`CoreResult.attitude_rotation_P`)."""
+    one), the inclination (rad) and its 1σ, and the quaternion's 1σ, from the rotation
+    error's covariance (:attr:`CoreResult.attitude_rotation_P`)."""
 
     def one(qq, rot):
         P_q = quat.quaternion_covariance(qq, rot)
-        return _angle_sigma(lambda a: quat.inclination(a, long_axis), qq, P_q)
+        incl, sigma = _angle_sigma(lambda a: quat.inclination(a, long_axis), qq, P_q)
+        return incl, sigma, jnp.sqrt(jnp.maximum(_diagonal(P_q), 0.0))
 
-    incl, incl_s = jax.vmap(one)(q, rotation_P)
+    incl, incl_s, q_s = jax.vmap(one)(q, rotation_P)
     v_n = None if velocity is None else quat.rotate(q, velocity)
-    return v_n, incl, incl_s
+    return v_n, incl, incl_s, q_s
 
 
 def _trajectory(recon: Reconstruction, rows: slice | np.ndarray) -> dict[str, np.ndarray]:
@@ -1726,7 +1730,7 @@ def _trajectory(recon: Reconstruction, rows: slice | np.ndarray) -> dict[str, np
     x = core.translation_x[rows]
     qs, vel, pos, z = att.ATTITUDE_STATE.quaternion, _T.velocity, _T.position, _T.depth
     q = core.attitude_x[rows][:, qs]
-    v_n, incl, incl_s = (
+    v_n, incl, incl_s, q_s = (
         np.asarray(a)
         for a in attitude_track(
             jnp.asarray(q),
@@ -1748,7 +1752,6 @@ def _trajectory(recon: Reconstruction, rows: slice | np.ndarray) -> dict[str, np
     for i, name in enumerate(("vx", "vy", "vz")):
         cols[name] = v_n[:, i]
         cols[name + "_sigma"] = vel_s[:, i]
-    q_s = np.sqrt(np.maximum(core.attitude_variance[rows][:, qs], 0.0))
     for i in range(4):
         cols[f"q{i}"] = q[:, i]
         cols[f"q{i}_sigma"] = q_s[:, i]

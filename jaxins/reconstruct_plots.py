@@ -203,14 +203,19 @@ def _biases(drawn: _Drawn) -> Figure:
     fig = Figure(figsize=(9, 6 if ten else 3.5), layout="tight")
     axes = np.atleast_1d(fig.subplots(2 if ten else 1, 1, sharex=True))
     colours = ("tab:orange", "tab:green", "tab:blue")
-    sig = np.sqrt(np.maximum(core.attitude_variance, 0.0))
-    gyro, gyro_s = x[:, layout.gyro_bias] * _DEG, sig[:, layout.gyro_bias] * _DEG
+    sig = np.sqrt(np.maximum(core.attitude_bias_variance, 0.0))
+    first = layout.quaternion.stop  # the variances kept start after the quaternion
+
+    def sigma(part: slice) -> np.ndarray:
+        return sig[:, part.start - first : part.stop - first]
+
+    gyro, gyro_s = x[:, layout.gyro_bias] * _DEG, sigma(layout.gyro_bias) * _DEG
     for i, axis in enumerate("xyz"):
         _band(axes[0], t, gyro[:, i], gyro_s[:, i], colours[i], f"gyro {axis}")
     axes[0].set_ylabel("gyro bias (°/s)")
     if ten:
         mg = 1e3 / prep.settings.g
-        accel, accel_s = x[:, layout.accel_bias] * mg, sig[:, layout.accel_bias] * mg
+        accel, accel_s = x[:, layout.accel_bias] * mg, sigma(layout.accel_bias) * mg
         for i, axis in enumerate("xyz"):
             _band(axes[1], t, accel[:, i], accel_s[:, i], colours[i], f"accel {axis}")
         axes[1].set_ylabel("accelerometer bias (mg)")

@@ -22,7 +22,26 @@ import numpy as np
 #: the body axes a pile's long axis (tip to head) can lie along
 LONG_AXES = ("x", "y", "z", "-x", "-y", "-z")
 
-__all__ = ["ImuRecord"]
+__all__ = ["ALIGNMENT", "ImuRecord", "aligned"]
+
+
+#: bytes to which :func:`aligned` aligns an array (what XLA on the CPU needs to read a NumPy
+#: array in place rather than copy it)
+ALIGNMENT = 64
+
+
+def aligned(a: np.ndarray) -> np.ndarray:
+    """``a`` itself where it is C-contiguous and starts on an :data:`ALIGNMENT`-byte
+    boundary, else a copy that does: ``jax.device_put`` then shares its memory on the CPU
+    instead of copying it, so that a long record is held once, not twice."""
+    a = np.asarray(a)
+    if a.flags.c_contiguous and a.ctypes.data % ALIGNMENT == 0:
+        return a
+    raw = np.empty(a.nbytes + ALIGNMENT, dtype=np.uint8)
+    offset = -raw.ctypes.data % ALIGNMENT
+    out = raw[offset : offset + a.nbytes].view(a.dtype).reshape(a.shape)
+    out[...] = a
+    return out
 
 
 @dataclass(frozen=True)
@@ -45,6 +64,10 @@ class ImuRecord:
     warnings: tuple[str, ...] = field(default=())
 
     def __post_init__(self) -> None:
+        for name in ("t", "gyro", "accel", "depth", "temp", "mag"):
+            value = getattr(self, name)
+            if value is not None:
+                object.__setattr__(self, name, aligned(value))
         n = self.t.shape[0]
         if self.gyro.shape != (n, 3) or self.accel.shape != (n, 3):
             raise ValueError("gyro and accel must have shape (n, 3) matching t")

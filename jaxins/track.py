@@ -595,7 +595,7 @@ def _columns(result: TrackResult) -> dict[str, np.ndarray]:
     core = result.core
     qs = ATTITUDE_STATE.quaternion
     q, rot = jnp.asarray(core.attitude_x[:, qs]), jnp.asarray(core.attitude_rotation_P)
-    _, incl, incl_s = rc.attitude_track(q, rot, long_axis=result.settings.long_axis)
+    _, incl, incl_s, _ = rc.attitude_track(q, rot, long_axis=result.settings.long_axis)
     rpy, rpy_s = (np.asarray(a) for a in _rpy_with_sigma()(q, rot))
     q = np.asarray(q)
     t = np.asarray(result.problem.inputs.t)

@@ -104,7 +104,7 @@ def test_covariance_health_accepts_spd_and_names_each_fault():
 def _core(n: int, dtype) -> SimpleNamespace:
     return SimpleNamespace(
         attitude_x=np.zeros((n, 10), dtype),
-        attitude_variance=np.ones((n, 10), dtype),
+        attitude_bias_variance=np.ones((n, 6), dtype),
         attitude_rotation_P=np.broadcast_to(np.eye(3, dtype=dtype), (n, 3, 3)).copy(),
         attitude_P_final=np.eye(10, dtype=dtype),
         translation_x=np.zeros((n, 9), dtype),

@@ -337,7 +337,7 @@ def _predict_batch(u_a, u_t, fixed, prep_params, inputs, summary_args, **static)
         )
         summary = rc.summarize_core(core, inputs, *summary_args, long_axis=static["long_axis"])
         q = att.ATTITUDE_STATE.quaternion
-        _, incl, incl_s = rc.attitude_track(
+        _, incl, incl_s, _ = rc.attitude_track(
             core.attitude_x[:, q], core.attitude_rotation_P, long_axis=static["long_axis"]
         )
         scalars = jnp.stack([summary[k] for k in QUANTITIES])
