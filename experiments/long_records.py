@@ -134,7 +134,7 @@ def forward(record, heading_sigma_max: float | None, *, float32: bool = False) -
     pa = prep.attitude
     cap = math.inf if heading_sigma_max is None else heading_sigma_max
     pa = pa._replace(dynamics=AttitudeTheta(jnp.asarray(cap, dtype=pa.x0.dtype)))
-    t, gyro, gravity = prep.inputs.t, prep.inputs.gyro, prep.inputs.gravity
+    t, gyro, gravity = prep.inputs.t, prep.inputs.gyro, prep.inputs.gravity_observations()
     if float32:
         pa = jax.tree.map(lambda a: jnp.asarray(a, jnp.float32), pa)
         gyro, gravity = gyro.astype(jnp.float32), gravity.astype(jnp.float32)

@@ -274,8 +274,8 @@ class CoreInputs(NamedTuple):
         t: stamps, s.
         gyro: body rate, rad/s.
         accel: specific force, m/s², body axes.
-        gravity: the accelerometer rows the attitude block may read gravity from, NaN
-            elsewhere.
+        gravity_rows: the samples whose specific force the attitude block may read as
+            gravity (:meth:`gravity_observations`).
         depth: gauge depth, m, NaN where there is no sample.
         rest: zero-velocity samples.
         bias_floor: smallest prior σ of the translation block's residual accelerometer
@@ -287,11 +287,16 @@ class CoreInputs(NamedTuple):
     t: Float[Array, " n"]
     gyro: Float[Array, "n 3"]
     accel: Float[Array, "n 3"]
-    gravity: Float[Array, "n 3"]
+    gravity_rows: Bool[Array, " n"]
     depth: Float[Array, " n"]
     rest: Bool[Array, " n"]
     bias_floor: Float[Array, ""]
     mag: Float[Array, "n 3"] | None = None
+
+    def gravity_observations(self) -> Float[Array, "n 3"]:
+        """The attitude block's gravity observations: the specific force at
+        :attr:`gravity_rows`, NaN (no update) elsewhere."""
+        return jnp.where(self.gravity_rows[:, None], self.accel, jnp.nan)
 
 
 class CoreResult(NamedTuple):
@@ -402,18 +407,28 @@ def _translation_kept(x: Array, P: Array, M: Array | None, u: tr.TranslationInpu
 def attitude_filter(
     attitude: ekf.EKFParams, inputs: CoreInputs, *, store: str = "full"
 ) -> ekf.FilterResult:
-    """The attitude block's forward filter over the record: gyro in, gravity where
-    ``inputs.gravity`` has a row, and the heading where ``inputs.mag`` has one
+    """The attitude block's forward filter over the record: gyro in, gravity at
+    ``inputs.gravity_rows``, and the heading where ``inputs.mag`` has one
     (:class:`jaxins.attitude.HeadingMeasurement`).  ``result.loglik`` is its innovation
     log-likelihood, the one :mod:`tuning` maximises."""
     return ekf.filter(*_attitude_problem(attitude, inputs), store=store)
 
 
-def _attitude_problem(attitude: ekf.EKFParams, inputs: CoreInputs) -> tuple:
-    """The arguments of :func:`jaxins.ekf.filter` for the attitude block."""
+def _attitude_problem(attitude: ekf.EKFParams, inputs: CoreInputs, *, lazy: bool = False) -> tuple:
+    """The arguments of :func:`jaxins.ekf.filter` for the attitude block; with ``lazy`` the
+    gravity observations are a function of the sample index (for
+    :func:`jaxins.ekf.filter_smooth`: nothing of the record's length is built)."""
     mag = inputs.mag is not None
     dynamics, measurements = cascade.attitude_models(magnetometer=mag, heading_only=True)
-    observations = (inputs.gravity, inputs.mag) if mag else (inputs.gravity,)
+    if lazy:
+        nan = jnp.full(3, jnp.nan, inputs.accel.dtype)
+
+        def gravity(k):
+            return jnp.where(inputs.gravity_rows[k], inputs.accel[k], nan)
+
+    else:
+        gravity = inputs.gravity_observations()
+    observations = (gravity, inputs.mag) if mag else (gravity,)
     return dynamics, measurements, attitude, inputs.t, inputs.gyro, observations
 
 
@@ -503,7 +518,7 @@ def reconstruct_core(
     batches records of one length.
     """
     run = partial(ekf.filter_smooth, keep_info=_info_kept, smooth=smoothed, segment=segment)
-    a = run(*_attitude_problem(attitude, inputs), keep=_attitude_kept)
+    a = run(*_attitude_problem(attitude, inputs, lazy=True), keep=_attitude_kept)
     a_x, a_var, a_rot = a.kept
     subtract = subtract_bias and att.ATTITUDE_STATE.has_accel_bias(a_x)
     args, _ = _translation_problem(
@@ -1178,7 +1193,7 @@ def build_problem(
         t=jax.device_put(aligned(t)),
         gyro=jax.device_put(aligned(gyro)),
         accel=jax.device_put(aligned(accel)),
-        gravity=jnp.asarray(np.where(gravity_rows[:, None], accel, np.nan)),
+        gravity_rows=jnp.asarray(gravity_rows & np.isfinite(accel).all(axis=1)),
         depth=jax.device_put(aligned(depth)),
         rest=jnp.asarray(rest if zupt_rows is None else zupt_rows),
         bias_floor=jnp.asarray(s.residual_bias_floor),
@@ -1397,9 +1412,10 @@ def check_health(core: CoreResult, t: np.ndarray) -> None:
         dtype = np.asarray(core.attitude_x).dtype
         rtol = 1e3 * float(np.finfo(dtype).eps)
         for field_ in ("attitude_bias_variance", "translation_variance"):
-            var = np.asarray(getattr(core, field_), dtype=np.float64)
-            scale = np.maximum(np.abs(var).max(axis=1), np.finfo(np.float64).tiny)
-            negative = var.min(axis=1) / scale < -rtol
+            var = np.asarray(getattr(core, field_))
+            lowest = var.min(axis=1).astype(np.float64)
+            scale = np.maximum(np.maximum(var.max(axis=1), -lowest), np.finfo(np.float64).tiny)
+            negative = lowest / scale < -rtol
             if negative.any():
                 k = int(np.argmax(negative))
                 problem = "the filters' covariances broke down (a negative variance)"

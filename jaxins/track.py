@@ -517,7 +517,7 @@ def track(record: ImuRecord, settings: TrackSettings | None = None) -> TrackResu
             f"{zupt_nis.upper:.3g}), so the translation block is surer than its innovations "
             "allow (it takes the attitude as known) and its σ would be too small."
         )
-    rejected = int((np.isfinite(np.asarray(problem.inputs.gravity)).all(axis=1)).sum())
+    rejected = int(np.asarray(problem.inputs.gravity_rows).sum())
     rejected -= nis["gravity"].count
     if rejected:
         notes.append(

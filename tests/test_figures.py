@@ -50,3 +50,30 @@ def test_angles_are_unwrapped_and_the_tolerance_is_drawn(recon):
         for line in theta.get_lines()
         if len(line.get_ydata())
     )
+
+
+def test_long_records_are_drawn_at_every_launch_sample_and_a_subset_elsewhere(monkeypatch):
+    """Beyond :data:`PLOT_SAMPLES` samples (lowered here to a quarter of a 100 s record)
+    the figures draw every sample from 10 s before the release to 10 s after the stop, one
+    in ``stride`` elsewhere and the last, and their titles say so."""
+    import jaxins.reconstruct_plots as plots
+
+    config = sim.LaunchConfig(duration_s=100.0, release_time_s=45.0)
+    recon = rc.reconstruct(sim.simulate_launch(5, config, sim.SensorConfig())[0])
+
+    n = recon.prepared.inputs.t.shape[0]
+    assert plots.plot_rows(recon) == (slice(None), 1)
+    monkeypatch.setattr(plots, "PLOT_SAMPLES", n // 4)
+    rows, stride = plots.plot_rows(recon)
+    rel = np.asarray(recon.prepared.inputs.t) - float(recon.prepared.inputs.t[0])
+    launch = (rel >= recon.values["release_time_s"] - 10.0) & (
+        rel <= recon.values["stop_time_s"] + 10.0
+    )
+    assert stride > 1 and set(np.flatnonzero(launch)) <= set(rows)
+    assert rows[-1] == n - 1 and np.all(np.diff(rows) > 0)
+    outside = rows[~launch[rows]]
+    assert np.all(np.diff(outside[:-1]) % stride == 0)
+    for name, fig in figures(recon).items():
+        assert f"one in {stride} elsewhere" in fig.get_suptitle(), name
+        line = fig.get_axes()[-1].get_lines()[-1]
+        assert len(line.get_xdata()) in (rows.size, 2), name  # data, or a 2-point marker

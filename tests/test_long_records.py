@@ -74,7 +74,7 @@ def _forward(record: ImuRecord, cap: float | None = CAP):
 
 
 def _inputs(prep):
-    return prep.inputs.t, prep.inputs.gyro, prep.inputs.gravity
+    return prep.inputs.t, prep.inputs.gyro, prep.inputs.gravity_observations()
 
 
 def _tangent_covariance(x: np.ndarray, P: np.ndarray) -> np.ndarray:
@@ -277,7 +277,7 @@ def test_cap_leaves_a_launch_alone():
     dynamics, measurements = cascade.attitude_models()
     runs = [
         ekf.filter(dynamics, measurements, _capped(prep.attitude, cap), *_inputs(prep)[:2],
-                   (prep.inputs.gravity,), store="full")
+                   (prep.inputs.gravity_observations(),), store="full")
         for cap in (CAP, None)
     ]  # fmt: skip
     np.testing.assert_array_equal(runs[0].x_post, runs[1].x_post)

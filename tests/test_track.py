@@ -124,7 +124,7 @@ def test_gravity_is_read_only_where_the_body_is_still(runs):
     readings count as one."""
     truth, _, result = runs["100 deg/s, 0.5 g", 0]
     s = result.settings
-    rows = np.isfinite(np.asarray(result.problem.inputs.gravity)).all(axis=1)
+    rows = np.asarray(result.problem.inputs.gravity_rows)
     moving = (truth.t > truth.motion_start) & (truth.t < truth.motion_end)
     assert rows[result.rest].all()
     fast = np.linalg.norm(result.record.gyro, axis=1) > s.quasi_static_rate

@@ -186,7 +186,7 @@ def attitude_problem(prep: rc.Prepared, parameters: ParameterSet) -> BlockProble
     states = prep.attitude.x0.shape[0]
     if att.ATTITUDE_STATE.has_accel_bias(prep.attitude.x0) != parameters.accel_bias:
         raise ValueError("the parameters and the prepared record differ in the attitude states")
-    gravity = np.isfinite(np.asarray(prep.inputs.gravity)).all(axis=1)
+    gravity = np.asarray(prep.inputs.gravity_rows)
     empty = jnp.zeros((0, 0))
     data = BlockData(
         prep.inputs, _open_gates(prep.attitude), empty, empty, _tuning_arrays(parameters)
