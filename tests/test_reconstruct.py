@@ -7,6 +7,7 @@ import json
 import math
 from dataclasses import dataclass
 
+import jax
 import jax.numpy as jnp
 import numpy as np
 import pytest
@@ -413,3 +414,25 @@ def test_segmented_smoother_gives_the_same_numbers(runs):
     np.testing.assert_allclose(np.asarray(run.P_final), np.asarray(forward.P_final), rtol=1e-12)
     first = np.diagonal(np.asarray(run.P_first))
     np.testing.assert_allclose(first, np.asarray(forward.P_post[0]), rtol=1e-12)
+
+
+def test_memory_of_a_segmented_run_grows_only_by_what_is_kept(runs):
+    """Smoothed by segments of 64 samples, ``reconstruct_core`` needs the same scratch
+    memory (XLA's temporaries) for a record and for its first half: only what
+    :class:`jaxins.reconstruct.CoreResult` keeps grows with the length, at most 560 bytes a
+    sample (float64), not the ~8 kB of every step's covariances."""
+    _record, _truth, recon = runs[5]
+    prep = recon.prepared
+    n = prep.inputs.t.shape[0]
+
+    def analysis(m):
+        inputs = jax.tree.map(lambda a: a[:m] if a.ndim and a.shape[0] == n else a, prep.inputs)
+        compiled = rc.reconstruct_core.lower(
+            prep.attitude, prep.translation, inputs, segment=64
+        ).compile()
+        return compiled.memory_analysis()
+
+    whole, half = analysis(n), analysis(n // 2)
+    assert whole.temp_size_in_bytes <= 1.1 * half.temp_size_in_bytes + 1e5
+    per_sample = (whole.output_size_in_bytes - half.output_size_in_bytes) / (n - n // 2)
+    assert per_sample <= 560, per_sample
