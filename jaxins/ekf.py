@@ -649,7 +649,7 @@ def filter_smooth(
 
     k0 = jnp.zeros((), jnp.int32)
     infos_shape = jax.eval_shape(forward_step, (x0, P0, zero), k0)[1][3]
-    info_buffers = _zeros(jax.eval_shape(kept_infos, infos_shape), n)
+    info_shapes = jax.eval_shape(kept_infos, infos_shape)
     kept_shape = jax.eval_shape(
         lambda: keep(x0, P0, P0 if cross and smooth else None, _at(inputs, k0))
     )
@@ -667,7 +667,7 @@ def filter_smooth(
 
         size = n if segment is None else max(1, min(int(segment), n))
         (x_f, P_f, total, x_1, P_1), (kept, infos) = _segments(
-            n, size, forward, (x0, P0, zero, x0, P0), (kept_buffers, info_buffers)
+            n, size, forward, (x0, P0, zero, x0, P0), (kept_buffers, _zeros(info_shapes, n))
         )
         return SmoothedRun(kept, infos, total, x_1, P_1, x_f, P_f)
 
@@ -686,20 +686,20 @@ def filter_smooth(
 
         return lax.scan(one, carry, start + jnp.arange(length))
 
-    # forward: each segment's starting state (and, in one segment, every step) is stored
-    starts = (jnp.zeros((count, *x0.shape), x0.dtype), jnp.zeros((count, *P0.shape), P0.dtype))
+    if single:  # every step stored in one pass
+        (x_f, P_f, total), (stored, infos) = run_segment((x0, P0, zero), k0, n)
+    else:  # only each segment's starting state
+        starts = (jnp.zeros((count, *x0.shape), x0.dtype), jnp.zeros((count, *P0.shape), P0.dtype))
 
-    def forward(state, start, length):
-        carry, starts, stored = state
-        starts = _write(starts, jax.tree.map(lambda a: a[None], carry[:2]), start // size)
-        carry, (steps, infos) = run_segment(carry, start, length)
-        return (carry, starts, steps if single else stored), infos
+        def forward(state, start, length):
+            carry, starts = state
+            starts = _write(starts, jax.tree.map(lambda a: a[None], carry[:2]), start // size)
+            carry, (_, infos) = run_segment(carry, start, length)
+            return (carry, starts), infos
 
-    stored = jax.eval_shape(lambda: run_segment((x0, P0, zero), k0, n)[1][0]) if single else None
-    stored = None if stored is None else jax.tree.map(lambda s: jnp.zeros(s.shape, s.dtype), stored)
-    ((x_f, P_f, total), starts, stored), infos = _segments(
-        n, size, forward, ((x0, P0, zero), starts, stored), info_buffers
-    )
+        ((x_f, P_f, total), starts), infos = _segments(
+            n, size, forward, ((x0, P0, zero), starts), _zeros(info_shapes, n)
+        )
 
     def backward(carry, start, length):
         if single:
