@@ -1340,9 +1340,9 @@ class Reconstruction:
 #: stored (smoothed records of up to :data:`jaxins.ekf.SEGMENTED_FROM` samples), and with
 #: only what :class:`CoreResult` keeps (longer records, and the forward filter alone);
 #: measured, README
-BYTES_PER_SAMPLE = {"stored": 8.5e3, "kept": 1.2e3}
+BYTES_PER_SAMPLE = {"stored": 8.5e3, "kept": 0.65e3}
 #: and what it needs whatever the record's length (JAX, XLA, compiled programs), bytes
-BASE_BYTES = 0.5e9
+BASE_BYTES = 0.9e9
 
 
 def memory_needed(n: int, *, smoothed: bool = True) -> float:
