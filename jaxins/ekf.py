@@ -15,6 +15,10 @@ The filter follows the paper's eqs. 1 to 8:
   (for the attitude block without a heading aid: the heading's variance capped by a
   zero-innovation pseudo-measurement, so that it cannot grow without bound over long records).
 
+:func:`smooth` is the Rauch-Tung-Striebel smoother of a stored run; :func:`filter_smooth`
+runs both and stores of each sample only what the caller asks for, smoothing a long record
+by segments (its memory then grows by that alone).
+
 Models are static (hashable objects whose methods are traced), parameters are a pytree
 (:class:`EKFParams`), so ``jax.jit``, ``jax.grad`` and ``jax.vmap`` apply to :func:`filter`
 with respect to the noise levels, the initial state and the model constants.
@@ -48,6 +52,7 @@ __all__ = [
     "MeasurementParams",
     "SmoothedRun",
     "SmootherResult",
+    "diagonal",
     "filter",
     "filter_smooth",
     "predict",
@@ -337,12 +342,14 @@ def _constrain(
     return x, jnp.concatenate([upper, lower])
 
 
-def _diagonal(P: Array) -> Array:
-    return jnp.stack([P[i, i] for i in range(P.shape[0])])  # static slices, not a gather
+def diagonal(P: Float[Array, "... d d"]) -> Float[Array, "... d"]:
+    """The diagonal of a (batch of) square matrices by static slices, not a gather (whose
+    transpose, a scatter, keeps XLA from compiling a gradient's loop as one kernel)."""
+    return jnp.stack([P[..., i, i] for i in range(P.shape[-1])], axis=-1)
 
 
 def _store(P: Array, store: str) -> Array:
-    return _diagonal(P) if store == "marginal" else P
+    return diagonal(P) if store == "marginal" else P
 
 
 def _step(
@@ -618,9 +625,10 @@ def filter_smooth(
             input ``u``; returns a pytree of arrays.
         keep_info: reduces one model's :class:`MeasurementInfo` at one sample.
         smooth: smooth (default), or keep the forward filter's posteriors.
-        cross: also carry ``M_N = P_N``, ``M_k = C_k M_{k+1}`` (``C_k``: the smoother's
-            gain), for the σ of a difference of two states, such as the penetration (an
-            unconstrained state only).
+        cross: also carry ``M_k``: the smoothed errors obey ``e_k = C_k e_{k+1}`` plus a
+            term independent of ``e_{k+1..N}`` (``C_k``: the smoother's gain), so
+            ``M_N = P_N`` and ``M_k = C_k M_{k+1}``.  For the σ of a difference of two
+            states, such as the penetration (an unconstrained state only).
         segment: the segment length, samples (None: the default above; ``n`` or more: one
             segment, every step stored).
 

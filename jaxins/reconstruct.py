@@ -377,20 +377,16 @@ def subtracted_accel_bias(core: CoreResult) -> Float[Array, "n 3"]:
     return jnp.where(core.accel_bias_subtracted[..., None, None], x[..., a.accel_bias], 0.0)
 
 
-def _diagonal(P: Array) -> Array:
-    return jnp.stack([P[..., i, i] for i in range(P.shape[-1])], axis=-1)
-
-
 def _info_kept(info: ekf.MeasurementInfo) -> tuple:
     """What :class:`CoreResult` keeps of one update: innovation, the diagonal of ``S``,
     NIS, whether it was used, the gain's norm."""
-    return info.innovation, _diagonal(info.S), info.nis, info.accepted, info.gain_norm
+    return info.innovation, ekf.diagonal(info.S), info.nis, info.accepted, info.gain_norm
 
 
 def _attitude_kept(x: Array, P: Array, M: None, u: Array) -> tuple:
     q = att.ATTITUDE_STATE.quaternion
     biases = slice(q.stop, None)
-    return x, _diagonal(P[biases, biases]), quat.rotation_covariance(x[q], P[q, q])
+    return x, ekf.diagonal(P[biases, biases]), quat.rotation_covariance(x[q], P[q, q])
 
 
 def _translation_kept(x: Array, P: Array, M: Array | None, u: tr.TranslationInput) -> tuple:
@@ -401,7 +397,7 @@ def _translation_kept(x: Array, P: Array, M: Array | None, u: tr.TranslationInpu
     speed = jnp.sqrt(v @ v)
     unit = v / jnp.where(speed > 0, speed, 1.0)
     cross = jnp.zeros((), x.dtype) if M is None else M[z, z]
-    return x, _diagonal(P), _diagonal(R @ P_v @ R.T), unit @ P_v @ unit, cross
+    return x, ekf.diagonal(P), ekf.diagonal(R @ P_v @ R.T), unit @ P_v @ unit, cross
 
 
 def attitude_filter(
@@ -1732,7 +1728,7 @@ def attitude_track(
     def one(qq, rot):
         P_q = quat.quaternion_covariance(qq, rot)
         incl, sigma = _angle_sigma(lambda a: quat.inclination(a, long_axis), qq, P_q)
-        return incl, sigma, jnp.sqrt(jnp.maximum(_diagonal(P_q), 0.0))
+        return incl, sigma, jnp.sqrt(jnp.maximum(ekf.diagonal(P_q), 0.0))
 
     incl, incl_s, q_s = jax.vmap(one)(q, rotation_P)
     v_n = None if velocity is None else quat.rotate(q, velocity)
