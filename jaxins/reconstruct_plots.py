@@ -16,7 +16,9 @@
 
 Every figure has a title naming the record; dashed vertical lines mark release (green),
 impact (red) and stop (black), named in the legend of its first panel.  Times are s from
-the record's first stamp.
+the record's first stamp.  A record of more than :data:`PLOT_SAMPLES` samples is drawn at
+every sample of the launch and at a regular subset elsewhere (:func:`plot_rows`), which
+the title says.
 """
 
 from __future__ import annotations
