@@ -107,11 +107,9 @@ def to_enu(
     c, s = math.cos(alpha / 2), math.sin(alpha / 2)
     # left multiplication by [c, 0, 0, s] as a matrix on [a, b, c, d]
     T = np.array([[c, 0, 0, -s], [0, c, -s, 0], [0, s, c, 0], [s, 0, 0, c]])
-    # the rotation error turns with the frame: δθ' = Rz(α) δθ
-    Rz = np.array(
-        [[math.cos(alpha), -math.sin(alpha), 0], [math.sin(alpha), math.cos(alpha), 0], [0, 0, 1]]
-    )
-    return q @ T.T, Rz @ rotation_P @ Rz.T
+    # the rotation error turns with the frame: δθ' = R δθ, R the same rotation's matrix
+    R = np.asarray(quat.to_dcm(np.array([c, 0.0, 0.0, s])))
+    return q @ T.T, R @ rotation_P @ R.T
 
 
 def heading_honesty(

@@ -72,11 +72,12 @@ def translation_models(
 
 
 def zero_velocity_observations(
-    rest: Bool[ArrayLike, " n"], *, dtype: jnp.dtype | None = None
-) -> Float[Array, "n 3"]:
-    """ZUPT observations: ``[0, 0, 0]`` where ``rest`` is true, NaN (no update) elsewhere."""
+    rest: Bool[ArrayLike, "*n"], *, dtype: jnp.dtype | None = None
+) -> Float[Array, "*n 3"]:
+    """ZUPT observations: ``[0, 0, 0]`` where ``rest`` is true, NaN (no update) elsewhere
+    (of a record, or of one sample)."""
     rest = jnp.asarray(rest, dtype=bool)
-    return jnp.where(rest[:, None], 0.0, jnp.nan) * jnp.ones(3, dtype=dtype)
+    return jnp.where(rest[..., None], 0.0, jnp.nan) * jnp.ones(3, dtype=dtype)
 
 
 def run_attitude(

@@ -482,10 +482,10 @@ def _translation_problem(
             accel = inputs.accel[k] - state[a.accel_bias] if subtract else inputs.accel[k]
             return cascade.translation_input_at(inputs.gyro[k], accel, previous, state)
 
-        nan = jnp.full(3, jnp.nan, inputs.accel.dtype)
+        dtype = inputs.accel.dtype
         observations = (
             lambda k: inputs.depth[k][None],
-            lambda k: jnp.where(inputs.rest[k], jnp.zeros_like(nan), nan),
+            lambda k: cascade.zero_velocity_observations(inputs.rest[k], dtype=dtype),
         )
         return (dynamics, measurements, translation, inputs.t, t_in, observations), None
     bias = attitude_x[:, a.accel_bias] if subtract else jnp.zeros_like(inputs.accel)
