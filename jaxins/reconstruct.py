@@ -1813,9 +1813,9 @@ def write_columns(
                 handle.write(text + "\n")
 
 
-def _digits(sigma: float, digits: int) -> int:
+def sigma_decimals(sigma: float | None, digits: int) -> int:
     """At least ``digits`` decimals, more where ``sigma`` needs them for two significant
-    figures."""
+    figures (the decimals a value and its σ are printed with)."""
     return max(digits, 1 - math.floor(math.log10(abs(sigma)))) if sigma else digits
 
 
@@ -1827,7 +1827,7 @@ def format_value(value: Any, sigma: Any, unit: str, digits: int = 3) -> str:
     sigmas = [] if sigma is None else sigma if isinstance(sigma, list) else [sigma]
     positive = [abs(e) for e in sigmas if e]
     if positive:
-        digits = _digits(min(positive), digits)
+        digits = sigma_decimals(min(positive), digits)
     if isinstance(value, list):
         inner = ", ".join(f"{v:.{digits}f}" for v in value)
         err = "" if sigma is None else " ± (" + ", ".join(f"{e:.{digits}f}" for e in sigma) + ")"
@@ -1857,7 +1857,7 @@ def _glance(recon: Reconstruction) -> list[str]:
         if value is None:
             out.append(f"| {name} | not estimated | |")
             continue
-        d = digits if sigma is None else _digits(sigma, digits)
+        d = digits if sigma is None else sigma_decimals(sigma, digits)
         text = format_value(value, None, unit, d)
         interval = ""
         if sigma is not None:

@@ -340,6 +340,29 @@ def test_the_first_screen_holds_the_verdict_and_the_launch(small_report):
     assert page.count("id='launch'") == 1
 
 
+def test_launch_events_print_the_digits_their_sigma_supports(small_report):
+    """The events table gives each σ two significant figures and its value as many decimals
+    (the impact's σ printed as 0.00282509 before), never more."""
+    import re
+
+    from tuning.report_html import render_html
+
+    page = render_html(small_report, record_name="launch.csv")
+    table = page[page.index("<h2>Launch events") : page.index("<h2>Posterior of the noise")]
+    rows = re.findall(r"<tr><td>([^<]*)</td><td>([^<]*)</td><td>([^<]*)</td></tr>", table)
+    assert len(rows) == 8
+    sigmas = 0
+    for _, value, sigma in rows:
+        if sigma == "–":
+            continue
+        sigmas += 1
+        decimals = len(value.split(".")[1]) if "." in value else 0
+        assert decimals == (len(sigma.split(".")[1]) if "." in sigma else 0)
+        digits = sigma.replace(".", "").lstrip("0")
+        assert 2 <= len(digits) <= 3, sigma  # two significant figures (a σ above 100: 3 digits)
+    assert sigmas >= 3
+
+
 def test_report_html_in_a_real_browser(small_report, tmp_path):
     """Headless Chromium (skipped where it is absent) loads ``report.html`` with no console
     message, and its DOM holds the verdict and every figure; a screenshot of the first

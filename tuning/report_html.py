@@ -20,9 +20,10 @@ from typing import Any
 import numpy as np
 from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
+from matplotlib.ticker import MaxNLocator
 
 import jaxins
-from jaxins.reconstruct import format_probability
+from jaxins.reconstruct import format_probability, sigma_decimals
 from jaxins.reconstruct_plots import mark_events
 from tuning.report import QUANTITIES, PosteriorReport
 
@@ -69,6 +70,8 @@ def _predictive(report: PosteriorReport) -> Figure:
             ax.legend(loc="upper right", fontsize=8)
         ax.set_yticks([])
         ax.ticklabel_format(axis="x", useOffset=False)
+        # absolute values of many digits (a depth of 130.38 m): few ticks, or they overlap
+        ax.xaxis.set_major_locator(MaxNLocator(4))
     return fig
 
 
@@ -312,17 +315,20 @@ def render_html(report: PosteriorReport, *, record_name: str = "") -> str:
     parts.append(f"<img src='data:image/png;base64,{figs['predictive']}'>")
     parts.append("<h2>Launch events and reconstruction at the optimum</h2>")
     event_rows = []
-    for key, label in (
-        ("release_time_s", "release (s)"),
-        ("impact_time_s", "impact (s)"),
-        ("stop_time_s", "stop (s)"),
-        ("fall_time_s", "fall time (s)"),
-        ("impact_speed_m_s", "impact speed (m/s)"),
-        ("impact_depth_m", "depth at impact (m)"),
-        ("peak_deceleration_g", "peak deceleration (g)"),
-        ("tilt_azimuth_deg", "tilt azimuth (deg)"),
+    for key, label, digits in (
+        ("release_time_s", "release (s)", 3),
+        ("impact_time_s", "impact (s)", 4),
+        ("stop_time_s", "stop (s)", 3),
+        ("fall_time_s", "fall time (s)", 4),
+        ("impact_speed_m_s", "impact speed (m/s)", 2),
+        ("impact_depth_m", "depth at impact (m)", 2),
+        ("peak_deceleration_g", "peak deceleration (g)", 2),
+        ("tilt_azimuth_deg", "tilt azimuth (deg)", 1),
     ):
-        event_rows.append([label, recon.values.get(key), recon.sigma.get(key)])
+        # the value and its σ with the decimals the σ supports (two significant figures)
+        value, sigma = recon.values.get(key), recon.sigma.get(key)
+        d = sigma_decimals(sigma, 0) if sigma else digits
+        event_rows.append([label] + ["–" if x is None else f"{x:.{d}f}" for x in (value, sigma)])
     parts.append(_table(event_rows, ["", "value", "1σ"]))
     parts.append("<h2>Posterior of the noise levels</h2>")
     for block in ("attitude", "translation"):
