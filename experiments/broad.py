@@ -8,17 +8,21 @@ change, so a 6-D filter is scored as it is; the heading error is scored after re
 constant offset (the circular mean), as the PROVENANCE prescribes for 6-D filters.  The
 published Madgwick and Mahony figures beside ours are 9-D: "shared" is the authors' one
 setting for all trials, "best" the minimum over their grid for that trial, chosen with the
-truth.  Nothing here is tuned on these trials: ``jaxins track``'s defaults are used as they
-are (build for the physics, not for these eight; other BROAD trials are kept apart for
-independent checks).
+truth.  The defaults were not tuned on these trials with the truth (build for the physics,
+not for these eight; other BROAD trials are kept apart for independent checks).
 
 With ``--mag`` semantics (``TrackSettings(magnetometer=True)``) the same trials are run 9-D:
 the magnetometer as a heading-only aid, its heading scored against the truth's magnetic
 north after turning the navigation frame so that the aid's reference field points north
 (no truth used for it).
 
-Run: ``python experiments/broad.py [--out DIR]`` (needs ``h5py``: ``pip install
-'jaxins[broad]'``).  Writes ``broad.md`` to ``--out`` (default ``experiments/out/broad``).
+Beside them: the same trials with the attitude levels that ``jaxins tune --track`` fits on
+each trial itself (the innovation likelihood, no truth), and the ``ahrs`` package's
+Madgwick and Mahony at the published shared settings, run in the same script.
+
+Run: ``python experiments/broad.py [--out DIR] [--no-tune] [--no-ahrs]`` (needs ``h5py``
+and ``ahrs``: ``pip install 'jaxins[broad]'``; about 100 s a trial).  Writes ``broad.md``
+and ``broad.json`` to ``--out`` (default ``experiments/out/broad``).
 """
 
 from __future__ import annotations
@@ -149,36 +153,57 @@ def _value(entry: dict | str) -> dict:
     return entry if isinstance(entry, dict) else ast.literal_eval(entry)
 
 
-def main(argv: list[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--out", default=str(ROOT / "experiments" / "out" / "broad"))
-    args = parser.parse_args(argv)
-    if not DATA.is_dir():
-        print(f"experiments/broad.py: {DATA} is absent; nothing to run.")
-        return 0
-    try:
-        import h5py  # noqa: F401
-    except ModuleNotFoundError:
-        print("experiments/broad.py: needs h5py (pip install 'jaxins[broad]').")
-        return 0
-    rows, rows9 = [], []
+#: the published "shared" settings (PROVENANCE), for the ``ahrs`` package's filters
+MADGWICK_BETA = 0.12
+MAHONY_KP, MAHONY_KI = 0.74, 0.0012
+#: ahrs's Madgwick starts from ``ecompass(frame="NED")``: its navigation x axis is magnetic
+#: north (z up in its gravity reference), which this turn (+90° about the vertical) takes
+#: to the truth's ENU north; its Mahony starts from ``am2q`` and is scored as it is (checked
+#: on trial 02: heading 1.41° and 2.78° against the authors' 1.26° and 2.89°)
+_NWU_TO_ENU = np.array([math.cos(math.pi / 4), 0.0, 0.0, math.sin(math.pi / 4)])
+
+
+def ahrs_filters(record: ImuRecord) -> dict[str, np.ndarray]:
+    """Madgwick and Mahony of the ``ahrs`` package at the published shared settings, 6-D
+    and 9-D: their quaternions (scalar first, IMU to ENU)."""
+    from ahrs.filters import Madgwick, Mahony
+
+    fs = record.sample_rate
+    gyr, acc, mag = record.gyro, record.accel, record.mag
+    madgwick9 = Madgwick(gyr=gyr, acc=acc, mag=mag, frequency=fs, gain=MADGWICK_BETA).Q
+    turn = np.broadcast_to(_NWU_TO_ENU, madgwick9.shape)
+    return {
+        "madgwick6": Madgwick(gyr=gyr, acc=acc, frequency=fs, gain=MADGWICK_BETA).Q,
+        "madgwick9": np.asarray(quat.multiply(turn, madgwick9)),
+        "mahony6": Mahony(gyr=gyr, acc=acc, frequency=fs, k_P=MAHONY_KP, k_I=MAHONY_KI).Q,
+        "mahony9": Mahony(gyr=gyr, acc=acc, mag=mag, frequency=fs, k_P=MAHONY_KP, k_I=MAHONY_KI).Q,
+    }
+
+
+def tuned_levels(record: ImuRecord) -> dict[str, float]:
+    """The attitude levels ``jaxins tune --track --block attitude`` fits on the record (no
+    truth): the innovation likelihood of the track's model."""
+    from tuning import TuneSettings, tune
+
+    return tune(record, TuneSettings(block="attitude"), track=TrackSettings()).attitude.values
+
+
+def run_trial(path: Path, *, tuned: bool = True, peers: bool = True) -> dict:
+    """Everything the tables show of one trial (see :func:`main`)."""
+    record, truth, scored = load_trial(path)
     qs = ATTITUDE_STATE.quaternion
-    for path in sorted(DATA.glob("*.hdf5")):
-        record, truth, scored = load_trial(path)
-        began = time.perf_counter()
-        result = track(record, TrackSettings())
-        seconds = time.perf_counter() - began
-        q = np.asarray(result.core.attitude_x[:, qs])
+    row: dict = {"trial": path.stem, "published": published(path.stem)}
+    began = time.perf_counter()
+    settings = {"default": {}}
+    if tuned:
+        settings["tuned"] = tuned_levels(record)
+        row["levels"] = settings["tuned"]
+    for label, levels in settings.items():
+        six = track(record, TrackSettings(attitude=levels))
+        q = np.asarray(six.core.attitude_x[:, qs])
         incl, heading = errors(q, truth, scored)
-        inside, ratio = tilt_honesty(q, result.core.attitude_rotation_P, truth, scored)
-        pub = published(path.stem)
-        best = min(pub["madgwick"]["best"], pub["mahony"]["best"])
-        rows.append((path.stem, incl, heading, inside, ratio, pub, best, seconds))
-        print(
-            f"{path.stem:<44} 6-D inclination {incl:.2f}° (best published {best:.2f}°), "
-            f"{100 * inside:.0f} % within the 95 % radius, error/σ {ratio:.2f}, {seconds:.1f} s"
-        )
-        nine = track(record, TrackSettings(magnetometer=True))
+        inside, ratio = tilt_honesty(q, np.asarray(six.core.attitude_rotation_P), truth, scored)
+        nine = track(record, TrackSettings(magnetometer=True, attitude=levels))
         field_n = np.asarray(nine.problem.attitude.measurements[1].theta.field_n)
         q9, P9 = to_enu(
             np.asarray(nine.core.attitude_x[:, qs]),
@@ -187,51 +212,138 @@ def main(argv: list[str] | None = None) -> int:
         )
         incl9, heading9 = errors(q9, truth, scored, remove_offset=False)
         _, ratio9 = tilt_honesty(q9, P9, truth, scored)
-        h_inside = heading_honesty(q9, P9, truth, scored)
-        best_h = min(pub["madgwick"]["best_heading"], pub["mahony"]["best_heading"])
-        rows9.append((path.stem, incl9, ratio9, heading9, h_inside, best_h, pub))
-        print(
-            f"{'':<44} 9-D inclination {incl9:.2f}°, heading {heading9:.2f}° (best published "
-            f"{best_h:.2f}°), heading within 2σ {100 * h_inside:.0f} %"
-        )
+        row[label] = {
+            "inclination": incl,
+            "heading": heading,
+            "inside": inside,
+            "ratio": ratio,
+            "inclination_9d": incl9,
+            "ratio_9d": ratio9,
+            "heading_9d": heading9,
+            "heading_inside_9d": heading_honesty(q9, P9, truth, scored),
+        }
+    if peers:
+        for name, q in ahrs_filters(record).items():
+            incl, heading = errors(q, truth, scored, remove_offset=name.endswith("6"))
+            row[name] = {"inclination": incl, "heading": heading}
+    row["seconds"] = time.perf_counter() - began
+    return row
+
+
+def _tables(rows: list[dict]) -> list[str]:
+    tuned = "tuned" in rows[0]
+    peers = "madgwick6" in rows[0]
     lines = [
-        "# jaxins track (6-D, defaults) on BROAD",
+        "# jaxins track (6-D) on BROAD",
         "",
-        "| trial | inclination RMSE | tilt within its 95 % radius | RMS error / σ | "
-        "heading RMSE (offset removed) | Madgwick shared / best | Mahony shared / best | "
-        "below both bests |",
-        "|---|---|---|---|---|---|---|---|",
-    ]
-    for name, incl, heading, inside, ratio, pub, best, _ in rows:
+        "Inclination RMSE (deg). *default*: `jaxins track`'s defaults; *tuned*: with the "
+        "attitude levels `jaxins tune --track --block attitude` fits on the trial itself "
+        "(no truth). Honesty: the tilt's share within its 95 % radius and its RMS error / σ "
+        "(at most 1 when the σ holds). *ahrs*: the `ahrs` package's Madgwick and Mahony 6-D "
+        "at the published shared settings, run here. *published*: the benchmark's 9-D "
+        "figures, shared / best (the best chosen with the truth).",
+        "",
+        "| trial | default | " + ("tuned | " if tuned else "") + "within 95 % | error / σ | "
+        + ("ahrs Madgwick / Mahony | " if peers else "")
+        + "published Madgwick | published Mahony | below both bests |",
+        "|---|---|" + ("---|" if tuned else "") + "---|---|" + ("---|" if peers else "")
+        + "---|---|---|",
+    ]  # fmt: skip
+    labels = ("default", "tuned") if tuned else ("default",)
+    below = dict.fromkeys(labels, 0)
+    for row in rows:
+        pub = row["published"]
         m, h = pub["madgwick"], pub["mahony"]
-        lines.append(
-            f"| {name} | {incl:.2f}° | {100 * inside:.0f} % | {ratio:.2f} | {heading:.2f}° | "
-            f"{m['shared']:.2f} / {m['best']:.2f} | {h['shared']:.2f} / {h['best']:.2f} | "
-            f"{'yes' if incl < best else 'no'} |"
-        )
-    below = sum(row[1] < row[6] for row in rows)
-    lines += ["", f"Below both published bests on {below} of {len(rows)} trials."]
+        best = min(m["best"], h["best"])
+        yes = []
+        for label in labels:
+            ok = row[label]["inclination"] < best
+            below[label] += ok
+            yes.append("yes" if ok else "no")
+        cells = [row["trial"], f"{row['default']['inclination']:.2f}"]
+        if tuned:
+            cells.append(f"{row['tuned']['inclination']:.2f}")
+        cells.append(" / ".join(f"{100 * row[label]['inside']:.0f} %" for label in labels))
+        cells.append(" / ".join(f"{row[label]['ratio']:.2f}" for label in labels))
+        if peers:
+            cells.append(
+                f"{row['madgwick6']['inclination']:.2f} / {row['mahony6']['inclination']:.2f}"
+            )
+        cells += [
+            f"{m['shared']:.2f} / {m['best']:.2f}",
+            f"{h['shared']:.2f} / {h['best']:.2f}",
+            " / ".join(yes),
+        ]
+        lines.append("| " + " | ".join(cells) + " |")
+    lines += [""] + [
+        f"{label}: below both published bests on {n} of {len(rows)} trials."
+        for label, n in below.items()
+    ]
     lines += [
         "",
         "# jaxins track --mag (9-D: the magnetometer as a heading aid) on BROAD",
         "",
-        "Heading against magnetic north (no offset removed), as the published 9-D figures.",
+        "Heading RMSE against magnetic north (deg, no offset removed), as the published "
+        "9-D figures; the relative heading's share within 2σ.",
         "",
-        "| trial | inclination RMSE | RMS error / σ | heading RMSE | relative heading within 2σ | "
-        "Madgwick heading shared / best | Mahony heading shared / best | heading below both |",
-        "|---|---|---|---|---|---|---|---|",
-    ]
-    for name, incl9, ratio9, heading9, h_inside, best_h, pub in rows9:
+        "| trial | inclination | heading | " + ("tuned heading | " if tuned else "")
+        + "within 2σ | " + ("ahrs Madgwick / Mahony | " if peers else "")
+        + "published Madgwick | published Mahony | below both bests |",
+        "|---|---|---|" + ("---|" if tuned else "") + "---|" + ("---|" if peers else "")
+        + "---|---|---|",
+    ]  # fmt: skip
+    for row in rows:
+        pub = row["published"]
         m, h = pub["madgwick"], pub["mahony"]
-        lines.append(
-            f"| {name} | {incl9:.2f}° | {ratio9:.2f} | {heading9:.2f}° | {100 * h_inside:.0f} % | "
-            f"{m['shared_heading']:.2f} / {m['best_heading']:.2f} | "
-            f"{h['shared_heading']:.2f} / {h['best_heading']:.2f} | "
-            f"{'yes' if heading9 < best_h else 'no'} |"
+        best = min(m["best_heading"], h["best_heading"])
+        d = row["default"]
+        cells = [row["trial"], f"{d['inclination_9d']:.2f}", f"{d['heading_9d']:.2f}"]
+        if tuned:
+            cells.append(f"{row['tuned']['heading_9d']:.2f}")
+        cells.append(" / ".join(f"{100 * row[x]['heading_inside_9d']:.0f} %" for x in labels))
+        if peers:
+            cells.append(f"{row['madgwick9']['heading']:.2f} / {row['mahony9']['heading']:.2f}")
+        cells += [
+            f"{m['shared_heading']:.2f} / {m['best_heading']:.2f}",
+            f"{h['shared_heading']:.2f} / {h['best_heading']:.2f}",
+            " / ".join("yes" if row[x]["heading_9d"] < best else "no" for x in labels),
+        ]
+        lines.append("| " + " | ".join(cells) + " |")
+    return lines
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--out", default=str(ROOT / "experiments" / "out" / "broad"))
+    parser.add_argument("--no-tune", action="store_true", help="the defaults only")
+    parser.add_argument("--no-ahrs", action="store_true", help="without the ahrs filters")
+    args = parser.parse_args(argv)
+    if not DATA.is_dir():
+        print(f"experiments/broad.py: {DATA} is absent; nothing to run.")
+        return 0
+    for module, extra in (("h5py", "broad"), ("ahrs", "broad")):
+        if module == "ahrs" and args.no_ahrs:
+            continue
+        try:
+            __import__(module)
+        except ModuleNotFoundError:
+            print(f"experiments/broad.py: needs {module} (pip install 'jaxins[{extra}]').")
+            return 0
+    rows = []
+    for path in sorted(DATA.glob("*.hdf5")):
+        row = run_trial(path, tuned=not args.no_tune, peers=not args.no_ahrs)
+        rows.append(row)
+        done = ", ".join(
+            f"{label} {row[label]['inclination']:.2f}° / heading {row[label]['heading_9d']:.2f}°"
+            for label in ("default", "tuned")
+            if label in row
         )
+        print(f"{path.stem:<44} {done} ({row['seconds']:.0f} s)", flush=True)
+    lines = _tables(rows)
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     (out / "broad.md").write_text("\n".join(lines) + "\n")
+    (out / "broad.json").write_text(json.dumps(rows, indent=1))
     print("\n".join(lines))
     return 0
 

@@ -59,6 +59,22 @@ class ParamsFile(NamedTuple):
     meta: dict[str, Any]
 
     @property
+    def model(self) -> str:
+        """The model the levels were tuned on: ``"track"`` (``jaxins tune --track``, for
+        ``jaxins track --params``) or ``"launch"`` (the launch problem)."""
+        settings = self.meta.get("settings")
+        return "track" if isinstance(settings, dict) and settings.get("track") else "launch"
+
+    def require_launch(self, path: str) -> None:
+        """Refuse, in one sentence, levels tuned on the track's model for a launch command."""
+        if self.model == "track":
+            raise ValueError(
+                f"{path} was tuned on jaxins track's model (jaxins tune --track), whose gravity "
+                "σ is that of readings in motion: use it with jaxins track --params, or tune "
+                "the launch without --track"
+            )
+
+    @property
     def levels(self) -> dict[str, dict[str, Value]]:
         """``{block: {name: value}}``, for
         :func:`jaxins.noise_levels.levels_from_mapping`."""

@@ -47,7 +47,7 @@ import math
 from collections.abc import Mapping
 from dataclasses import dataclass, field
 from functools import cached_property
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING, Any, NamedTuple
 
 import numpy as np
 
@@ -59,7 +59,16 @@ from jaxins.record import LONG_AXES, ImuRecord
 if TYPE_CHECKING:  # JAX loads on the first track(), so that ``jaxins track --help`` is fast
     from jaxins import reconstruct as rc
 
-__all__ = ["TrackResult", "TrackSettings", "gravity_rows", "track"]
+__all__ = [
+    "TrackProblem",
+    "TrackResult",
+    "TrackSettings",
+    "gravity_rows",
+    "thinned_rows",
+    "track",
+    "track_problem",
+    "unaided_gap",
+]
 
 STANDARD_GRAVITY = 9.80665
 _DEG = 180.0 / math.pi
@@ -126,7 +135,9 @@ class TrackSettings:
         accel_bias_states: carry the accelerometer biases in the attitude block.
         attitude, translation: noise levels and model options given (names as
             :data:`jaxins.reconstruct.ATTITUDE_TUNABLE`, SI units): they replace the
-            allowance and the record's own levels.
+            allowance and the record's own levels.  A given ``accel_sigma`` is one
+            gravity reading's σ (what ``jaxins tune --track`` fits): where the readings
+            are counted as correlated it is scaled by ``√(gravity_correlation f_s)``.
     """
 
     long_axis: str = "z"
@@ -316,6 +327,10 @@ def _motion_levels(
         "heading_sigma_max": s.heading_sigma_max,
     }
     attitude.update(s.attitude)
+    if "accel_sigma" in s.attitude:
+        # a given σ is one reading's (as ``jaxins tune --track`` fits it): scaled the same way
+        given = np.asarray(s.attitude["accel_sigma"], dtype=float) * math.sqrt(readings)
+        attitude["accel_sigma"] = given.tolist() if given.ndim else float(given)
     return attitude, dict(s.translation)
 
 
@@ -387,21 +402,56 @@ def heading_aid(
     return aid, int(finite.sum() - rows.sum())
 
 
-def track(record: ImuRecord, settings: TrackSettings | None = None) -> TrackResult:
-    """Filter and smooth the attitude (and, where aided, the position) of any IMU record.
+class TrackProblem(NamedTuple):
+    """The cascade :func:`track` runs on a record (:func:`track_problem`).
 
-    Args:
-        record: the record (canonical units: rad/s, m/s², depth m).
-        settings: the options (default :class:`TrackSettings`).
-
-    Returns:
-        A :class:`TrackResult`.
-
-    Raises:
-        ValueError: (one sentence) a record too short to track, or non-finite output.
+    Attributes:
+        record: the record (its depth left out where depth updates are not used).
+        problem: the cascade's parameters and inputs (:class:`jaxins.reconstruct.Problem`).
+        model: the reconstruction settings it was built with (levels, states, gates).
+        rest: the samples at rest.
+        zupt_rows: the zero-velocity updates (the rests, and with ``stances`` the stances).
+        zupt, use_depth: whether zero-velocity and depth updates are used.
+        notes: what the building found (no rest, magnetometer readings left out).
     """
-    import jax
 
+    record: ImuRecord
+    problem: rc.Problem
+    model: rc.ReconstructSettings
+    rest: np.ndarray
+    zupt_rows: np.ndarray
+    zupt: bool
+    use_depth: bool
+    notes: tuple[str, ...]
+
+
+def thinned_rows(t: np.ndarray, rows: np.ndarray, every: float) -> np.ndarray:
+    """The first of ``rows`` in each interval of ``every`` seconds from ``t[0]``: readings
+    correlated over ``every`` taken once each (:func:`track_problem`'s likelihood form)."""
+    rows = np.asarray(rows, dtype=bool)
+    window = np.floor((np.asarray(t, dtype=float) - float(t[0])) / every).astype(np.int64)
+    at = np.flatnonzero(rows)
+    keep = np.zeros_like(rows)
+    if at.size:
+        first = np.concatenate([[True], window[at][1:] != window[at][:-1]])
+        keep[at[first]] = True
+    return keep
+
+
+def track_problem(
+    record: ImuRecord, settings: TrackSettings | None = None, *, independent: bool = False
+) -> TrackProblem:
+    """The one builder of :func:`track`'s cascade (rests, gravity rows, stances, heading),
+    over :func:`jaxins.reconstruct.build_problem`.
+
+    ``independent=True`` gives the form whose innovations the likelihood may sum as
+    independent (``jaxins tune --track``, :func:`tuning.tune_track`): the gravity readings
+    that :func:`track` counts as correlated over ``gravity_correlation`` (their σ scaled by
+    ``√(τ f_s)``) are read once per ``gravity_correlation`` seconds, each with one reading's
+    σ, and the magnetometer is left out.  The levels fitted on it are those :func:`track`
+    runs: one reading's σ, scaled there.  One sentence (ValueError) for a record the
+    settings cannot track.
+    """
     from jaxins import reconstruct as rc
     from jaxins.attitude import ATTITUDE_STATE
 
@@ -426,7 +476,7 @@ def track(record: ImuRecord, settings: TrackSettings | None = None) -> TrackResu
         )
     if not use_depth:
         record = dataclasses.replace(record, depth=None)
-    attitude, translation = _motion_levels(record, rest, s)
+    attitude, translation = _motion_levels(record, rest, s, in_motion=not independent)
     model = rc.ReconstructSettings(
         long_axis=s.long_axis,
         g=s.g,
@@ -443,7 +493,6 @@ def track(record: ImuRecord, settings: TrackSettings | None = None) -> TrackResu
     build = functools.partial(
         rc.build_problem,
         record,
-        settings=model,
         rest=rest,
         level_rows=level_rows,
         at_rest_start=bool(runs) and runs[0][0] == 0,
@@ -452,7 +501,7 @@ def track(record: ImuRecord, settings: TrackSettings | None = None) -> TrackResu
 
     def first_pass() -> np.ndarray:
         """The attitude (quaternions) of a forward gravity-only pass on the problem so far."""
-        first = build(gravity_rows=gravity, zupt_rows=zupt_rows)
+        first = build(settings=model, gravity_rows=gravity, zupt_rows=zupt_rows)
         forward = rc.attitude_filter(first.attitude, first.inputs, store="marginal")
         return np.asarray(forward.x_post)[:, ATTITUDE_STATE.quaternion]
 
@@ -466,9 +515,11 @@ def track(record: ImuRecord, settings: TrackSettings | None = None) -> TrackResu
         gravity, zupt_rows = rest | stance, zupt_rows | stance
         zupt = True
         static, _ = _motion_levels(record, rest, s, in_motion=False)
-        build = functools.partial(build, settings=dataclasses.replace(model, attitude=static))
+        model = dataclasses.replace(model, attitude=static)
+    elif independent:
+        gravity = thinned_rows(record.t, gravity, s.gravity_correlation)
     heading = None
-    if s.magnetometer:
+    if s.magnetometer and not independent:
         heading, left_out = heading_aid(record, rest, level_rows, first_pass(), s)
         if left_out:
             notes.append(
@@ -477,7 +528,31 @@ def track(record: ImuRecord, settings: TrackSettings | None = None) -> TrackResu
                 f"first rest's by more than {100 * s.mag_gate:g} % in size or "
                 f"{math.degrees(s.mag_dip_gate):g}° in dip (steel or a magnet nearby)."
             )
-    problem = build(gravity_rows=gravity, zupt_rows=zupt_rows, heading=heading)
+    problem = build(settings=model, gravity_rows=gravity, zupt_rows=zupt_rows, heading=heading)
+    return TrackProblem(record, problem, model, rest, zupt_rows, zupt, use_depth, tuple(notes))
+
+
+def track(record: ImuRecord, settings: TrackSettings | None = None) -> TrackResult:
+    """Filter and smooth the attitude (and, where aided, the position) of any IMU record.
+
+    Args:
+        record: the record (canonical units: rad/s, m/s², depth m).
+        settings: the options (default :class:`TrackSettings`).
+
+    Returns:
+        A :class:`TrackResult`.
+
+    Raises:
+        ValueError: (one sentence) a record too short to track, or non-finite output.
+    """
+    import jax
+
+    from jaxins import reconstruct as rc
+
+    s = TrackSettings() if settings is None else settings
+    built = track_problem(record, s)
+    record, problem, rest, zupt_rows = built.record, built.problem, built.rest, built.zupt_rows
+    zupt, use_depth, notes = built.zupt, built.use_depth, list(built.notes)
     core = rc.reconstruct_core(
         problem.attitude,
         problem.translation,
@@ -495,7 +570,7 @@ def track(record: ImuRecord, settings: TrackSettings | None = None) -> TrackResu
         used = getattr(core, f"{aid}_accepted")
         values = np.where(used, getattr(core, f"{aid}_nis"), 0.0)
         nis[aid] = summarize_nis(aid, values, used, nu.shape[1])
-    gap = _longest_unaided(np.asarray(record.t, dtype=float), zupt_rows) if zupt else math.inf
+    gap = unaided_gap(np.asarray(record.t, dtype=float), zupt_rows) if zupt else math.inf
     position = zupt and gap <= s.max_unaided_s
     if not position:
         why = (
@@ -551,8 +626,9 @@ def _finite(x: float) -> float | None:
     return float(x) if math.isfinite(x) else None
 
 
-def _longest_unaided(t: np.ndarray, rest: np.ndarray) -> float:
+def unaided_gap(t: np.ndarray, rest: np.ndarray) -> float:
     """The longest stretch of the record without a rest sample, s."""
+    t = np.asarray(t, dtype=float)
     stamps = t[np.asarray(rest, dtype=bool)]
     if stamps.size == 0:
         return float(t[-1] - t[0])

@@ -1,8 +1,8 @@
-"""Real data: ``jaxins track`` (6-D, default settings) on the BROAD benchmark's eight trials
-(``experiments/broad.py``), against the inclination RMSE and σ honesty measured when the
-defaults were set: a regression bound, not the issue's target (below the published best
-Madgwick and Mahony on every trial, met on 5 of 8).  Skipped where the data or h5py is
-absent."""
+"""Real data: ``jaxins track`` (6-D, default settings and levels tuned on the trial) on the
+BROAD benchmark's eight trials (``experiments/broad.py``), against the inclination RMSE and
+σ honesty measured when the defaults were set: a regression bound, not the issue's target
+(below the published best Madgwick and Mahony on every trial, met on 5 of 8 either way).
+Skipped where the data or h5py is absent."""
 
 from __future__ import annotations
 
@@ -97,3 +97,32 @@ def test_broad_heading_with_the_magnetometer_no_worse_than_measured():
         published = broad.published(name)
         best = min(published["madgwick"]["best_heading"], published["mahony"]["best_heading"])
         assert heading < best + (0.0 if "undisturbed" in name else 0.15), (name, heading, best)
+
+
+#: measured with the levels ``jaxins tune --track --block attitude`` fits on each trial (no
+#: truth): 6-D inclination RMSE and 9-D heading RMSE (deg)
+TUNED = {
+    "02_undisturbed_slow_rotation_B": (0.47, 0.49),
+    "31_disturbed_stationary_magnet_D": (1.70, 0.82),
+}
+
+
+def test_broad_with_levels_tuned_on_the_trial():
+    """``jaxins tune --track`` on the trial itself, then ``jaxins track`` with its levels:
+    the tilt σ still holds the error, and on these two trials the tuned levels help (02:
+    inclination 0.64° → 0.47°, below both published bests; 31: heading 1.17° → 0.82°,
+    below Madgwick's best 1.05°).  Two of the eight, to keep the suite short:
+    ``experiments/broad.py`` runs all eight (tuned worse on 07, 16 and 33's inclination)."""
+    pytest.importorskip("h5py")
+    broad = load_experiment("broad")
+    if not broad.DATA.is_dir():
+        pytest.skip(f"{broad.DATA} is absent")
+    for name, (inclination, heading) in TUNED.items():
+        row = broad.run_trial(broad.DATA / f"{name}.hdf5", peers=False)
+        tuned = row["tuned"]
+        assert tuned["inclination"] <= inclination + 0.05, (name, tuned)
+        assert tuned["heading_9d"] <= heading + 0.1, (name, tuned)
+        assert tuned["inside"] >= 0.95 and tuned["ratio"] <= 1.0, (name, tuned)
+        published = row["published"]
+        best = min(published["madgwick"]["best_heading"], published["mahony"]["best_heading"])
+        assert tuned["heading_9d"] < best, (name, tuned["heading_9d"], best)

@@ -75,6 +75,7 @@ from jaxins import reconstruct as rc
 from jaxins.precision import float64_enabled
 from jaxins.reconstruct import ReconstructSettings
 from jaxins.record import ImuRecord
+from jaxins.track import TrackSettings
 from tuning.likelihood import (
     BlockProblem,
     NisSummary,
@@ -691,11 +692,13 @@ class TuneResult(NamedTuple):
         problems: the blocks' likelihoods (``"attitude"`` always; ``"translation"`` when it
             was tuned, its inputs from the smoothed attitude at the attitude optimum), for
             sampling their posteriors (:mod:`tuning.posterior`).
-        prepared: the launch problem they were built on (:func:`jaxins.reconstruct.prepare`).
+        prepared: the problem they were built on (:func:`jaxins.reconstruct.prepare`; for
+            a tracked record, :func:`jaxins.track.track_problem`'s, with no events).
         gated: with ``settings.nis``, per block and measurement, the updates the
             reconstruction's innovation gates would reject at the optimum
             (:func:`tuning.likelihood.gated_updates`; all 0: its log-likelihood is the
             tuned one).
+        track: the track settings of a tracked record's model (None: the launch problem).
     """
 
     attitude: BlockFit | None
@@ -707,6 +710,7 @@ class TuneResult(NamedTuple):
     problems: dict[str, BlockProblem]
     prepared: rc.Prepared
     gated: dict[str, dict[str, int]] | None = None
+    track: TrackSettings | None = None
 
     @property
     def fits(self) -> tuple[BlockFit, ...]:
@@ -772,10 +776,7 @@ def _require_noise(prep: rc.Prepared) -> None:
             )
 
 
-def tune_setup(record: ImuRecord, settings: TuneSettings | None = None) -> TuneSetup:
-    """The launch problem, reference values, priors and the attitude block's likelihood of
-    ``record``."""
-    s = TuneSettings() if settings is None else settings
+def _require_float64(record: ImuRecord) -> None:
     if not float64_enabled():
         # a launch's log-likelihood is of order 1e4 to 1e5: float32 resolves it to 0.01 or
         # worse, coarser than the optimiser's steps and the Hessian's differences
@@ -785,7 +786,13 @@ def tune_setup(record: ImuRecord, settings: TuneSettings | None = None) -> TuneS
         )
     if record.n < 20:
         raise ValueError("the record is too short to tune on (fewer than 20 samples)")
-    prep = rc.prepare(record, s.reconstruct_settings())
+
+
+def _setup(prep: rc.Prepared, s: TuneSettings, *, unaided: str | None = None) -> TuneSetup:
+    """The parameter sets and the attitude block's likelihood of a built problem.  A
+    translation block asked for with neither depth nor rests is refused; ``unaided``: why
+    the translation block is not aided enough to tune (then ``block="both"`` leaves it out
+    and ``block="translation"`` is refused with it)."""
     _require_noise(prep)
     refs, priors = _references(prep, s)
     rest = bool(np.asarray(prep.inputs.rest).any())
@@ -794,6 +801,10 @@ def tune_setup(record: ImuRecord, settings: TuneSettings | None = None) -> TuneS
         raise ValueError(
             "the translation block has nothing to fit: the record has no depth and no rest"
         )
+    if want_translation and unaided is not None:
+        if s.block == "translation":
+            raise ValueError(f"the translation block is not tuned here: {unaided}")
+        want_translation = False
     pa = attitude_parameters(
         accel_bias=prep.settings.accel_bias_states,
         free=s.free.get("attitude") if s.block != "translation" else (),
@@ -815,6 +826,83 @@ def tune_setup(record: ImuRecord, settings: TuneSettings | None = None) -> TuneS
     return TuneSetup(prep, attitude_problem(prep, pa), pt)
 
 
+def tune_setup(record: ImuRecord, settings: TuneSettings | None = None) -> TuneSetup:
+    """The launch problem, reference values, priors and the attitude block's likelihood of
+    ``record``."""
+    s = TuneSettings() if settings is None else settings
+    _require_float64(record)
+    return _setup(rc.prepare(record, s.reconstruct_settings()), s)
+
+
+def track_setup(
+    record: ImuRecord, track: TrackSettings | None = None, settings: TuneSettings | None = None
+) -> TuneSetup:
+    """:func:`tune_setup` for :func:`jaxins.track.track`'s model of any record: the problem
+    of :func:`jaxins.track.track_problem` in its likelihood form (``independent=True``:
+    gravity readings that the track counts as correlated taken once per correlation time,
+    each with one reading's σ), the track's levels (its motion allowance) as the references
+    and prior centres, a decade wide (the gyro's white noise, measured at the rests:
+    ``settings.allan_prior_sd``).  ``settings.values`` replace them; ``settings.model``
+    and ``settings.start`` (the launch problem's) do not apply.  ``block="both"`` tunes the
+    translation block where the track reports a position (zero-velocity updates at most
+    ``max_unaided_s`` apart) or depth updates aid it: elsewhere the open-loop block's
+    likelihood would take the attitude's error for accelerometer noise.
+    """
+    from jaxins import outliers as outliers_mod
+    from jaxins.track import track_problem, unaided_gap
+
+    s = TuneSettings() if settings is None else settings
+    if s.start != "allan":
+        raise ValueError(
+            "--start defaults is for launches: a tracked record's references are its own "
+            "levels and the track's motion allowance"
+        )
+    _require_float64(record)
+    t = TrackSettings() if track is None else track
+    if t.stances:
+        # measured on x-io's walk: the gyro noise went to 0.10 rad/s/√Hz (460 times the
+        # track's), the starts disagreed and the Hessian was not negative definite
+        raise ValueError(
+            "the stance model cannot be tuned: it reads every stance sample as gravity plus "
+            "white noise, while the foot rolls through each stance, and the likelihood then "
+            "follows those readings with a gyro noise hundreds of times too large; tune "
+            "without --stances or give the levels with --set"
+        )
+    t = dataclasses.replace(
+        t,
+        attitude={**t.attitude, **s.values.get("attitude", {})},
+        translation={**t.translation, **s.values.get("translation", {})},
+    )
+    built = track_problem(record, t, independent=True)
+    if built.rest.any():
+        # the gyro's white noise is measured at the rests (the track's value is a multiple
+        # of it): its prior is as narrow as a launch's measured levels.  With a decade, the
+        # likelihood of BROAD's fast translation trial took it to 80 times the track's value
+        # to follow gravity readings disturbed by the motion
+        narrow = {"gyro_noise_density": s.allan_prior_sd, **s.prior_sd.get("attitude", {})}
+        s = dataclasses.replace(s, prior_sd={**s.prior_sd, "attitude": narrow})
+    unaided = None
+    if not built.use_depth:
+        gap = unaided_gap(built.record.t, built.zupt_rows) if built.zupt else math.inf
+        if gap > t.max_unaided_s:
+            # the open-loop translation block would fit its levels to the attitude's error
+            unaided = (
+                f"{gap:.3g} s pass between zero-velocity updates (more than "
+                f"{t.max_unaided_s:g} s, the track's limit for a position) and there is no depth"
+            )
+    none = outliers_mod.Outliers(imu={}, depth=np.zeros(0, int), record_t=built.record.t)
+    prep = rc.Prepared(
+        record=built.record,
+        settings=built.model,
+        events=None,
+        problem=built.problem,
+        has_depth=built.use_depth,
+        outliers=none,
+        consistency=(),
+    )
+    return _setup(prep, s, unaided=unaided)
+
+
 def translation_block(
     setup: TuneSetup, u_attitude: Float[np.ndarray, " k"]
 ) -> tuple[BlockProblem, ekf.FilterResult]:
@@ -827,16 +915,21 @@ def translation_block(
     return problem, forward
 
 
-def tune(record: ImuRecord, settings: TuneSettings | None = None) -> TuneResult:
+def tune(
+    record: ImuRecord, settings: TuneSettings | None = None, *, track: TrackSettings | None = None
+) -> TuneResult:
     """Tune the noise levels of one or both filter blocks on ``record``.
 
     The attitude block is fitted first (or, for ``block="translation"``, run at its
     reference values); its RTS-smoothed states drive the translation block, which is then
-    fitted.  See :mod:`tuning.likelihood` for what enters each likelihood.
+    fitted.  See :mod:`tuning.likelihood` for what enters each likelihood.  The model is the
+    launch problem (:func:`tune_setup`), or with ``track`` the model
+    :func:`jaxins.track.track` runs with those settings (:func:`track_setup`): its result
+    feeds ``jaxins track --params``.
     """
     s = TuneSettings() if settings is None else settings
     t0 = time.perf_counter()
-    setup = tune_setup(record, s)
+    setup = tune_setup(record, s) if track is None else track_setup(record, track, s)
     problem_a, pt = setup.attitude, setup.translation
     fit_a = fit_block(problem_a, s.fit) if s.block in ("attitude", "both") else None
     u_a = fit_a.u if fit_a is not None else problem_a.parameters.reference
@@ -866,4 +959,5 @@ def tune(record: ImuRecord, settings: TuneSettings | None = None) -> TuneResult:
         problems=problems,
         prepared=setup.prepared,
         gated=gated,
+        track=track,
     )

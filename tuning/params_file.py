@@ -37,6 +37,23 @@ MODEL_SETTINGS = (
     "residual_bias_floor",
 )
 
+#: the track settings a params file of ``jaxins tune --track`` records (TrackSettings fields;
+#: ``jaxins track --params`` should be run with the same)
+TRACK_SETTINGS = (
+    "long_axis",
+    "g",
+    "zupt",
+    "depth",
+    "stances",
+    "accel_bias_states",
+    "accel_motion_sigma",
+    "gyro_motion_factor",
+    "gyro_scale_noise",
+    "gravity_gate",
+    "gravity_correlation",
+    "quasi_static_rate",
+)
+
 
 def params_document(result, *, source: str | None = None) -> dict[str, Any]:
     """The params-file object of a :class:`tuning.optimize.TuneResult`."""
@@ -101,6 +118,9 @@ def params_document(result, *, source: str | None = None) -> dict[str, Any]:
             },
         },
     }
+    track = getattr(result, "track", None)
+    if track is not None:  # the model of jaxins track (jaxins tune --track)
+        meta["settings"]["track"] = {name: getattr(track, name) for name in TRACK_SETTINGS}
     meta["seconds"] = result.seconds
     return document(levels, stderr=stderr, meta=meta)
 

@@ -108,6 +108,32 @@ def add_long_axis_option(parser: argparse.ArgumentParser) -> None:
     )
 
 
+def add_aid_options(group, *, only: str = "", stances: str | None = None) -> None:
+    """``--zupt/--no-zupt``, ``--stances`` and ``--depth/--no-depth``: the aids of ``jaxins
+    track``'s model (``jaxins track`` and ``jaxins tune --track``); ``only`` prefixes each
+    help (``"with --track: "``), ``stances`` replaces the help of ``--stances``."""
+    group.add_argument(
+        "--zupt",
+        action=argparse.BooleanOptionalAction,
+        default=None,
+        help=only + "zero-velocity updates at the rests (default: where the record has rests)",
+    )
+    group.add_argument(
+        "--stances",
+        action="store_true",
+        help=stances
+        or only
+        + "also zero-velocity updates at a foot's stances (x-io's detector on the "
+        "navigation-frame acceleration, after a first forward pass)",
+    )
+    group.add_argument(
+        "--depth",
+        action=argparse.BooleanOptionalAction,
+        default=None,
+        help=only + "depth updates from the depth channel (default: where it has samples)",
+    )
+
+
 def parse_columns(pairs: list[str]) -> dict[str, str]:
     """``["t=Time (s)", ...]`` -> ``{"t": "Time (s)", ...}`` (split at the first ``=``)."""
     mapping: dict[str, str] = {}

@@ -142,7 +142,9 @@ def settings_from_args(args: argparse.Namespace):
 
     given: dict[str, dict] = {"attitude": {}, "translation": {}}
     if args.params:
-        given = read_params_file(args.params).levels
+        params = read_params_file(args.params)
+        params.require_launch(args.params)
+        given = params.levels
     for option, blocks, name, _text in _level_options():
         value = getattr(args, name)
         if value is None:

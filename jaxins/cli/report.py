@@ -91,6 +91,8 @@ def run(args: argparse.Namespace) -> int:
     if not (math.isfinite(args.tolerance) and args.tolerance > 0):
         raise ValueError(f"--tolerance must be a positive angle, got {args.tolerance}")
     params = read_params_file(args.params) if args.params else None
+    if params is not None:
+        params.require_launch(args.params)
     settings = ReportSettings(
         walkers=args.walkers,
         steps=args.steps,

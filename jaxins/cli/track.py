@@ -16,7 +16,12 @@ import os
 import sys
 
 from jaxins._json import json_ready
-from jaxins.cli._options import add_long_axis_option, add_record_options, record_from_args
+from jaxins.cli._options import (
+    add_aid_options,
+    add_long_axis_option,
+    add_record_options,
+    record_from_args,
+)
 
 __all__ = ["register", "run"]
 
@@ -76,28 +81,11 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     add_record_options(parser)
     add_long_axis_option(parser)
     aids = parser.add_argument_group("aids")
-    aids.add_argument(
-        "--zupt",
-        action=argparse.BooleanOptionalAction,
-        default=None,
-        help="zero-velocity updates at the rests (default: where the record has rests)",
-    )
-    aids.add_argument(
-        "--stances",
-        action="store_true",
-        help="also zero-velocity updates at a foot's stances (x-io's detector on the "
-        "navigation-frame acceleration, after a first forward pass)",
-    )
+    add_aid_options(aids)
     aids.add_argument(
         "--mag",
         action="store_true",
         help="the magnetometer (columns mx, my, mz) as a heading aid that never moves the tilt",
-    )
-    aids.add_argument(
-        "--depth",
-        action=argparse.BooleanOptionalAction,
-        default=None,
-        help="depth updates from the depth channel (default: where it has samples)",
     )
     model = parser.add_argument_group("model")
     model.add_argument("--no-smooth", action="store_true", help="the forward filters only")
@@ -146,9 +134,10 @@ def _settings(args: argparse.Namespace):
         value = getattr(args, f"rest_{name}")
         if value is not None and math.isnan(value):
             raise ValueError(f"{option} must be a number, got nan")
-    levels = read_params_file(args.params).levels if args.params else {}
+    params = read_params_file(args.params) if args.params else None
+    levels = params.levels if params is not None else {}
     rest = RestSettings(**{name: getattr(args, f"rest_{name}") for _, name, _, _ in _REST})
-    return TrackSettings(
+    settings = TrackSettings(
         long_axis=args.long_axis,
         g=args.g,
         smooth=not args.no_smooth,
@@ -161,6 +150,17 @@ def _settings(args: argparse.Namespace):
         translation=levels.get("translation", {}),
         **{name: getattr(args, name) for _, name, _, _ in _MOTION},
     )
+    tuned = (params.meta.get("settings") or {}).get("track") if params is not None else None
+    if tuned:
+        differ = [k for k, v in tuned.items() if hasattr(settings, k) and getattr(settings, k) != v]
+        if differ:
+            print(
+                f"jaxins track: note: {args.params} was tuned with other track settings "
+                f"({', '.join(f'{k} {tuned[k]}' for k in differ)}): its levels belong to that "
+                "model, so repeat the options of jaxins tune --track here.",
+                file=sys.stderr,
+            )
+    return settings
 
 
 def _text(result, summary: dict) -> str:

@@ -5,7 +5,8 @@ Prints, per block, each free level's reference, tuned value, standard error (SI 
 natural log) and whether the record identifies it, the log-likelihood before and after,
 iterations, evaluations, the gradient norm at the end and whether the starts agreed.
 ``--out FILE`` writes the params file (``jaxins-params/2``) that ``jaxins reconstruct
---params FILE`` reads; ``--json`` prints one JSON object instead of the text, with the keys
+--params FILE`` reads (with ``--track``: of the model ``jaxins track`` runs, for ``jaxins
+track --params FILE``); ``--json`` prints one JSON object instead of the text, with the keys
 ``params`` and ``stderr`` (``{block: {name: value}}``, SI units: rad/s/√Hz, rad/s/√s,
 m/s², m/s²/√Hz, m/s²/√s, m, m/s, m/√s), ``stderr_log``, ``identified``, ``loglik_before``,
 ``loglik_after`` and ``iterations`` (summed over the blocks), ``grad_norm`` (largest),
@@ -23,7 +24,12 @@ from typing import Any
 
 from jaxins._json import json_ready
 from jaxins.cli._checks import add_consistency_option
-from jaxins.cli._options import add_long_axis_option, add_record_options, record_from_args
+from jaxins.cli._options import (
+    add_aid_options,
+    add_long_axis_option,
+    add_record_options,
+    record_from_args,
+)
 from jaxins.parameter_properties import PROPERTIES, check_parameter
 
 __all__ = ["register", "run"]
@@ -121,7 +127,52 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         help="Hessian for the standard errors: differences of the gradient (fd, default) or "
         "jax.hessian (slow to compile)",
     )
+    track = parser.add_argument_group(
+        "any record (the model jaxins track runs)",
+        "With --track the levels are tuned on the model jaxins track runs with the same aid "
+        "options (walks, vehicles, motion capture), not on the launch problem; --out writes "
+        "the params file for jaxins track --params.",
+    )
+    track.add_argument(
+        "--track",
+        action="store_true",
+        help="tune jaxins track's model of the record (any record) instead of a launch's",
+    )
+    add_aid_options(
+        track,
+        only="with --track: ",
+        stances="refused with --track, with the reason: the stance model cannot be tuned",
+    )
     parser.set_defaults(func=run)
+
+
+def _track_settings(args: argparse.Namespace):
+    """The jaxins track settings of ``--track`` (None without it)."""
+    if not args.track:
+        for option, given in (
+            ("--stances", args.stances),
+            ("--zupt/--no-zupt", args.zupt is not None),
+            ("--depth/--no-depth", args.depth is not None),
+        ):
+            if given:
+                raise ValueError(f"{option} is an option of --track: add --track")
+        return None
+    from jaxins.track import TrackSettings
+
+    if args.gravity_in_motion:
+        raise ValueError(
+            "--gravity-in-motion is for launches: jaxins track reads gravity in motion anyway"
+        )
+    options = {} if args.gravity_gate is None else {"gravity_gate": args.gravity_gate}
+    return TrackSettings(
+        long_axis=args.long_axis,
+        g=args.g,
+        zupt=args.zupt,
+        depth=args.depth,
+        stances=args.stances,
+        accel_bias_states=not args.seven_state,
+        **options,
+    )
 
 
 def _split(item: str, option: str) -> tuple[str, str]:
@@ -301,12 +352,13 @@ def _print_text(record, result, out: str | None) -> None:
 
 def run(args: argparse.Namespace) -> int:
     settings = _settings(args)
+    track = _track_settings(args)
     record = record_from_args(args)
     from tuning.optimize import tune
     from tuning.params_file import write_params_file
 
     # the launch problem screens the record (outliers, gaps, consistency) before any fit
-    result = tune(record, settings)
+    result = tune(record, settings, track=track)
     outliers, distrust = result.prepared.screening_notes
     for note in outliers + distrust:
         print(f"jaxins tune: note: {note}", file=sys.stderr)
