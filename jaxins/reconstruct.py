@@ -770,7 +770,8 @@ class Prepared:
     Attributes:
         record: the record.
         settings: the settings used.
-        events: what :func:`jaxins.events.detect_events` found.
+        events: what :func:`jaxins.events.detect_events` found (None for the problem of a
+            record tuned as ``jaxins track`` runs it, :func:`tuning.track_setup`).
         problem: the cascade's parameters and inputs (:class:`Problem`; its fields are
             also properties of this object: ``attitude``, ``translation``, ``levels``,
             ``level_sources``, ``inputs``, ``noise``).
@@ -782,7 +783,7 @@ class Prepared:
 
     record: ImuRecord
     settings: ReconstructSettings
-    events: events_mod.LaunchEvents
+    events: events_mod.LaunchEvents | None
     problem: Problem
     has_depth: bool
     outliers: outliers_mod.Outliers

@@ -445,7 +445,7 @@ def track_problem(
     over :func:`jaxins.reconstruct.build_problem`.
 
     ``independent=True`` gives the form whose innovations the likelihood may sum as
-    independent (``jaxins tune --track``, :func:`tuning.tune_track`): the gravity readings
+    independent (``jaxins tune --track``, :func:`tuning.track_setup`): the gravity readings
     that :func:`track` counts as correlated over ``gravity_correlation`` (their σ scaled by
     ``√(τ f_s)``) are read once per ``gravity_correlation`` seconds, each with one reading's
     σ, and the magnetometer is left out.  The levels fitted on it are those :func:`track`
@@ -516,7 +516,7 @@ def track_problem(
         zupt = True
         static, _ = _motion_levels(record, rest, s, in_motion=False)
         model = dataclasses.replace(model, attitude=static)
-    elif independent:
+    elif independent and s.gravity_correlation * record.sample_rate > 1:
         gravity = thinned_rows(record.t, gravity, s.gravity_correlation)
     heading = None
     if s.magnetometer and not independent:

@@ -151,3 +151,16 @@ def test_cli_tune_track_bad_options_are_one_sentence(motion_csv, capsys, extra, 
     code = main(["tune", str(motion_csv), *extra])
     err = capsys.readouterr().err.strip().splitlines()
     assert code == 2 and message in err[-1] and "Traceback" not in "\n".join(err)
+
+
+def test_a_record_without_rests_tunes_the_attitude_block_only(motion):
+    """``block="both"`` (the default) on a record in motion throughout: no rests, no depth,
+    so the translation block is left out, not refused; the gravity readings are thinned
+    all the same."""
+    record, _ = motion
+    moving = record.window(8.0, 30.0)
+    result = tune(moving, TuneSettings(block="both"), track=TrackSettings())
+    assert result.translation is None and result.attitude is not None
+    assert result.rest_samples == 0
+    rows = np.asarray(result.prepared.inputs.gravity_rows)
+    assert 0 < rows.sum() <= 23

@@ -797,14 +797,14 @@ def _setup(prep: rc.Prepared, s: TuneSettings, *, unaided: str | None = None) ->
     refs, priors = _references(prep, s)
     rest = bool(np.asarray(prep.inputs.rest).any())
     want_translation = s.block in ("translation", "both")
-    if want_translation and not prep.has_depth and not rest:
-        raise ValueError(
-            "the translation block has nothing to fit: the record has no depth and no rest"
-        )
     if want_translation and unaided is not None:
         if s.block == "translation":
             raise ValueError(f"the translation block is not tuned here: {unaided}")
         want_translation = False
+    if want_translation and not prep.has_depth and not rest:
+        raise ValueError(
+            "the translation block has nothing to fit: the record has no depth and no rest"
+        )
     pa = attitude_parameters(
         accel_bias=prep.settings.accel_bias_states,
         free=s.free.get("attitude") if s.block != "translation" else (),
@@ -882,8 +882,10 @@ def track_setup(
         narrow = {"gyro_noise_density": s.allan_prior_sd, **s.prior_sd.get("attitude", {})}
         s = dataclasses.replace(s, prior_sd={**s.prior_sd, "attitude": narrow})
     unaided = None
-    if not built.use_depth:
-        gap = unaided_gap(built.record.t, built.zupt_rows) if built.zupt else math.inf
+    if not built.use_depth and not built.zupt:
+        unaided = "the track uses no zero-velocity updates and no depth"
+    elif not built.use_depth:
+        gap = unaided_gap(built.record.t, built.zupt_rows)
         if gap > t.max_unaided_s:
             # the open-loop translation block would fit its levels to the attitude's error
             unaided = (
