@@ -4,6 +4,7 @@ the posterior's concentration as the record grows."""
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import math
 
@@ -13,6 +14,7 @@ import pytest
 import scipy.optimize
 import scipy.stats
 
+from jaxins import reconstruct as rc
 from jaxins import simulate as sim
 from jaxins.cli import main
 from jaxins.records import write_record
@@ -265,10 +267,57 @@ def test_params_file_reproduces_the_tuned_problem(small_report, params_file):
     _, result = params_file
     for name, fit in (("attitude", result.attitude), ("translation", result.translation)):
         block = small_report.blocks[name]
-        assert block.labels == fit.labels
-        np.testing.assert_allclose(block.center, fit.u, rtol=1e-12)
-        np.testing.assert_allclose(block.parameters.prior_sd, fit.parameters.prior_sd)
-        np.testing.assert_allclose(block.parameters.reference, fit.parameters.reference, rtol=1e-12)
+        held = small_report.held.get(name, {})
+        # the levels the answers do not depend on are held at the optimum, the rest sampled
+        keep = [j for j, label in enumerate(fit.labels) if label not in held]
+        assert block.labels == tuple(fit.labels[j] for j in keep)
+        np.testing.assert_allclose(block.center, fit.u[keep], rtol=1e-12)
+        np.testing.assert_allclose(block.parameters.prior_sd, fit.parameters.prior_sd[keep])
+        np.testing.assert_allclose(
+            block.parameters.reference, fit.parameters.reference[keep], rtol=1e-12
+        )
+        for label, value in held.items():
+            assert value == pytest.approx(fit.values[label], rel=1e-12)
+
+
+def test_insensitive_levels_are_held_and_the_answers_do_not_move(launch, params_file):
+    """The screen holds a level only where the answers' values and σ move by less than 1 %
+    of σ over its optimum ± 2 standard errors; sampling every level instead gives the same
+    intervals to within the Monte Carlo error of the quantiles."""
+    record, _ = launch
+    path, _ = params_file
+    params = read_params_file(path)
+    settings = report.ReportSettings(**SMALL, hold_insensitive=False)
+    full = report.posterior_report(record, settings, params=params)
+    assert full.held == {}
+    held = report.posterior_report(
+        record, dataclasses.replace(settings, hold_insensitive=True), params=params
+    )
+    assert any(held.held.values())  # on this launch some level is insensitive
+    # an independent path (the reconstruction, not the report's batched predictive): each
+    # held level at its optimum ± 2 standard errors moves no answer by 1 % of its σ
+    optimum = held.optimum
+    base_settings = dataclasses.replace(
+        held.settings.reconstruct,
+        **{b: {**getattr(held.settings.reconstruct, b), **optimum[b]} for b in optimum},
+    )
+    base = rc.reconstruct(record, base_settings)
+    for name, levels in held.held.items():
+        block = full.blocks[name]
+        se = dict(zip(block.labels, np.sqrt(np.diag(block.covariance)), strict=True))
+        for label, value in levels.items():
+            for sign in (-1.0, 1.0):
+                moved = {**optimum[name], label: value * math.exp(sign * 2.0 * se[label])}
+                run = rc.reconstruct(record, dataclasses.replace(base_settings, **{name: moved}))
+                for key in report.QUANTITIES:
+                    sigma = base.sigma[key]
+                    assert abs(run.values[key] - base.values[key]) < 0.01 * sigma, (label, key)
+                    assert abs(run.sigma[key] - sigma) < 0.01 * sigma, (label, key)
+    for key in report.QUANTITIES:
+        a, b = full.intervals[key], held.intervals[key]
+        width = a.hi95 - a.lo95
+        assert abs(a.median - b.median) < 0.25 * width, key
+        assert abs((b.hi95 - b.lo95) / width - 1) < 0.35, key
 
 
 def test_non_finite_predictive_samples_are_counted_not_hidden(launch, params_file, monkeypatch):

@@ -33,6 +33,7 @@ loop (the paper's Figure 2), so the two blocks' likelihoods are fitted one after
 
 from __future__ import annotations
 
+import dataclasses
 from dataclasses import dataclass
 from functools import partial
 from typing import Any, NamedTuple
@@ -167,6 +168,15 @@ def log_posterior(problem: BlockProblem, u: Float[Array, " k"]) -> Float[Array, 
 def _gates(params: ekf.EKFParams) -> tuple[float, ...]:
     """The reconstruction's innovation gates, per measurement model (NIS; inf: none)."""
     return tuple(float(m.nis_gate) for m in params.measurements)
+
+
+def with_parameters(problem: BlockProblem, parameters: ParameterSet) -> BlockProblem:
+    """The same likelihood over another parameter set of the block (e.g. a level held at
+    a value instead of free): the record's data are shared, the set's numbers replaced."""
+    if parameters.block != problem.block:
+        raise ValueError("with_parameters needs a parameter set of the same block")
+    data = problem.data._replace(tuning=_tuning_arrays(parameters))
+    return dataclasses.replace(problem, parameters=parameters, data=data)
 
 
 def _info(prep: rc.Prepared) -> dict[str, Any]:

@@ -290,6 +290,17 @@ class ParameterSet:
             out[name] = float(v[0]) if np.all(v == v[0]) else v.tolist()
         return out
 
+    def held(self, u: Float[np.ndarray, " k"], names: Sequence[str]) -> ParameterSet:
+        """The set with the free levels ``names`` held at their values at ``u``."""
+        values = self.values(np.asarray(u, dtype=float))
+        parameters = tuple(
+            dataclasses.replace(p, free=False, value=_as_value(values[p.name]))
+            if p.name in names and p.free
+            else p
+            for p in self.parameters
+        )
+        return dataclasses.replace(self, parameters=parameters)
+
     def with_values(self, values: Mapping[str, float | Sequence[float]]) -> ParameterSet:
         """The same set with new reference values (e.g. a fit's result as the next start)."""
         parameters = tuple(

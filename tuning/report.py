@@ -33,7 +33,7 @@ import dataclasses
 import math
 import os
 import time
-from collections.abc import Callable, Mapping
+from collections.abc import Callable, Mapping, Sequence
 from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass, field
 from functools import partial
@@ -49,7 +49,7 @@ from jaxins import reconstruct as rc
 from jaxins import translation as tr
 from jaxins.noise_levels import NoiseLevels, apply_noise_levels
 from jaxins.record import ImuRecord
-from tuning.likelihood import BlockProblem, _log_posterior
+from tuning.likelihood import BlockProblem, _log_posterior, with_parameters
 from tuning.optimize import TuneSettings, translation_block, tune, tune_setup
 from tuning.parameters import ParameterSet
 from tuning.params_file import MODEL_SETTINGS, ParamsFile
@@ -96,6 +96,8 @@ class ReportSettings:
         draws_per_sample: draws from each sample's Gaussian in the predictive mixture.
         seed: seeds the walkers' start, emcee and the predictive draws.
         workers: threads for the walkers and the predictive batches (default: the cores).
+        hold_insensitive: hold at the optimum the levels the answers do not depend on
+            (:func:`insensitive_levels`) instead of sampling them.
         tune: how the optimum and the likelihoods are set up; its ``model`` is the launch
             problem that is tuned, sampled and reconstructed (tolerance, long axis, ...).
     """
@@ -107,6 +109,7 @@ class ReportSettings:
     draws_per_sample: int = 200
     seed: int = 0
     workers: int | None = None
+    hold_insensitive: bool = True
     tune: TuneSettings = field(default_factory=TuneSettings)
 
     def __post_init__(self) -> None:
@@ -197,6 +200,7 @@ class PosteriorReport(NamedTuple):
         warnings: why the result is not :attr:`trustworthy`, one sentence each.
         timing: seconds per stage.
         settings: the settings used.
+        held: per block, the levels held at the optimum (:func:`insensitive_levels`), SI.
     """
 
     intervals: dict[str, Interval | None]
@@ -209,6 +213,7 @@ class PosteriorReport(NamedTuple):
     warnings: tuple[str, ...]
     timing: dict[str, float]
     settings: ReportSettings
+    held: dict[str, dict[str, float | list[float]]] | None = None
 
     @property
     def tolerance_deg(self) -> float:
@@ -256,6 +261,7 @@ class PosteriorReport(NamedTuple):
             for name, b in self.blocks.items()
         }
         out["optimum"] = self.optimum
+        out["held_at_optimum"] = self.held or {}
         out["source"] = self.source
         out["timing_s"] = self.timing
         return out
@@ -351,39 +357,32 @@ def _predict_batch(u_a, u_t, fixed, prep_params, inputs, summary_args, **static)
     return jax.vmap(one)(u_a, u_t)
 
 
-def _predictive(
+def _push(
     prep: rc.Prepared,
-    blocks: Mapping[str, BlockPosterior],
+    parameters: Sequence[ParameterSet],
+    rows: Sequence[np.ndarray],
     settings: ReportSettings,
-    progress: Callable[[float, str], None],
-) -> Predictive:
-    rng = np.random.default_rng(settings.seed + 17)
-    m = settings.predictive
-    picks = []
-    for name in ("attitude", "translation"):
-        samples = blocks[name].posterior.samples
-        replace = samples.shape[0] < m
-        picks.append(samples[rng.choice(samples.shape[0], m, replace=replace)])
+    progress: Callable[[int], None] | None = None,
+) -> list[np.ndarray]:
+    """The reconstruction's answers at each row of ``rows`` (the two blocks' coordinates
+    ``u``, ``(m, k)`` each, over ``parameters``): the :func:`_predict_batch` outputs,
+    concatenated; batches of 4 on a thread per core, one compilation.  ``progress`` gets
+    the samples done."""
     s = prep.settings
-    fixed = tuple(
-        {k: jnp.asarray(v) for k, v in blocks[name].parameters.fixed_values().items()}
-        for name in ("attitude", "translation")
-    )
+    fixed = tuple({k: jnp.asarray(v) for k, v in p.fixed_values().items()} for p in parameters)
     static = {
-        "layouts": (
-            blocks["attitude"].parameters.layout(),
-            blocks["translation"].parameters.layout(),
-        ),
+        "layouts": tuple(p.layout() for p in parameters),
         "smoothed": s.smoothed,
         "subtract": s.subtract_accel_bias and s.accel_bias_states,
         "long_axis": s.long_axis,
     }
+    m = rows[0].shape[0]
     workers = max(1, settings.workers or os.cpu_count() or 1)
     batch = 4
     starts = list(range(0, m, batch))
 
     def run(i):
-        ua, ut = picks[0][i : i + batch], picks[1][i : i + batch]
+        ua, ut = rows[0][i : i + batch], rows[1][i : i + batch]
         short = batch - ua.shape[0]
         if short:  # pad to one shape so that a single compilation serves every batch
             ua = np.concatenate([ua, np.repeat(ua[-1:], short, 0)])
@@ -400,14 +399,96 @@ def _predictive(
         return [np.asarray(o)[: batch - short] for o in out]
 
     parts = [run(0)]  # compiles once, before the threads start
-    progress(len(parts) / len(starts), f"{min(batch, m)} of {m} samples")
+    if progress is not None:
+        progress(min(batch, m))
     with ThreadPoolExecutor(workers) as pool:
         for part in pool.map(run, starts[1:]):
             parts.append(part)
-            done = min(batch * len(parts), m)
-            progress(len(parts) / len(starts), f"{done} of {m} samples")
-    means, sigmas, depth, depth_s, incl, incl_s = (
-        np.concatenate([p[j] for p in parts]) for j in range(6)
+            if progress is not None:
+                progress(min(batch * len(parts), m))
+    return [np.concatenate([p[j] for p in parts]) for j in range(len(parts[0]))]
+
+
+#: :func:`insensitive_levels` holds a level where, over its optimum ± ``HOLD_SPREAD``
+#: standard errors, no answer's value nor its σ moves by ``HOLD_FRACTION`` of that σ
+HOLD_SPREAD = 2.0
+HOLD_FRACTION = 0.01
+
+
+def insensitive_levels(
+    prep: rc.Prepared,
+    problems: Mapping[str, BlockProblem],
+    centers: Mapping[str, np.ndarray],
+    covariances: Mapping[str, np.ndarray],
+    settings: ReportSettings,
+) -> dict[str, tuple[str, ...]]:
+    """Per block, the free (tied) levels that the answers of :data:`QUANTITIES` do not
+    depend on: moved to their optimum ± :data:`HOLD_SPREAD` standard errors (Laplace), one
+    at a time, each answer's value and σ move by less than :data:`HOLD_FRACTION` of its σ.
+    Sampling such a level only costs chain length: on the bundled launch the ZUPT σ, bound
+    by the data above and only by its prior below (a long tail that kept its chain at τ of
+    6 to 9 steps), moves the final depth and the penetration by 0.2 mm against σ of 65 and
+    82 mm over its whole posterior (e^-14.4 to e^-9.3 m/s).  A per-axis level is kept."""
+    names = ("attitude", "translation")
+    sets = [problems[n].parameters for n in names]
+    moves: list[tuple[str, str]] = []
+    rows = [[np.asarray(centers[n], dtype=float)] for n in names]
+    for b, name in enumerate(names):
+        for j, label in enumerate(sets[b].labels):
+            if "[" in label:
+                continue
+            step = HOLD_SPREAD * math.sqrt(max(float(covariances[name][j, j]), 0.0))
+            for sign in (-1.0, 1.0):
+                moved = [r[0].copy() for r in rows]
+                moved[b][j] += sign * step
+                for k in range(2):
+                    rows[k].append(moved[k])
+            moves.append((name, label))
+    if not moves:
+        return {n: () for n in names}
+    means, sigmas = _push(prep, sets, [np.stack(r) for r in rows], settings)[:2]
+    base_mean, base_sigma = means[0], sigmas[0]
+    known = np.isfinite(base_mean) & np.isfinite(base_sigma) & (base_sigma > 0)
+    held: dict[str, list[str]] = {n: [] for n in names}
+    for i, (name, label) in enumerate(moves):
+        pair = slice(1 + 2 * i, 3 + 2 * i)
+        shift = np.abs(means[pair] - base_mean) / np.where(known, base_sigma, 1.0)
+        widen = np.abs(sigmas[pair] - base_sigma) / np.where(known, base_sigma, 1.0)
+        change = np.maximum(shift, widen)[:, known]
+        if known.any() and np.all(np.isfinite(change)) and change.max() < HOLD_FRACTION:
+            held[name].append(label)
+    return {n: tuple(v) for n, v in held.items()}
+
+
+def _predictive(
+    prep: rc.Prepared,
+    blocks: Mapping[str, BlockPosterior],
+    settings: ReportSettings,
+    progress: Callable[[float, str], None],
+    screened: Mapping[str, tuple[ParameterSet, np.ndarray, list[int]]] | None = None,
+) -> Predictive:
+    """The posterior predictive.  ``screened``: per block whose levels were held, the set
+    before holding, its optimum and the sampled coordinates' places in it: the samples are
+    pushed in that set (the held coordinates at the optimum), so that the screen's
+    compilation of :func:`_predict_batch` serves here too."""
+    rng = np.random.default_rng(settings.seed + 17)
+    m = settings.predictive
+    sets, picks = [], []
+    for name in ("attitude", "translation"):
+        samples = blocks[name].posterior.samples
+        replace = samples.shape[0] < m
+        pick = samples[rng.choice(samples.shape[0], m, replace=replace)]
+        if screened and name in screened:
+            full, center, keep = screened[name]
+            rows = np.repeat(np.asarray(center, dtype=float)[None], m, axis=0)
+            rows[:, keep] = pick
+            sets.append(full)
+            picks.append(rows)
+        else:
+            sets.append(blocks[name].parameters)
+            picks.append(pick)
+    means, sigmas, depth, depth_s, incl, incl_s = _push(
+        prep, sets, picks, settings, lambda done: progress(done / m, f"{done} of {m} samples")
     )
     intervals: list[Interval | None] = []
     pooled: list[np.ndarray] = []
@@ -561,7 +642,7 @@ def posterior_report(
         tell("tuning", "tuning the noise levels of both blocks (the posterior's starting point)")
         tuned = tune(record, s.tune)
         fits = {"attitude": tuned.attitude, "translation": tuned.translation}
-        problems = tuned.problems
+        problems = dict(tuned.problems)
         prep = tuned.prepared
         centers = {k: np.asarray(f.u) for k, f in fits.items()}
         covs = {k: _covariance(f.covariance, f.u.size) for k, f in fits.items()}
@@ -580,6 +661,20 @@ def posterior_report(
         covs = {k: _start_covariance(problems[k], params, k) for k in problems}
         s = dataclasses.replace(s, tune=tune_settings)
         source = params_source or "params file"
+    held: dict[str, dict[str, float | list[float]]] = {}
+    screened: dict[str, tuple[ParameterSet, np.ndarray, list[int]]] = {}
+    if s.hold_insensitive:
+        for name, labels in insensitive_levels(prep, problems, centers, covs, s).items():
+            p = problems[name].parameters
+            keep = [j for j, label in enumerate(p.labels) if label not in labels]
+            if not labels or not keep:  # a block keeps at least one sampled level
+                continue
+            values = p.file_values(centers[name])
+            held[name] = {label: values[label] for label in labels}
+            screened[name] = (p, np.asarray(centers[name]), keep)
+            problems[name] = with_parameters(problems[name], p.held(centers[name], labels))
+            centers[name] = np.asarray(centers[name])[keep]
+            covs[name] = np.asarray(covs[name])[np.ix_(keep, keep)]
     timing["optimum"] = time.perf_counter() - clock
     for name, problem in problems.items():
         if 2 * problem.parameters.size > s.walkers:
@@ -609,7 +704,7 @@ def posterior_report(
     )
     recon = rc.reconstruct(record, rs)
     # the same launch problem as the likelihoods sampled (only the levels differ)
-    predictive = _predictive(prep, blocks, s, advance)
+    predictive = _predictive(prep, blocks, s, advance, screened)
     timing["predictive"] = time.perf_counter() - clock
 
     intervals: dict[str, Interval | None] = {}
@@ -640,4 +735,5 @@ def posterior_report(
         warnings=tuple(warnings),
         timing=timing,
         settings=s,
+        held=held,
     )
