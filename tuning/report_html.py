@@ -340,6 +340,18 @@ def render_html(report: PosteriorReport, *, record_name: str = "") -> str:
             rows.append([label, float(np.exp(b.center[j])), float(q[0]), float(q[1]), float(q[2])])
         parts.append(f"<h3>{block} block</h3>")
         parts.append(_table(rows, ["level (SI)", "optimum", "median", "16 %", "84 %"], digits=4))
+        held = (report.held or {}).get(block)
+        if held:
+            terms = b.parameters.terms
+            listed = ", ".join(
+                f"{html.escape(name)} = {_fmt(float(v), 4)} {html.escape(terms[name].unit)}"
+                for name, v in held.items()
+            )
+            parts.append(
+                f"<p>Held at the optimum, not sampled: {listed}. Over the optimum ± 2 standard "
+                "errors of each, no answer's value or σ moves by 1 % of its σ "
+                "(<code>--sample-all-levels</code> samples them too).</p>"
+            )
         parts.append(f"<img src='data:image/png;base64,{figs['corner_' + block]}'>")
     parts.append("<h2>Convergence diagnostics</h2>")
     rows = []

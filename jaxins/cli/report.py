@@ -63,6 +63,12 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     parser.add_argument(
         "--tolerance", type=float, default=3.0, metavar="DEG", help="verticality tolerance, deg"
     )
+    parser.add_argument(
+        "--sample-all-levels",
+        action="store_true",
+        help="sample every free level, also those no answer depends on (by default held at "
+        "the optimum: their ±2 standard errors move no answer by 1 %% of its σ)",
+    )
     parser.add_argument("--seed", type=int, default=0, help="random seed")
     parser.add_argument("--out", default="jaxins-out", metavar="DIR", help="output folder")
     parser.add_argument("--json", action="store_true", help="print one JSON object on stdout")
@@ -99,6 +105,7 @@ def run(args: argparse.Namespace) -> int:
         min_autocorr_times=args.min_tau,
         predictive=args.predictive,
         seed=args.seed,
+        hold_insensitive=not args.sample_all_levels,
         tune=TuneSettings(
             model=ReconstructSettings(
                 long_axis=args.long_axis,
@@ -133,8 +140,11 @@ def run(args: argparse.Namespace) -> int:
     stages.finish()
     for name, b in report.blocks.items():
         sp = b.speedup
+        held = ", ".join((report.held or {}).get(name, {}))
         say(
-            f"{name}: {b.posterior.chain.shape[0]} steps x {b.posterior.chain.shape[1]} walkers "
+            f"{name}: {', '.join(b.labels)} sampled"
+            + (f" ({held} held at the optimum: no answer depends on them)" if held else "")
+            + f"; {b.posterior.chain.shape[0]} steps x {b.posterior.chain.shape[1]} walkers "
             f"({b.posterior.proposal}, after {b.posterior.adaptation_steps} of adaptation) "
             f"= {b.posterior.chain_in_tau:.0f} autocorrelation times, acceptance "
             f"{b.posterior.acceptance.mean():.2f}, {b.posterior.seconds:.0f} s; vectorised "
