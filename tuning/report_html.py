@@ -176,10 +176,9 @@ def _corner(report: PosteriorReport, block: str) -> Figure:
             if j == 0 and i > 0:
                 ax.set_ylabel(labels[i], fontsize=8)
             ax.tick_params(labelsize=7)
-    fig.suptitle(
-        f"{block} block: posterior of the noise levels (red: optimum; dashed: prior)",
-        fontsize=10,
-    )
+    # wrapped to the figure's width: two levels make a narrow figure
+    title = f"{block} block: posterior of the noise levels (red: optimum; dashed: prior)"
+    fig.suptitle(textwrap.fill(title, max(30, int(12 * (2.3 * k + 0.5)))), fontsize=10)
     return fig
 
 

@@ -143,7 +143,7 @@ def run(args: argparse.Namespace) -> int:
         held = ", ".join((report.held or {}).get(name, {}))
         say(
             f"{name}: {', '.join(b.labels)} sampled"
-            + (f" ({held} held at the optimum: no answer depends on them)" if held else "")
+            + (f" (held at the optimum, as no answer depends on it: {held})" if held else "")
             + f"; {b.posterior.chain.shape[0]} steps x {b.posterior.chain.shape[1]} walkers "
             f"({b.posterior.proposal}, after {b.posterior.adaptation_steps} of adaptation) "
             f"= {b.posterior.chain_in_tau:.0f} autocorrelation times, acceptance "
