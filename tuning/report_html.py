@@ -413,6 +413,10 @@ def render_html(report: PosteriorReport, *, record_name: str = "") -> str:
         ["most steps", s.steps],
         ["target chain length (autocorrelation times)", s.min_autocorr_times],
         ["predictive samples", s.predictive],
+        [
+            "levels no answer depends on",
+            "held at the optimum" if s.hold_insensitive else "sampled (--sample-all-levels)",
+        ],
         ["seed", s.seed],
         ["tolerance (deg)", report.tolerance_deg],
         ["long axis", recon.prepared.settings.long_axis],
