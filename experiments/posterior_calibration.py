@@ -2,12 +2,12 @@
 
 Run from the repository root (about a minute per launch on the 2-core machine)::
 
-    PYTHONPATH=. python experiments/posterior_calibration.py [--n 30] [--seed 0]
+    PYTHONPATH=. python experiments/posterior_calibration.py [--n 30] [--seed 0] [--rate 50]
 
 Each launch is drawn by :func:`jaxins.montecarlo.draw_launches` (random pile, soil, final tilt,
 spin and sensor errors, the soil force's onset uniform over ``--onsets``, default all four of
-:data:`jaxins.simulate.SOIL_ONSETS`; 30 s records at 50 Hz with the release at 8 s, to keep the
-run short)
+:data:`jaxins.simulate.SOIL_ONSETS`; 30 s records at 50 Hz (``--rate``) with the release at
+8 s, to keep the run short)
 and goes through :func:`tuning.report.posterior_report` with 32 walkers, chains of 30
 autocorrelation times (``--tau``) and 64 predictive samples.  For the final inclination, the
 final depth and the penetration it counts how often the truth lies inside the 68 % and 95 %
@@ -109,6 +109,7 @@ def main() -> None:
     parser.add_argument(
         "--onsets", default=",".join(sim.SOIL_ONSETS), help="soil-force onsets to draw from"
     )
+    parser.add_argument("--rate", type=float, default=50.0, help="IMU rate, Hz (default 50)")
     args = parser.parse_args()
     onsets = tuple(args.onsets.split(","))
     OUT.mkdir(parents=True, exist_ok=True)
@@ -117,7 +118,8 @@ def main() -> None:
     if rows_path.exists():
         for line in rows_path.read_text().splitlines():
             row = json.loads(line)
-            if row.get("seed") == args.seed and row.get("onsets") == list(onsets):
+            same = row.get("seed") == args.seed and row.get("onsets") == list(onsets)
+            if same and row.get("rate_hz", 50.0) == args.rate:
                 done[row["draw"]] = row
     launches = mc.draw_launches(
         args.n,
@@ -126,7 +128,7 @@ def main() -> None:
             "base": sim.LaunchConfig(duration_s=30.0, release_time_s=8.0),
             "soil_onsets": onsets,
         },
-        sensor_options={"imu_rate_hz": 50.0},
+        sensor_options={"imu_rate_hz": args.rate},
     )
     settings = ReportSettings(
         min_autocorr_times=args.tau, predictive=args.predictive, seed=args.seed
@@ -140,6 +142,7 @@ def main() -> None:
             "draw": draw,
             "seed": args.seed,
             "onsets": list(onsets),
+            "rate_hz": args.rate,
             "onset": truth.config["soil_onset"],
             **run_one(record, truth, settings),
         }
