@@ -424,6 +424,14 @@ class TrackProblem(NamedTuple):
     use_depth: bool
     notes: tuple[str, ...]
 
+    @property
+    def unaided_s(self) -> float:
+        """The longest stretch without a zero-velocity update, s (inf without them): the
+        horizontal position is reported only where it is at most ``max_unaided_s``."""
+        if not self.zupt:
+            return math.inf
+        return unaided_gap(np.asarray(self.record.t, dtype=float), self.zupt_rows)
+
 
 def thinned_rows(t: np.ndarray, rows: np.ndarray, every: float) -> np.ndarray:
     """The first of ``rows`` in each interval of ``every`` seconds from ``t[0]``: readings
@@ -570,8 +578,8 @@ def track(record: ImuRecord, settings: TrackSettings | None = None) -> TrackResu
         used = getattr(core, f"{aid}_accepted")
         values = np.where(used, getattr(core, f"{aid}_nis"), 0.0)
         nis[aid] = summarize_nis(aid, values, used, nu.shape[1])
-    gap = unaided_gap(np.asarray(record.t, dtype=float), zupt_rows) if zupt else math.inf
-    position = zupt and gap <= s.max_unaided_s
+    gap = built.unaided_s
+    position = gap <= s.max_unaided_s
     if not position:
         why = (
             "no zero-velocity updates"

@@ -849,7 +849,7 @@ def track_setup(
     likelihood would take the attitude's error for accelerometer noise.
     """
     from jaxins import outliers as outliers_mod
-    from jaxins.track import track_problem, unaided_gap
+    from jaxins.track import track_problem
 
     s = TuneSettings() if settings is None else settings
     if s.start != "allan":
@@ -882,16 +882,15 @@ def track_setup(
         narrow = {"gyro_noise_density": s.allan_prior_sd, **s.prior_sd.get("attitude", {})}
         s = dataclasses.replace(s, prior_sd={**s.prior_sd, "attitude": narrow})
     unaided = None
+    # where the track reports no position, the open-loop translation block would fit its
+    # levels to the attitude's error
     if not built.use_depth and not built.zupt:
         unaided = "the track uses no zero-velocity updates and no depth"
-    elif not built.use_depth:
-        gap = unaided_gap(built.record.t, built.zupt_rows)
-        if gap > t.max_unaided_s:
-            # the open-loop translation block would fit its levels to the attitude's error
-            unaided = (
-                f"{gap:.3g} s pass between zero-velocity updates (more than "
-                f"{t.max_unaided_s:g} s, the track's limit for a position) and there is no depth"
-            )
+    elif not built.use_depth and built.unaided_s > t.max_unaided_s:
+        unaided = (
+            f"{built.unaided_s:.3g} s pass between zero-velocity updates (more than "
+            f"{t.max_unaided_s:g} s, the track's limit for a position) and there is no depth"
+        )
     none = outliers_mod.Outliers(imu={}, depth=np.zeros(0, int), record_t=built.record.t)
     prep = rc.Prepared(
         record=built.record,
