@@ -153,10 +153,10 @@ def test_non_finite_log_prob_becomes_minus_inf():
     assert values[0] == 0.0 and values[1] == -np.inf
 
 
-@pytest.mark.parametrize("workers", [1, 2, 3])
-def test_vectorized_equals_walker_by_walker_and_is_timed(workers):
-    thetas = np.random.default_rng(0).normal(size=(13, 3))  # not a multiple of the workers
-    evaluate = posterior.VectorizedLogProb(gaussian_log_prob, workers=workers)
+@pytest.mark.parametrize(("workers", "lanes"), [(1, 16), (2, 4), (3, 5), (2, 13)])
+def test_vectorized_equals_walker_by_walker_and_is_timed(workers, lanes):
+    thetas = np.random.default_rng(0).normal(size=(13, 3))  # not a multiple of the lanes
+    evaluate = posterior.VectorizedLogProb(gaussian_log_prob, workers=workers, lanes=lanes)
     looped = np.array([float(gaussian_log_prob(jnp.asarray(th))) for th in thetas])
     np.testing.assert_allclose(evaluate(thetas), looped, rtol=1e-12)
     timing = posterior.walker_speedup(evaluate, thetas, repeat=1)
@@ -164,6 +164,49 @@ def test_vectorized_equals_walker_by_walker_and_is_timed(workers):
     assert timing["speedup"] == pytest.approx(timing["walker_by_walker_s"] / timing["vectorized_s"])
     assert timing["max_abs_difference"] < 1e-9
     assert timing["walkers"] == 13 and timing["workers"] == workers
+
+
+def test_one_compilation_serves_every_batch_size():
+    evaluate = posterior.VectorizedLogProb(gaussian_log_prob, workers=2, lanes=8)
+    rng = np.random.default_rng(1)
+    for n in (1, 5, 8, 13, 32):
+        thetas = rng.normal(size=(n, 3))
+        looped = np.array([float(gaussian_log_prob(jnp.asarray(th))) for th in thetas])
+        np.testing.assert_allclose(evaluate(thetas), looped, rtol=1e-12)
+    evaluate.close()
+    assert evaluate._batched._cache_size() == 1
+
+
+@pytest.mark.parametrize("lanes", [0, -3, 2.5, True])
+def test_lanes_must_be_a_positive_whole_number(lanes):
+    with pytest.raises(ValueError, match="lanes must be a positive whole number"):
+        posterior.VectorizedLogProb(gaussian_log_prob, lanes=lanes)
+
+
+def test_stratified_choice_takes_one_sample_per_cell_of_equal_count():
+    """Each pick comes from its own cell of n/m samples: the mean of a smooth function over
+    the picks is unbiased and has a far smaller spread over seeds than over random choices
+    of as many samples, and two picks lie on either side of the one median cut."""
+    rng = np.random.default_rng(2)
+    samples = rng.normal(size=(2048, 2)) * [1.0, 30.0]
+    f = lambda x: x[:, 0] + 0.02 * x[:, 1]  # noqa: E731
+    strat, rand = [], []
+    for seed in range(200):
+        r = np.random.default_rng(seed)
+        idx = posterior.stratified_choice(samples, 32, r)
+        assert idx.shape == (32,) and np.unique(idx).size == 32
+        strat.append(f(samples[idx]).mean())
+        rand.append(f(samples[r.choice(2048, 32)]).mean())
+    truth = f(samples).mean()
+    assert abs(np.mean(strat) - truth) < 3 * np.std(strat) / np.sqrt(200)  # unbiased
+    assert np.std(strat) < 0.5 * np.std(rand)  # 0.31 here (5.7 x 5.7 equal cells: 0.18)
+    # two cells: one median cut, the picks on either side of it
+    for seed in range(20):
+        idx = posterior.stratified_choice(samples, 2, np.random.default_rng(seed))
+        ranks = np.argsort(np.argsort(samples, axis=0), axis=0)[idx]
+        assert any(sorted(ranks[:, j] // 1024) == [0, 1] for j in range(2))
+    # fewer samples than picks: drawn with replacement
+    assert posterior.stratified_choice(samples[:5], 8, rng).shape == (8,)
 
 
 def test_mixture_of_one_gaussian_has_its_quantiles():

@@ -171,9 +171,10 @@ def test_cli_report_json_html_and_progress(launch_csv, params_file, tmp_path, ca
         assert set(doc[key]) == {"median", "lo68", "hi68", "lo95", "hi95"}
     assert 0 <= doc["p_inclination_over_tolerance"] <= 1
     # one line as each stage starts and ends (stderr is not a terminal here: no live line)
-    for stage in ("tuning", "attitude chain", "translation chain", "predictive", "writing"):
+    for stage in ("tuning", "attitude chain", "translation chain", "chains", "predictive"):
         assert f"jaxins report: {stage} done in " in captured.err, stage
-    assert "jaxins report: sampling the attitude block's noise levels" in captured.err
+    assert "jaxins report: writing done in " in captured.err
+    assert "jaxins report: sampling both blocks' noise levels at once" in captured.err
     assert "\r" not in captured.err
     assert "walker by walker" in captured.err
     html = (out / "report.html").read_text()

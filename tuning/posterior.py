@@ -8,9 +8,9 @@ arrays) travel as arguments, not as constants baked into the compiled program.
 axis (:func:`jaxins._lanes.vmap_innermost`, the same numbers as :func:`jax.vmap`), so that
 XLA:CPU's vector instructions work across walkers instead of inside one walker's 10 x 10
 matrices.  With several JAX devices the
-walker axis is sharded over them; on a single CPU device the walkers are cut into equal
-chunks evaluated concurrently by a thread pool, one per core (XLA runs one filter's
-``lax.scan`` on one core, and JAX releases the GIL while it runs).
+walker axis is sharded over them; on a single CPU device the walkers are cut into chunks of
+16 (one compiled shape) evaluated concurrently by a thread pool, one per core (XLA runs one
+filter's ``lax.scan`` on one core, and JAX releases the GIL while it runs).
 
 **Moves.**  emcee's default stretch move needs about 10 times the dimension in steps per
 autocorrelation time (τ ≈ 35 to 45 steps for 3 to 4 parameters, measured on Gaussian
@@ -18,13 +18,19 @@ targets), which makes 50 τ with 32 walkers some 70,000 filter runs.  The poster
 log noise levels from thousands of innovations is close to Gaussian, so the default here is
 an *adapted, then frozen* independence sampler:
 
-1. **adaptation**: rounds of ``adapt_steps`` (10 by default) of the ensemble moves
-   (:func:`default_moves`: mostly :class:`EnsembleGaussianMove`, an independence proposal
-   from a Gaussian fitted to the complementary half-ensemble, mixed with emcee's
-   ``DEMove``) carry the walkers from their start to the posterior, until a Student-t
-   (10 degrees of freedom, 1.2 times the spread, with a 5 % defensive t of twice the spread)
-   fitted to a round's walkers passes an importance-weight test at no extra cost
-   (:func:`_adapt`);
+0. **the Laplace t**: the Student-t below, around the walkers' starting Gaussian (the Laplace
+   approximation at the optimum), is tried for ``adapt_steps``; where it accepts at least
+   65 % of its proposals, the chain runs with a t fitted to the second half of that trial's
+   draws, without steps 1 and 2 (on the bundled launch both blocks pass, which saves 10 of
+   some 90 steps per block; the Laplace t itself fits the attitude block's skewed bias-walk
+   posterior less well, τ 2.5 steps against 1.3);
+1. **adaptation** (where it does not): rounds of ``adapt_steps`` (10 by default) of the
+   ensemble moves (:func:`default_moves`: mostly :class:`EnsembleGaussianMove`, an
+   independence proposal from a Gaussian fitted to the complementary half-ensemble, mixed
+   with emcee's ``DEMove``) carry the walkers from their start to the posterior, until a
+   Student-t (10 degrees of freedom, 1.2 times the spread, with a 5 % defensive t of twice
+   the spread) fitted to a round's walkers passes an importance-weight test at no extra
+   cost (:func:`_adapt`);
 2. that t is **frozen** and tried for ``adapt_steps``: every walker proposes independently
    from it (:class:`IndependenceMove`, Metropolis-Hastings with the proposal's density
    ratio), all walkers in one vectorised call;
@@ -32,12 +38,14 @@ an *adapted, then frozen* independence sampler:
    proposals, and with the ensemble moves otherwise.  A fixed proposal leaves the
    posterior invariant whatever its quality, and the t's heavy tails keep the sampler
    uniformly ergodic where the posterior's tails are heavier than a Gaussian's.  On the
-   bundled launch the attitude block's chain then has τ ≈ 1.1 to 1.7 steps (2.4 to 2.8
-   with the ensemble moves); the translation block's ZUPT σ has a long-tailed posterior,
-   the trial accepts about half, and its chain keeps the ensemble moves (τ ≈ 6).
+   bundled launch both blocks' chains then have τ ≈ 1.1 to 1.7 steps (the ensemble moves:
+   2.4 to 2.8).  With every level sampled (``jaxins report --sample-all-levels``) the
+   translation block's ZUPT σ has a long-tailed posterior, its trials accept about half,
+   and its chain keeps the ensemble moves (τ ≈ 6).
 
-The adaptation is burn-in and is not part of the returned chain (its length and
-evaluations are reported).  Given ``moves``, the chain runs with them from the start.
+The adaptation, the Laplace trial included, is burn-in and is not part of the returned
+chain (its length and evaluations are reported).  Given ``moves``, the chain runs with them
+from the start.
 **Chain length** adapts: the sampler runs in rounds of ``check_every`` steps and stops when
 the chain is :data:`MIN_AUTOCORR_TIMES` integrated autocorrelation times long with τ stable
 to 10 % between rounds, or at ``steps``.  Burn-in is two τ, thinning half of one.
@@ -59,7 +67,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 from jax.scipy.special import ndtr
-from jaxtyping import Array, Float
+from jaxtyping import Array, Float, Int
 
 from jaxins._lanes import vmap_innermost
 
@@ -74,6 +82,7 @@ __all__ = [
     "mixture_intervals",
     "mixture_quantiles",
     "sample_posterior",
+    "stratified_choice",
     "walker_speedup",
 ]
 
@@ -87,8 +96,13 @@ class VectorizedLogProb:
     Args:
         log_prob: ``log_prob(theta, *args)`` -> scalar, a JAX function.
         args: its further arguments (pytrees of arrays, shared by all walkers).
-        workers: threads over which the walkers are split on a single device (default: the
-            number of CPU cores; 1 evaluates the batch in one call).
+        workers: threads over which the chunks are spread on a single device (default: the
+            number of CPU cores).
+        lanes: walkers per compiled call: a batch is cut into chunks of this many (the last
+            padded with copies), so that one compilation serves every batch size.  Sixteen
+            float64 lanes are two 512-bit vectors: on the bundled launch one thread
+            evaluates 16 walkers in about the time it takes for 8 (the filter's steps are
+            chains of dependent operations, and two independent vectors fill the pipeline).
 
     Non-finite values (a filter that failed for extreme parameters) become ``-inf`` so that
     emcee rejects the proposal instead of stopping.  ``calls`` and ``seconds`` count the
@@ -101,8 +115,12 @@ class VectorizedLogProb:
         args: Sequence[Any] = (),
         *,
         workers: int | None = None,
+        lanes: int = 16,
     ):
+        if isinstance(lanes, bool) or not isinstance(lanes, int) or lanes < 1:
+            raise ValueError(f"lanes must be a positive whole number, got {lanes!r}")
         self.args = tuple(args)
+        self.lanes = lanes
         self._batched = jax.jit(vmap_innermost(log_prob, in_axes=(0,) + (None,) * len(self.args)))
         self._single = jax.jit(log_prob)
         devices = jax.devices()
@@ -130,15 +148,17 @@ class VectorizedLogProb:
         began = time.perf_counter()
         thetas = np.atleast_2d(np.asarray(thetas, dtype=float))
         n = thetas.shape[0]
-        chunks = min(self.workers, n)
-        if chunks > 1:
-            # equal chunks (the last padded with copies) so that one compilation serves all
-            size = -(-n // chunks)
-            padded = np.concatenate([thetas, np.repeat(thetas[-1:], size * chunks - n, 0)])
-            parts = list(self._pool.map(self._batch, np.split(padded, chunks)))
-            values = np.concatenate(parts)[:n]
-        else:
+        if self._sharding is not None:  # one call, sharded over the devices
             values = self._batch(thetas)
+        else:
+            chunks = -(-n // self.lanes)
+            padded = np.concatenate([thetas, np.repeat(thetas[-1:], chunks * self.lanes - n, 0)])
+            parts = np.split(padded, chunks)
+            if self._pool is not None and chunks > 1:
+                parts = list(self._pool.map(self._batch, parts))
+            else:
+                parts = [self._batch(part) for part in parts]
+            values = np.concatenate(parts)[:n]
         self.calls += 1
         self.seconds += time.perf_counter() - began
         return np.where(np.isfinite(values), values, -np.inf)
@@ -149,27 +169,29 @@ class VectorizedLogProb:
 
 
 def walker_speedup(
-    evaluate: VectorizedLogProb, thetas: np.ndarray, *, repeat: int = 3
+    evaluate: VectorizedLogProb, thetas: np.ndarray, *, repeat: int = 3, loops: int | None = None
 ) -> dict[str, float]:
     """Time the vmapped, vectorised log-probability against calling it walker by walker.
 
-    Both are compiled first; the best of ``repeat`` runs is kept.  Returns seconds per
-    ensemble evaluation for each, their ratio and the largest difference of the values.
+    Both are compiled first; the best of ``repeat`` runs of the vectorised call and of
+    ``loops`` (default ``repeat``) runs of the walker-by-walker loop is kept (one loop
+    already averages over the walkers).  Returns seconds per ensemble evaluation for each,
+    their ratio and the largest difference of the values.
     """
     thetas = np.asarray(thetas, dtype=float)
     batched = evaluate(thetas)
     looped = np.array([evaluate.one(theta) for theta in thetas])
 
-    def best(fn: Callable[[], object]) -> float:
+    def best(fn: Callable[[], object], runs: int) -> float:
         times = []
-        for _ in range(repeat):
+        for _ in range(runs):
             start = time.perf_counter()
             fn()
             times.append(time.perf_counter() - start)
         return min(times)
 
-    vectorised = best(lambda: evaluate(thetas))
-    one_by_one = best(lambda: [evaluate.one(theta) for theta in thetas])
+    vectorised = best(lambda: evaluate(thetas), repeat)
+    one_by_one = best(lambda: [evaluate.one(theta) for theta in thetas], loops or repeat)
     finite = np.isfinite(batched) & np.isfinite(looped)
     return {
         "walkers": int(thetas.shape[0]),
@@ -285,10 +307,25 @@ class IndependenceMove(emcee.moves.MHMove):
         mixtures of 2 and 3 fitted components.
         """
         points = np.asarray(points, dtype=float)
-        k = points.shape[1]
         cov = np.atleast_2d(np.cov(points, rowvar=False))
+        return cls.around(points.mean(axis=0), cov, df=df, widen=widen, defensive=defensive)
+
+    @classmethod
+    def around(
+        cls,
+        mean: np.ndarray,
+        cov: np.ndarray,
+        *,
+        df: float = 10.0,
+        widen: float = 1.2,
+        defensive: float = 0.05,
+    ) -> IndependenceMove:
+        """The proposal of :meth:`fitted` around a given ``mean`` and covariance ``cov``
+        (e.g. the Laplace approximation at the optimum)."""
+        mean = np.asarray(mean, dtype=float)
+        k = mean.shape[0]
+        cov = np.asarray(cov, dtype=float).reshape(k, k)
         cov = cov + 1e-12 * max(float(np.trace(cov)) / k, 1e-300) * np.eye(k)
-        mean = points.mean(axis=0)
         return cls(
             [1.0 - defensive, defensive],
             [mean, mean],
@@ -379,7 +416,8 @@ ADAPTED_ESS = 0.5
 
 
 def _adapt(evaluate, start, state, walkers: int, steps: int, rounds: int):
-    """Rounds of ``steps`` ensemble moves (:func:`default_moves`) from ``start``, until a
+    """Rounds of ``steps`` ensemble moves (:func:`default_moves`) from ``start`` (walker
+    coordinates or an emcee ``State``), until a
     Student-t fitted to the second half of a round's walkers would be a good independence
     proposal, judged at no extra cost: the walkers of the round's last step are (nearly)
     draws from the posterior ``p`` once they have converged, and the importance weights
@@ -395,7 +433,7 @@ def _adapt(evaluate, start, state, walkers: int, steps: int, rounds: int):
     Returns the last state, the random state, the move for the chain (None: the ensemble
     moves) and the number of adaptation steps run, the trial's included.
     """
-    k = start.shape[1]
+    k = emcee.State(start).coords.shape[1]
     current, run, trials = start, 0, 0
     trial_draws = np.zeros((0, k))
     for _ in range(rounds):
@@ -479,12 +517,25 @@ def sample_posterior(
     adapted = 0 if moves is not None else max(0, int(adapt_steps))
     proposal = "given moves" if moves is not None else "ensemble"
     began = time.perf_counter()
+    current, previous, tau, done = start, math.inf, math.nan, 0
     try:
         if adapted:
-            start, state, moves, adapted = _adapt(
-                evaluate, start, state, walkers, adapted, max_adapt_rounds
-            )
-            proposal = "ensemble" if moves is None else "frozen Student-t"
+            # the t around the start's Gaussian (the Laplace approximation) first: where its
+            # trial accepts enough, a t fitted to the trial's draws runs the chain
+            laplace = IndependenceMove.around(center, L @ L.T)
+            trial = emcee.EnsembleSampler(walkers, k, evaluate, vectorize=True, moves=laplace)
+            trial.random_state = state
+            current = trial.run_mcmc(start, adapted)
+            state = trial.random_state
+            if float(np.mean(trial.acceptance_fraction)) >= INDEPENDENCE_ACCEPTANCE:
+                moves = IndependenceMove.fitted(trial.get_chain(discard=adapted // 2, flat=True))
+                proposal = "frozen Student-t"
+            else:
+                current, state, moves, run = _adapt(
+                    evaluate, current, state, walkers, adapted, max_adapt_rounds
+                )
+                adapted += run
+                proposal = "ensemble" if moves is None else "frozen Student-t"
         sampler = emcee.EnsembleSampler(
             walkers,
             k,
@@ -493,7 +544,6 @@ def sample_posterior(
             moves=default_moves(walkers, k) if moves is None else moves,
         )
         sampler.random_state = state
-        current, previous, tau, done = start, math.inf, math.nan, 0
         while done < steps:
             n = min(check_every, steps - done)
             if math.isfinite(tau):  # a short τ is checked more often: the chain stops sooner
@@ -564,6 +614,43 @@ class Interval(NamedTuple):
     hi68: float
     lo95: float
     hi95: float
+
+
+def stratified_choice(
+    samples: Float[np.ndarray, "n k"], m: int, rng: np.random.Generator
+) -> Int[np.ndarray, " m"]:
+    """Indices of ``m`` of ``samples`` (posterior draws), one drawn at random from each of
+    ``m`` cells of equal count: a k-d tree of median cuts, each cell cut across the
+    coordinate where it is widest, in units of the whole set's standard deviations.
+
+    An average over the picks is unbiased for the average over all the samples (each cell
+    holds ``n / m`` of them, to one sample), as that of a random choice of ``m`` is, but its
+    variance counts only the spread within the cells: for a smooth function of a few levels,
+    such as the reconstruction's answers, the Monte Carlo error of the predictive's quantiles
+    falls far faster than ``1 / sqrt(m)`` (``experiments/predictive_error.py``).  With fewer
+    samples than ``m``, they are drawn at random with replacement.
+    """
+    samples = np.asarray(samples, dtype=float)
+    n = samples.shape[0]
+    if n < m:
+        return rng.choice(n, m, replace=True)
+    scale = samples.std(axis=0)
+    z = samples / np.where(scale > 0, scale, 1.0)
+    picks: list[int] = []
+
+    def cut(cell: np.ndarray, count: int) -> None:
+        if count == 1:
+            picks.append(int(rng.choice(cell)))
+            return
+        left = count // 2
+        j = int(np.argmax(np.std(z[cell], axis=0)))
+        order = cell[np.argsort(z[cell, j], kind="stable")]
+        at = round(order.size * left / count)
+        cut(order[:at], left)
+        cut(order[at:], count - left)
+
+    cut(np.arange(n), m)
+    return np.asarray(picks)
 
 
 @jax.jit

@@ -5,7 +5,7 @@
 1. **The tuning optimum** (:func:`tuning.optimize.tune`, or a params file from
    ``jaxins tune``): the maximum a-posteriori noise levels of both blocks and their Laplace
    covariance.
-2. **The posterior of the noise levels** of each block, sampled with emcee
+2. **The posterior of the noise levels** of each block, both blocks at once, sampled with emcee
    (:func:`tuning.posterior.sample_posterior`): innovation log-likelihood of the block
    (:mod:`tuning.likelihood`) plus the documented priors of :mod:`tuning.parameters` — a
    Gaussian on the natural log of each level, centred on the Allan-variance value measured
@@ -14,7 +14,9 @@
    approximation at the optimum.  The translation block is sampled conditionally on the
    attitude at the attitude block's optimum, as the open-loop cascade is tuned.
 3. **The posterior predictive** of the quantities of interest: ``predictive`` retained
-   samples (one of each block, paired at random) are pushed through the reconstruction
+   samples of each block, one from each of as many cells of equal posterior mass
+   (:func:`tuning.posterior.stratified_choice`), the blocks' paired at random, are pushed
+   through the reconstruction
    (:func:`jaxins.reconstruct.reconstruct_core` with the RTS smoothers and
    :func:`jaxins.reconstruct.summarize_core`), each giving the final inclination, final
    depth and penetration with their filter σ; the equal-weight mixture of those Gaussians
@@ -50,7 +52,7 @@ from jaxins import translation as tr
 from jaxins.noise_levels import NoiseLevels, apply_noise_levels
 from jaxins.record import ImuRecord
 from tuning.likelihood import BlockProblem, _log_posterior, with_parameters
-from tuning.optimize import TuneSettings, translation_block, tune, tune_setup
+from tuning.optimize import TuneSettings, TuneSetup, translation_block, tune, tune_setup
 from tuning.parameters import ParameterSet
 from tuning.params_file import MODEL_SETTINGS, ParamsFile
 from tuning.posterior import (
@@ -61,6 +63,7 @@ from tuning.posterior import (
     mixture_intervals,
     mixture_quantiles,
     sample_posterior,
+    stratified_choice,
     walker_speedup,
 )
 
@@ -72,7 +75,7 @@ __all__ = [
     "ReportSettings",
     "chain_fraction",
     "posterior_report",
-    "sample_block",
+    "sample_blocks",
 ]
 
 #: the quantities of interest, in the order of :attr:`Predictive.means`
@@ -105,7 +108,7 @@ class ReportSettings:
     walkers: int = 32
     steps: int = 2000
     min_autocorr_times: float = MIN_AUTOCORR_TIMES
-    predictive: int = 128
+    predictive: int = 48
     draws_per_sample: int = 200
     seed: int = 0
     workers: int | None = None
@@ -162,6 +165,9 @@ class Predictive(NamedTuple):
     """The posterior predictive (see the module docstring).
 
     Attributes:
+        draws: per block, the posterior samples pushed through the reconstruction ``(m, k)``
+            (the sampled coordinates), one from each of ``m`` cells of equal posterior mass
+            (:func:`tuning.posterior.stratified_choice`), the two blocks' paired at random.
         means, sigmas: per predictive sample, the smoother's value and 1σ of each of
             :data:`QUANTITIES` ``(m, 3)``.
         intervals: the mixture's median and 68 %/95 % intervals of each quantity (None
@@ -174,6 +180,7 @@ class Predictive(NamedTuple):
             at each time ``(5, len(t))``: depth (m, positive down) and inclination (deg).
     """
 
+    draws: tuple[np.ndarray, ...]
     means: np.ndarray
     sigmas: np.ndarray
     intervals: list[Interval | None]
@@ -409,6 +416,16 @@ def _push(
     return [np.concatenate([p[j] for p in parts]) for j in range(len(parts[0]))]
 
 
+def _warm_push(setup: TuneSetup, settings: ReportSettings) -> None:
+    """One batch of :func:`_push` at the reference levels, so that its compilation (about 5 s
+    cold) runs beside the tuning's instead of after it: the screen and the predictive push
+    samples in these parameter sets, with the same shapes, and find it compiled."""
+    if setup.translation is None:
+        return
+    sets = (setup.attitude.parameters, setup.translation)
+    _push(setup.prepared, sets, [p.reference[None] for p in sets], settings)
+
+
 #: :func:`insensitive_levels` holds a level where, over its optimum ± ``HOLD_SPREAD``
 #: standard errors, no answer's value nor its σ moves by ``HOLD_FRACTION`` of that σ
 HOLD_SPREAD = 2.0
@@ -473,11 +490,12 @@ def _predictive(
     compilation of :func:`_predict_batch` serves here too."""
     rng = np.random.default_rng(settings.seed + 17)
     m = settings.predictive
-    sets, picks = [], []
+    sets, picks, pushed = [], [], []
     for name in ("attitude", "translation"):
         samples = blocks[name].posterior.samples
-        replace = samples.shape[0] < m
-        pick = samples[rng.choice(samples.shape[0], m, replace=replace)]
+        # stratified in each block's levels; the blocks' picks paired at random
+        pick = samples[rng.permutation(stratified_choice(samples, m, rng))]
+        pushed.append(pick)
         if screened and name in screened:
             full, center, keep = screened[name]
             rows = np.repeat(np.asarray(center, dtype=float)[None], m, axis=0)
@@ -522,6 +540,7 @@ def _predictive(
         )
 
     return Predictive(
+        tuple(pushed),
         means,
         sigmas,
         intervals,
@@ -537,48 +556,72 @@ def _predictive(
 # the report
 
 
-def sample_block(
-    name: str,
-    problem: BlockProblem,
-    center: np.ndarray,
-    covariance: np.ndarray,
+def sample_blocks(
+    problems: Mapping[str, BlockProblem],
+    centers: Mapping[str, np.ndarray],
+    covariances: Mapping[str, np.ndarray],
     settings: ReportSettings,
-    progress: Callable[[float, str], None] | None = None,
-) -> BlockPosterior:
-    """Sample one block's log posterior with emcee (:func:`tuning.posterior.sample_posterior`),
-    the walkers drawn from ``N(center, covariance)``, after timing the vectorised
-    log-probability against walker-by-walker calls on half an ensemble.  ``progress`` gets
-    the fraction done by the stopping rule (:func:`chain_fraction`) and a detail."""
-    evaluate = VectorizedLogProb(
-        partial(_log_posterior, spec=problem.spec), (problem.data,), workers=settings.workers
-    )
-    try:
-        rng = np.random.default_rng(settings.seed + 1)
-        probe = center + rng.standard_normal((settings.walkers // 2, center.size)) @ (
-            np.linalg.cholesky(covariance).T
+    progress: Callable[[str, float, str], None] | None = None,
+    finished: Callable[[str, PosteriorSamples], None] | None = None,
+) -> dict[str, BlockPosterior]:
+    """Sample each block's log posterior with emcee (:func:`tuning.posterior.sample_posterior`),
+    the walkers drawn from ``N(center, covariance)``, all blocks at once on their own threads
+    (each block's walkers are cut into chunks over ``settings.workers`` threads of its own;
+    a block's half-ensemble is one chunk, so two blocks keep two cores busy where one alone
+    would leave one idle).  Once every chain has ended, each block's vectorised
+    log-probability is timed against walker-by-walker calls on a whole ensemble (the batch
+    the frozen Student-t proposes).  ``progress`` gets the block's name, the fraction done by
+    its stopping rule (:func:`chain_fraction`) and a detail; ``finished`` the block's name and
+    chain as each chain ends."""
+    evaluators = {
+        name: VectorizedLogProb(
+            partial(_log_posterior, spec=problem.spec), (problem.data,), workers=settings.workers
         )
-        speedup = walker_speedup(evaluate, probe, repeat=1)
-        chain = sample_posterior(
-            evaluate,
-            center,
-            covariance,
+        for name, problem in problems.items()
+    }
+
+    def chain(name: str) -> PosteriorSamples:
+        tell = None if progress is None else partial(progress, name)
+        samples = sample_posterior(
+            evaluators[name],
+            centers[name],
+            covariances[name],
             walkers=settings.walkers,
             steps=settings.steps,
             min_autocorr_times=settings.min_autocorr_times,
             seed=settings.seed,
-            progress=None if progress is None else partial(_chain_progress, progress, settings),
+            progress=None if tell is None else partial(_chain_progress, tell, settings),
         )
+        if finished is not None:
+            finished(name, samples)
+        return samples
+
+    try:
+        with ThreadPoolExecutor(2 * len(problems)) as pool:
+            # the walker-by-walker function, timed below, compiles beside the chains
+            singles = [pool.submit(evaluators[n].one, centers[n]) for n in problems]
+            chains = dict(zip(problems, pool.map(chain, problems), strict=True))
+            for single in singles:
+                single.result()
+        rng = np.random.default_rng(settings.seed + 1)
+        blocks = {}
+        for name, problem in problems.items():
+            L = np.linalg.cholesky(covariances[name])
+            center = np.asarray(centers[name], dtype=float)
+            probe = center + rng.standard_normal((settings.walkers, center.size)) @ L.T
+            blocks[name] = BlockPosterior(
+                block=name,
+                parameters=problem.parameters,
+                center=center,
+                covariance=np.asarray(covariances[name], dtype=float),
+                posterior=chains[name],
+                speedup=walker_speedup(evaluators[name], probe, repeat=3, loops=1),
+                info=problem.info,
+            )
     finally:
-        evaluate.close()
-    return BlockPosterior(
-        block=name,
-        parameters=problem.parameters,
-        center=np.asarray(center, dtype=float),
-        covariance=np.asarray(covariance, dtype=float),
-        posterior=chain,
-        speedup=speedup,
-        info=problem.info,
-    )
+        for evaluate in evaluators.values():
+            evaluate.close()
+    return blocks
 
 
 def chain_fraction(done: int, steps: int, tau: float, min_autocorr_times: float) -> float:
@@ -619,6 +662,7 @@ def posterior_report(
     params_source: str | None = None,
     say: Callable[[str, str], None] | None = None,
     progress: Callable[[float, str], None] | None = None,
+    log: Callable[[str], None] | None = None,
 ) -> PosteriorReport:
     """The posterior report of ``record`` (see the module docstring).
 
@@ -628,19 +672,26 @@ def posterior_report(
         params: a params file (``jaxins tune --out``): its levels are the optimum and its
             standard errors the walkers' spread; without it the record is tuned first.
         params_source: the params file's path, for the report.
-        say: called before each stage with its name (``tuning``, ``attitude chain``,
-            ``translation chain``, ``predictive``) and one sentence.
+        say: called before each stage with its name (``tuning``, ``chains``,
+            ``predictive``) and one sentence.
         progress: called as the current stage advances with the fraction done (by its
             stopping rule) and a short detail.
+        log: called with one line as each block's chain ends (both blocks' chains run at
+            once, in the stage ``chains``).
     """
     s = ReportSettings() if settings is None else settings
     tell = say or (lambda _stage, _m: None)
     advance = progress or (lambda _f, _d: None)
+    log = log or (lambda _m: None)
     timing: dict[str, float] = {}
     clock = time.perf_counter()
     if params is None:
         tell("tuning", "tuning the noise levels of both blocks (the posterior's starting point)")
-        tuned = tune(record, s.tune)
+        setup = tune_setup(record, s.tune)
+        with ThreadPoolExecutor(1) as side:
+            warming = side.submit(_warm_push, setup, s)
+            tuned = tune(record, s.tune, setup=setup)
+            warming.result()
         fits = {"attitude": tuned.attitude, "translation": tuned.translation}
         problems = dict(tuned.problems)
         prep = tuned.prepared
@@ -651,15 +702,20 @@ def posterior_report(
         tell("tuning", "setting up the likelihoods at the params file's levels")
         tune_settings = _settings_from_params(params, s.tune)
         setup = tune_setup(record, tune_settings)
-        prep = setup.prepared
-        if setup.translation is None:
-            raise ValueError("the record gives the translation block nothing to sample")
-        problems = {"attitude": setup.attitude}
-        centers = {"attitude": _center_from_params(setup.attitude.parameters, params, "attitude")}
-        problems["translation"], _ = translation_block(setup, centers["attitude"])
-        centers["translation"] = _center_from_params(setup.translation, params, "translation")
-        covs = {k: _start_covariance(problems[k], params, k) for k in problems}
         s = dataclasses.replace(s, tune=tune_settings)
+        with ThreadPoolExecutor(1) as side:
+            warming = side.submit(_warm_push, setup, s)
+            prep = setup.prepared
+            if setup.translation is None:
+                raise ValueError("the record gives the translation block nothing to sample")
+            problems = {"attitude": setup.attitude}
+            centers = {
+                "attitude": _center_from_params(setup.attitude.parameters, params, "attitude")
+            }
+            problems["translation"], _ = translation_block(setup, centers["attitude"])
+            centers["translation"] = _center_from_params(setup.translation, params, "translation")
+            covs = {k: _start_covariance(problems[k], params, k) for k in problems}
+            warming.result()
         source = params_source or "params file"
     held: dict[str, dict[str, float | list[float]]] = {}
     screened: dict[str, tuple[ParameterSet, np.ndarray, list[int]]] = {}
@@ -683,26 +739,48 @@ def posterior_report(
                 f"{2 * problem.parameters.size} walkers"
             )
 
-    blocks = {}
-    for name in ("attitude", "translation"):
-        tell(f"{name} chain", f"sampling the {name} block's noise levels ({s.walkers} walkers)")
-        clock = time.perf_counter()
-        blocks[name] = sample_block(name, problems[name], centers[name], covs[name], s, advance)
-        timing[f"sample_{name}"] = time.perf_counter() - clock
-
-    clock = time.perf_counter()
-    optimum = {name: b.parameters.file_values(b.center) for name, b in blocks.items()}
+    names = ("attitude", "translation")
+    optimum = {n: problems[n].parameters.file_values(centers[n]) for n in names}
     rs = dataclasses.replace(
         s.reconstruct,
         attitude={**s.reconstruct.attitude, **optimum["attitude"]},
         translation={**s.reconstruct.translation, **optimum["translation"]},
     )
     tell(
-        "predictive",
-        f"reconstructing the launch at the optimum and pushing {s.predictive} posterior "
-        "samples through the filters and smoothers",
+        "chains",
+        f"sampling both blocks' noise levels at once ({s.walkers} walkers each) and "
+        "reconstructing the launch at the optimum",
     )
-    recon = rc.reconstruct(record, rs)
+    clock = time.perf_counter()
+    done: dict[str, tuple[float, str]] = {}
+
+    def chain_progress(name: str, fraction: float, detail: str) -> None:
+        done[name] = (fraction, detail)
+        advance(
+            min(done.get(n, (0.0, ""))[0] for n in names),
+            "; ".join(f"{n} {done[n][1]}" for n in names if n in done),
+        )
+
+    def chain_done(name: str, chain: PosteriorSamples) -> None:
+        log(
+            f"{name} chain done in {chain.seconds:.0f} s: {chain.chain.shape[0]} steps, "
+            f"{chain.chain_in_tau:.0f} autocorrelation times"
+        )
+
+    with ThreadPoolExecutor(1) as side:
+        # the reconstruction needs only the optimum: it runs beside the chains
+        reconstructed = side.submit(rc.reconstruct, record, rs)
+        blocks = sample_blocks(problems, centers, covs, s, chain_progress, chain_done)
+        recon = reconstructed.result()
+    timing["chains"] = time.perf_counter() - clock
+    for name in names:
+        timing[f"sample_{name}"] = blocks[name].posterior.seconds
+
+    clock = time.perf_counter()
+    tell(
+        "predictive",
+        f"pushing {s.predictive} posterior samples through the filters and smoothers",
+    )
     # the same launch problem as the likelihoods sampled (only the levels differ)
     predictive = _predictive(prep, blocks, s, advance, screened)
     timing["predictive"] = time.perf_counter() - clock

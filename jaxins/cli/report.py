@@ -58,7 +58,10 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         help="chain length in autocorrelation times to reach (default 50)",
     )
     parser.add_argument(
-        "--predictive", type=int, default=128, help="posterior samples run through the smoother"
+        "--predictive",
+        type=int,
+        default=48,
+        help="posterior samples run through the smoother, one per cell of equal posterior mass",
     )
     parser.add_argument(
         "--tolerance", type=float, default=3.0, metavar="DEG", help="verticality tolerance, deg"
@@ -124,6 +127,7 @@ def run(args: argparse.Namespace) -> int:
         params_source=args.params,
         say=stages.start,
         progress=stages.update,
+        log=stages.say,
     )
     stages.finish()
     for warning in report.warnings:
