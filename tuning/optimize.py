@@ -917,11 +917,7 @@ def translation_block(
 
 
 def tune(
-    record: ImuRecord,
-    settings: TuneSettings | None = None,
-    *,
-    track: TrackSettings | None = None,
-    setup: TuneSetup | None = None,
+    record: ImuRecord, settings: TuneSettings | None = None, *, track: TrackSettings | None = None
 ) -> TuneResult:
     """Tune the noise levels of one or both filter blocks on ``record``.
 
@@ -930,13 +926,11 @@ def tune(
     fitted.  See :mod:`tuning.likelihood` for what enters each likelihood.  The model is the
     launch problem (:func:`tune_setup`), or with ``track`` the model
     :func:`jaxins.track.track` runs with those settings (:func:`track_setup`): its result
-    feeds ``jaxins track --params``.  ``setup``: that model built already (by
-    :func:`tune_setup` or :func:`track_setup` with the same settings), not built again.
+    feeds ``jaxins track --params``.
     """
     s = TuneSettings() if settings is None else settings
     t0 = time.perf_counter()
-    if setup is None:
-        setup = tune_setup(record, s) if track is None else track_setup(record, track, s)
+    setup = tune_setup(record, s) if track is None else track_setup(record, track, s)
     problem_a, pt = setup.attitude, setup.translation
     fit_a = fit_block(problem_a, s.fit) if s.block in ("attitude", "both") else None
     u_a = fit_a.u if fit_a is not None else problem_a.parameters.reference

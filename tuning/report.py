@@ -52,7 +52,7 @@ from jaxins import translation as tr
 from jaxins.noise_levels import NoiseLevels, apply_noise_levels
 from jaxins.record import ImuRecord
 from tuning.likelihood import BlockProblem, _log_posterior, with_parameters
-from tuning.optimize import TuneSettings, TuneSetup, translation_block, tune, tune_setup
+from tuning.optimize import TuneSettings, translation_block, tune, tune_setup
 from tuning.parameters import ParameterSet
 from tuning.params_file import MODEL_SETTINGS, ParamsFile
 from tuning.posterior import (
@@ -416,16 +416,6 @@ def _push(
     return [np.concatenate([p[j] for p in parts]) for j in range(len(parts[0]))]
 
 
-def _warm_push(setup: TuneSetup, settings: ReportSettings) -> None:
-    """One batch of :func:`_push` at the reference levels, so that its compilation (about 5 s
-    cold) runs beside the tuning's instead of after it: the screen and the predictive push
-    samples in these parameter sets, with the same shapes, and find it compiled."""
-    if setup.translation is None:
-        return
-    sets = (setup.attitude.parameters, setup.translation)
-    _push(setup.prepared, sets, [p.reference[None] for p in sets], settings)
-
-
 #: :func:`insensitive_levels` holds a level where, over its optimum ± ``HOLD_SPREAD``
 #: standard errors, no answer's value nor its σ moves by ``HOLD_FRACTION`` of that σ
 HOLD_SPREAD = 2.0
@@ -687,11 +677,7 @@ def posterior_report(
     clock = time.perf_counter()
     if params is None:
         tell("tuning", "tuning the noise levels of both blocks (the posterior's starting point)")
-        setup = tune_setup(record, s.tune)
-        with ThreadPoolExecutor(1) as side:
-            warming = side.submit(_warm_push, setup, s)
-            tuned = tune(record, s.tune, setup=setup)
-            warming.result()
+        tuned = tune(record, s.tune)
         fits = {"attitude": tuned.attitude, "translation": tuned.translation}
         problems = dict(tuned.problems)
         prep = tuned.prepared
@@ -702,20 +688,15 @@ def posterior_report(
         tell("tuning", "setting up the likelihoods at the params file's levels")
         tune_settings = _settings_from_params(params, s.tune)
         setup = tune_setup(record, tune_settings)
+        prep = setup.prepared
+        if setup.translation is None:
+            raise ValueError("the record gives the translation block nothing to sample")
+        problems = {"attitude": setup.attitude}
+        centers = {"attitude": _center_from_params(setup.attitude.parameters, params, "attitude")}
+        problems["translation"], _ = translation_block(setup, centers["attitude"])
+        centers["translation"] = _center_from_params(setup.translation, params, "translation")
+        covs = {k: _start_covariance(problems[k], params, k) for k in problems}
         s = dataclasses.replace(s, tune=tune_settings)
-        with ThreadPoolExecutor(1) as side:
-            warming = side.submit(_warm_push, setup, s)
-            prep = setup.prepared
-            if setup.translation is None:
-                raise ValueError("the record gives the translation block nothing to sample")
-            problems = {"attitude": setup.attitude}
-            centers = {
-                "attitude": _center_from_params(setup.attitude.parameters, params, "attitude")
-            }
-            problems["translation"], _ = translation_block(setup, centers["attitude"])
-            centers["translation"] = _center_from_params(setup.translation, params, "translation")
-            covs = {k: _start_covariance(problems[k], params, k) for k in problems}
-            warming.result()
         source = params_source or "params file"
     held: dict[str, dict[str, float | list[float]]] = {}
     screened: dict[str, tuple[ParameterSet, np.ndarray, list[int]]] = {}

@@ -412,7 +412,7 @@ def render_html(report: PosteriorReport, *, record_name: str = "") -> str:
         ["walkers", s.walkers],
         ["most steps", s.steps],
         ["target chain length (autocorrelation times)", s.min_autocorr_times],
-        ["predictive samples", s.predictive],
+        ["predictive samples (one per cell of equal posterior mass)", s.predictive],
         [
             "levels no answer depends on",
             "held at the optimum" if s.hold_insensitive else "sampled (--sample-all-levels)",
