@@ -101,8 +101,10 @@ class VectorizedLogProb:
         lanes: walkers per compiled call: a batch is cut into chunks of this many (the last
             padded with copies), so that one compilation serves every batch size.  Sixteen
             float64 lanes are two 512-bit vectors: on the bundled launch one thread
-            evaluates 16 walkers in about the time it takes for 8 (the filter's steps are
-            chains of dependent operations, and two independent vectors fill the pipeline).
+            evaluates 16 walkers in 1.3 (translation) to 1.6 (attitude) times the time it
+            takes for 8, 22 to 36 % less per walker (the filter's steps are chains of
+            dependent operations, which two independent vectors fill better), and 32 in
+            about twice the time of 16.
 
     Non-finite values (a filter that failed for extreme parameters) become ``-inf`` so that
     emcee rejects the proposal instead of stopping.  ``calls`` and ``seconds`` count the
