@@ -273,7 +273,7 @@ def test_float32_on_the_600_s_bench_record_matches_float64(tmp_path, capsys):
     ("command", "shown"),
     [
         ("reconstruct", ["(default: jaxins-out)", "(default: 3.0)", "(default: png)"]),
-        ("report", ["(default: 128)", "(default: 3.0)"]),
+        ("report", ["(default: 48)", "(default: 3.0)"]),
         ("allan", ["jaxins allan RECORD: Allan deviation"]),
     ],
 )
