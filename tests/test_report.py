@@ -451,15 +451,18 @@ def test_live_progress_estimates_the_time_left_from_the_stopping_rule(capsys, mo
     from jaxins.cli import _progress
 
     assert report.chain_fraction(100, 2000, 4.0, 50.0) == pytest.approx(0.5)
-    assert report.chain_fraction(100, 2000, math.nan, 50.0) == pytest.approx(0.05)
+    assert report.chain_fraction(100, 2000, math.nan, 50.0) == 0.0  # no time left promised
     assert report.chain_fraction(300, 2000, 4.0, 50.0) == 1.0
-    clock = iter([0.0, 0.0, 10.0, 20.0, 30.0])
+    clock = iter([0.0, 0.0, 10.0, 20.0, 30.0, 30.0, 30.0, 30.0])
     monkeypatch.setattr(_progress.time, "perf_counter", lambda: next(clock))
     stages = _progress.Stages("jaxins report", live=True)
     stages.start("attitude chain", "sampling")
     stages.update(0.25, "100 steps")
     stages.finish()
+    stages.start("translation chain", "sampling")
+    stages.update(report.chain_fraction(7, 2000, math.nan, 50.0), "7 steps, τ not yet known")
     err = capsys.readouterr().err
+    assert "  0 %  0 s  7 steps, τ not yet known" in err  # no estimate of the time left
     assert "jaxins report: sampling\n" in err
     assert "[######..................]  25 %  10 s, about 30 s left  100 steps" in err
     assert "attitude chain done in 20 s" in err

@@ -616,10 +616,12 @@ def sample_blocks(
 
 def chain_fraction(done: int, steps: int, tau: float, min_autocorr_times: float) -> float:
     """How far a chain is towards its end: the larger of its length against the most steps
-    and its length in autocorrelation times against the length that stops it (0 before the
-    first estimate of τ)."""
-    by_tau = done / (min_autocorr_times * tau) if math.isfinite(tau) and tau > 0 else 0.0
-    return min(1.0, max(done / steps, by_tau))
+    and its length in autocorrelation times against the length that stops it; 0 before the
+    first estimate of τ (its length against the most steps alone would promise a time left
+    tens of times too long)."""
+    if not (math.isfinite(tau) and tau > 0):
+        return 0.0
+    return min(1.0, max(done / steps, done / (min_autocorr_times * tau)))
 
 
 def _chain_progress(
@@ -630,8 +632,11 @@ def _chain_progress(
     tau: float,
 ) -> None:
     fraction = chain_fraction(done, steps, tau, settings.min_autocorr_times)
-    length = f", {done / tau:.0f} of {settings.min_autocorr_times:.0f} τ" if tau > 0 else ""
-    progress(fraction, f"{done} steps{length}")
+    known = math.isfinite(tau) and tau > 0
+    length = (
+        f"{done / tau:.0f} of {settings.min_autocorr_times:.0f} τ" if known else "τ not yet known"
+    )
+    progress(fraction, f"{done} steps, {length}")
 
 
 def _covariance(cov: np.ndarray, k: int) -> np.ndarray:
