@@ -18,19 +18,13 @@ targets), which makes 50 τ with 32 walkers some 70,000 filter runs.  The poster
 log noise levels from thousands of innovations is close to Gaussian, so the default here is
 an *adapted, then frozen* independence sampler:
 
-0. **the Laplace t**: the Student-t below, around the walkers' starting Gaussian (the Laplace
-   approximation at the optimum), is tried for ``adapt_steps``; where it accepts at least
-   65 % of its proposals, the chain runs with a t fitted to the second half of that trial's
-   draws, without steps 1 and 2 (on the bundled launch both blocks pass, which saves 10 of
-   some 90 steps per block; the Laplace t itself fits the attitude block's skewed bias-walk
-   posterior less well, τ 2.5 steps against 1.3);
-1. **adaptation** (where it does not): rounds of ``adapt_steps`` (10 by default) of the
-   ensemble moves (:func:`default_moves`: mostly :class:`EnsembleGaussianMove`, an
-   independence proposal from a Gaussian fitted to the complementary half-ensemble, mixed
-   with emcee's ``DEMove``) carry the walkers from their start to the posterior, until a
-   Student-t (10 degrees of freedom, 1.2 times the spread, with a 5 % defensive t of twice
-   the spread) fitted to a round's walkers passes an importance-weight test at no extra
-   cost (:func:`_adapt`);
+1. **adaptation**: rounds of ``adapt_steps`` (10 by default) of the ensemble moves
+   (:func:`default_moves`: mostly :class:`EnsembleGaussianMove`, an independence proposal
+   from a Gaussian fitted to the complementary half-ensemble, mixed with emcee's
+   ``DEMove``) carry the walkers from their start to the posterior, until a Student-t
+   (10 degrees of freedom, 1.2 times the spread, with a 5 % defensive t of twice the spread)
+   fitted to a round's walkers passes an importance-weight test at no extra cost
+   (:func:`_adapt`);
 2. that t is **frozen** and tried for ``adapt_steps``: every walker proposes independently
    from it (:class:`IndependenceMove`, Metropolis-Hastings with the proposal's density
    ratio), all walkers in one vectorised call;
@@ -43,9 +37,16 @@ an *adapted, then frozen* independence sampler:
    translation block's ZUPT σ has a long-tailed posterior, its trials accept about half,
    and its chain keeps the ensemble moves (τ ≈ 6).
 
-The adaptation, the Laplace trial included, is burn-in and is not part of the returned
-chain (its length and evaluations are reported).  Given ``moves``, the chain runs with them
-from the start.
+   Tried and not kept: skipping the ensemble rounds where a t around the Laplace
+   approximation accepts at least 65 % (a t fitted to its draws then runs the chain).  It
+   saved 10 of some 90 steps per block on the bundled launch, but on a simulated launch
+   whose gyro bias walk has a long tail the Laplace t's draws did not reach the tail, the t
+   fitted to them passed its 10-step trial, and the chain ran 1,540 steps at τ 51, where
+   the ensemble rounds lead to a t that fails its trials and to the ensemble moves (107
+   steps at τ 3.1).
+
+The adaptation is burn-in and is not part of the returned chain (its length and
+evaluations are reported).  Given ``moves``, the chain runs with them from the start.
 **Chain length** adapts: the sampler runs in rounds of ``check_every`` steps and stops when
 the chain is :data:`MIN_AUTOCORR_TIMES` integrated autocorrelation times long with τ stable
 to 10 % between rounds, or at ``steps``.  Burn-in is two τ, thinning half of one.
@@ -309,25 +310,10 @@ class IndependenceMove(emcee.moves.MHMove):
         mixtures of 2 and 3 fitted components.
         """
         points = np.asarray(points, dtype=float)
+        k = points.shape[1]
         cov = np.atleast_2d(np.cov(points, rowvar=False))
-        return cls.around(points.mean(axis=0), cov, df=df, widen=widen, defensive=defensive)
-
-    @classmethod
-    def around(
-        cls,
-        mean: np.ndarray,
-        cov: np.ndarray,
-        *,
-        df: float = 10.0,
-        widen: float = 1.2,
-        defensive: float = 0.05,
-    ) -> IndependenceMove:
-        """The proposal of :meth:`fitted` around a given ``mean`` and covariance ``cov``
-        (e.g. the Laplace approximation at the optimum)."""
-        mean = np.asarray(mean, dtype=float)
-        k = mean.shape[0]
-        cov = np.asarray(cov, dtype=float).reshape(k, k)
         cov = cov + 1e-12 * max(float(np.trace(cov)) / k, 1e-300) * np.eye(k)
+        mean = points.mean(axis=0)
         return cls(
             [1.0 - defensive, defensive],
             [mean, mean],
@@ -418,8 +404,7 @@ ADAPTED_ESS = 0.5
 
 
 def _adapt(evaluate, start, state, walkers: int, steps: int, rounds: int):
-    """Rounds of ``steps`` ensemble moves (:func:`default_moves`) from ``start`` (walker
-    coordinates or an emcee ``State``), until a
+    """Rounds of ``steps`` ensemble moves (:func:`default_moves`) from ``start``, until a
     Student-t fitted to the second half of a round's walkers would be a good independence
     proposal, judged at no extra cost: the walkers of the round's last step are (nearly)
     draws from the posterior ``p`` once they have converged, and the importance weights
@@ -435,7 +420,7 @@ def _adapt(evaluate, start, state, walkers: int, steps: int, rounds: int):
     Returns the last state, the random state, the move for the chain (None: the ensemble
     moves) and the number of adaptation steps run, the trial's included.
     """
-    k = emcee.State(start).coords.shape[1]
+    k = start.shape[1]
     current, run, trials = start, 0, 0
     trial_draws = np.zeros((0, k))
     for _ in range(rounds):
@@ -519,25 +504,12 @@ def sample_posterior(
     adapted = 0 if moves is not None else max(0, int(adapt_steps))
     proposal = "given moves" if moves is not None else "ensemble"
     began = time.perf_counter()
-    current, previous, tau, done = start, math.inf, math.nan, 0
     try:
         if adapted:
-            # the t around the start's Gaussian (the Laplace approximation) first: where its
-            # trial accepts enough, a t fitted to the trial's draws runs the chain
-            laplace = IndependenceMove.around(center, L @ L.T)
-            trial = emcee.EnsembleSampler(walkers, k, evaluate, vectorize=True, moves=laplace)
-            trial.random_state = state
-            current = trial.run_mcmc(start, adapted)
-            state = trial.random_state
-            if float(np.mean(trial.acceptance_fraction)) >= INDEPENDENCE_ACCEPTANCE:
-                moves = IndependenceMove.fitted(trial.get_chain(discard=adapted // 2, flat=True))
-                proposal = "frozen Student-t"
-            else:
-                current, state, moves, run = _adapt(
-                    evaluate, current, state, walkers, adapted, max_adapt_rounds
-                )
-                adapted += run
-                proposal = "ensemble" if moves is None else "frozen Student-t"
+            start, state, moves, adapted = _adapt(
+                evaluate, start, state, walkers, adapted, max_adapt_rounds
+            )
+            proposal = "ensemble" if moves is None else "frozen Student-t"
         sampler = emcee.EnsembleSampler(
             walkers,
             k,
@@ -546,6 +518,7 @@ def sample_posterior(
             moves=default_moves(walkers, k) if moves is None else moves,
         )
         sampler.random_state = state
+        current, previous, tau, done = start, math.inf, math.nan, 0
         while done < steps:
             n = min(check_every, steps - done)
             if math.isfinite(tau):  # a short τ is checked more often: the chain stops sooner
