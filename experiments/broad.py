@@ -321,13 +321,11 @@ def main(argv: list[str] | None = None) -> int:
     if not DATA.is_dir():
         print(f"experiments/broad.py: {DATA} is absent; nothing to run.")
         return 0
-    for module, extra in (("h5py", "broad"), ("ahrs", "broad")):
-        if module == "ahrs" and args.no_ahrs:
-            continue
+    for module in ("h5py",) + (() if args.no_ahrs else ("ahrs",)):
         try:
             __import__(module)
         except ModuleNotFoundError:
-            print(f"experiments/broad.py: needs {module} (pip install 'jaxins[{extra}]').")
+            print(f"experiments/broad.py: needs {module} (pip install 'jaxins[broad]').")
             return 0
     rows = []
     for path in sorted(DATA.glob("*.hdf5")):

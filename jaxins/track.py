@@ -302,6 +302,13 @@ def gravity_rows(record: ImuRecord, rest: np.ndarray, settings: TrackSettings) -
     return np.asarray(rest, dtype=bool) | still
 
 
+def _readings(correlation: float, rate: float) -> float:
+    """Readings per correlation time (at least one): a correlated aid's σ is scaled by its
+    square root, so that this many readings count as one; above one the aid's readings are
+    counted as correlated."""
+    return max(correlation * rate, 1.0)
+
+
 def _motion_levels(
     record: ImuRecord, rest: np.ndarray, s: TrackSettings, *, in_motion: bool = True
 ) -> tuple[dict[str, Any], dict[str, Any]]:
@@ -315,7 +322,7 @@ def _motion_levels(
     # a correlation time of readings counts as one (the NIS gate stays on the scaled
     # innovation: testing each reading against its own σ, as the heading's gate does, changed
     # the BROAD trials by at most 0.16° and not for the better)
-    readings = max(s.gravity_correlation * record.sample_rate, 1.0) if in_motion else 1.0
+    readings = _readings(s.gravity_correlation, record.sample_rate) if in_motion else 1.0
     attitude = {
         "accel_sigma": math.hypot(measured["accel"], s.accel_motion_sigma) * math.sqrt(readings),
         "gyro_noise_density": s.gyro_motion_factor
@@ -382,7 +389,7 @@ def heading_aid(
     noise = rest_noise(safe, rest & finite, 0.0)
     # the readings' σ counts a correlation time of them as one; the gate tests each reading
     # against its own σ (a heading off by more than a few single-reading σ is steel nearby)
-    readings = max(s.mag_correlation * record.sample_rate, 1.0)
+    readings = _readings(s.mag_correlation, record.sample_rate)
     sigma = math.hypot(noise / horizontal, s.mag_motion_sigma) * math.sqrt(readings)
     field_n = np.asarray(quat.rotate(np.asarray(q, dtype=float), safe))
     size = np.linalg.norm(field_n, axis=1)
@@ -413,6 +420,8 @@ class TrackProblem(NamedTuple):
         zupt_rows: the zero-velocity updates (the rests, and with ``stances`` the stances).
         zupt, use_depth: whether zero-velocity and depth updates are used.
         notes: what the building found (no rest, magnetometer readings left out).
+        correlated: the aids whose readings are counted as correlated (their σ scaled by
+            ``√(τ f_s)``; none in the ``independent`` form).
     """
 
     record: ImuRecord
@@ -423,6 +432,7 @@ class TrackProblem(NamedTuple):
     zupt: bool
     use_depth: bool
     notes: tuple[str, ...]
+    correlated: tuple[str, ...] = ()
 
     @property
     def unaided_s(self) -> float:
@@ -430,7 +440,7 @@ class TrackProblem(NamedTuple):
         horizontal position is reported only where it is at most ``max_unaided_s``."""
         if not self.zupt:
             return math.inf
-        return unaided_gap(np.asarray(self.record.t, dtype=float), self.zupt_rows)
+        return unaided_gap(self.record.t, self.zupt_rows)
 
 
 def thinned_rows(t: np.ndarray, rows: np.ndarray, every: float) -> np.ndarray:
@@ -484,6 +494,7 @@ def track_problem(
         )
     if not use_depth:
         record = dataclasses.replace(record, depth=None)
+    gravity_correlated = _readings(s.gravity_correlation, record.sample_rate) > 1
     attitude, translation = _motion_levels(record, rest, s, in_motion=not independent)
     model = rc.ReconstructSettings(
         long_axis=s.long_axis,
@@ -524,7 +535,8 @@ def track_problem(
         zupt = True
         static, _ = _motion_levels(record, rest, s, in_motion=False)
         model = dataclasses.replace(model, attitude=static)
-    elif independent and s.gravity_correlation * record.sample_rate > 1:
+        gravity_correlated = False
+    elif independent and gravity_correlated:
         gravity = thinned_rows(record.t, gravity, s.gravity_correlation)
     heading = None
     if s.magnetometer and not independent:
@@ -537,7 +549,20 @@ def track_problem(
                 f"{math.degrees(s.mag_dip_gate):g}° in dip (steel or a magnet nearby)."
             )
     problem = build(settings=model, gravity_rows=gravity, zupt_rows=zupt_rows, heading=heading)
-    return TrackProblem(record, problem, model, rest, zupt_rows, zupt, use_depth, tuple(notes))
+    correlated = tuple(
+        aid
+        for aid, scaled in (
+            ("gravity", gravity_correlated),
+            (
+                "heading",
+                heading is not None and _readings(s.mag_correlation, record.sample_rate) > 1,
+            ),
+        )
+        if scaled and not independent
+    )
+    return TrackProblem(
+        record, problem, model, rest, zupt_rows, zupt, use_depth, tuple(notes), correlated
+    )
 
 
 def track(record: ImuRecord, settings: TrackSettings | None = None) -> TrackResult:
@@ -619,14 +644,7 @@ def track(record: ImuRecord, settings: TrackSettings | None = None) -> TrackResu
         aids=aids,
         nis=nis,
         notes=tuple(notes),
-        correlated=tuple(
-            aid
-            for aid, scaled in (
-                ("gravity", not s.stances and s.gravity_correlation * record.sample_rate > 1),
-                ("heading", s.magnetometer and s.mag_correlation * record.sample_rate > 1),
-            )
-            if scaled
-        ),
+        correlated=built.correlated,
     )
 
 

@@ -25,7 +25,7 @@ from matplotlib.ticker import MaxNLocator
 import jaxins
 from jaxins.reconstruct import format_probability, sigma_decimals
 from jaxins.reconstruct_plots import mark_events
-from tuning.report import QUANTITIES, PosteriorReport
+from tuning.report import HOLD_FRACTION, HOLD_SPREAD, QUANTITIES, PosteriorReport
 
 __all__ = ["FIGURES", "figures", "render_html", "write_html"]
 
@@ -347,9 +347,10 @@ def render_html(report: PosteriorReport, *, record_name: str = "") -> str:
                 for name, v in held.items()
             )
             parts.append(
-                f"<p>Held at the optimum, not sampled: {listed}. Over the optimum ± 2 standard "
-                "errors of each, no answer's value or σ moves by 1 % of its σ "
-                "(<code>--sample-all-levels</code> samples them too).</p>"
+                f"<p>Held at the optimum, not sampled: {listed}. Over the optimum ± "
+                f"{HOLD_SPREAD:g} standard errors of each, no answer's value or σ moves by "
+                f"{100 * HOLD_FRACTION:g} % of its σ (<code>--sample-all-levels</code> samples "
+                "them too).</p>"
             )
         parts.append(f"<img src='data:image/png;base64,{figs['corner_' + block]}'>")
     parts.append("<h2>Convergence diagnostics</h2>")
