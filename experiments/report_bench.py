@@ -58,6 +58,7 @@ def main() -> None:
                     "acceptance_fraction",
                     "seconds",
                     "vectorized_speedup",
+                    "vectorized_speedup_one_thread",
                 )
             }
         run["intervals"] = {k: doc[k] for k in ("final_inclination_deg", "penetration_m")}

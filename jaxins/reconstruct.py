@@ -62,6 +62,7 @@ from jaxins import outliers as outliers_mod
 from jaxins import quaternion as quat
 from jaxins import rest as rest_mod
 from jaxins import translation as tr
+from jaxins._aot import compiled
 from jaxins.noise_levels import AttitudeNoise, NoiseLevels, TranslationNoise
 from jaxins.parameter_properties import check_parameter
 from jaxins.precision import covariance_health
@@ -1630,6 +1631,23 @@ def tip_and_seabed(
     return notes
 
 
+def compiled_reconstruction(prep: Prepared) -> tuple[jax.stages.Compiled, jax.stages.Compiled]:
+    """:func:`reconstruct_core` and :func:`summarize_core` compiled for the static options and
+    shapes of ``prep`` (once per process: a problem of the same record at other noise levels
+    shares them)."""
+    s = prep.settings
+    subtract = s.subtract_accel_bias and s.accel_bias_states
+    static = {"smoothed": s.smoothed, "subtract_bias": subtract}
+    args = (prep.attitude, prep.translation, prep.inputs)
+    core = jax.eval_shape(partial(reconstruct_core, **static), *args)
+    return (
+        compiled(reconstruct_core, args, static),
+        compiled(
+            summarize_core, (core, prep.inputs, *prep.summary_args()), {"long_axis": s.long_axis}
+        ),
+    )
+
+
 def reconstruct(
     record: ImuRecord,
     settings: ReconstructSettings | None = None,
@@ -1657,21 +1675,7 @@ def reconstruct(
     timing = {"events": time.perf_counter() - clock}
     say("compiling the filters (cached after the first run)")
     clock = time.perf_counter()
-    subtract = s.subtract_accel_bias and s.accel_bias_states
-    core_fn = reconstruct_core.lower(
-        prep.attitude, prep.translation, prep.inputs, smoothed=s.smoothed, subtract_bias=subtract
-    ).compile()
-    summary_fn = summarize_core.lower(
-        jax.eval_shape(
-            partial(reconstruct_core, smoothed=s.smoothed, subtract_bias=subtract),
-            prep.attitude,
-            prep.translation,
-            prep.inputs,
-        ),
-        prep.inputs,
-        *prep.summary_args(),
-        long_axis=s.long_axis,
-    ).compile()
+    core_fn, summary_fn = compiled_reconstruction(prep)
     timing["compile"] = time.perf_counter() - clock
     say(
         "running the attitude and translation filters"

@@ -162,6 +162,9 @@ def test_vectorized_equals_walker_by_walker_and_is_timed(workers, lanes):
     timing = posterior.walker_speedup(evaluate, thetas, repeat=1)
     evaluate.close()
     assert timing["speedup"] == pytest.approx(timing["walker_by_walker_s"] / timing["vectorized_s"])
+    assert timing["speedup_one_thread"] == pytest.approx(
+        timing["walker_by_walker_s"] / timing["vectorized_one_thread_s"]
+    )
     assert timing["max_abs_difference"] < 1e-9
     assert timing["walkers"] == 13 and timing["workers"] == workers
 

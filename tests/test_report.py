@@ -8,6 +8,7 @@ import dataclasses
 import json
 import math
 
+import jax
 import jax.numpy as jnp
 import numpy as np
 import pytest
@@ -333,7 +334,8 @@ def test_non_finite_predictive_samples_are_counted_not_hidden(launch, params_fil
         out[0] = out[0].at[0, 2].set(jnp.nan)  # the penetration of each batch's first sample
         return tuple(out)
 
-    monkeypatch.setattr(report, "_predict_batch", with_a_failure)
+    static = ("layouts", "smoothed", "subtract", "long_axis")
+    monkeypatch.setattr(report, "_predict_batch", jax.jit(with_a_failure, static_argnames=static))
     settings = report.ReportSettings(**{**SMALL, "predictive": 8})
     r = report.posterior_report(record, settings, params=read_params_file(path))
     assert r.predictive.left_out == [0, 0, 2]  # two batches of 4

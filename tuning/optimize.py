@@ -72,6 +72,7 @@ from jaxtyping import Array, Float
 from jaxins import ekf
 from jaxins import noise_levels as nl
 from jaxins import reconstruct as rc
+from jaxins._aot import compiled
 from jaxins.precision import float64_enabled
 from jaxins.reconstruct import ReconstructSettings
 from jaxins.record import ImuRecord
@@ -167,27 +168,14 @@ class FitOptions:
             raise ValueError("bound_sd must be positive")
 
 
-_COMPILED: dict = {}
-_COMPILED_LOCK = threading.Lock()
+_VALUE_AND_GRAD = jax.jit(jax.value_and_grad(_log_posterior), static_argnames="spec")
 
 
 def _compiled_value_and_grad(problem: BlockProblem):
     """The value-and-gradient of the log posterior compiled for this problem's static part and
     array shapes (kept for the process, so that problems of the same layout share it)."""
-    leaves, treedef = jax.tree.flatten(problem.data)
-    key = (
-        problem.spec,
-        treedef,
-        tuple((np.shape(x), np.dtype(jnp.result_type(x)).str) for x in leaves),
-    )
-    with _COMPILED_LOCK:
-        compiled = _COMPILED.get(key)
-        if compiled is None:
-            fn = jax.jit(jax.value_and_grad(_log_posterior), static_argnums=2)
-            k = problem.parameters.size
-            compiled = fn.lower(jnp.zeros(k), problem.data, problem.spec).compile()
-            _COMPILED[key] = compiled
-    return compiled
+    k = problem.parameters.size
+    return compiled(_VALUE_AND_GRAD, (jnp.zeros(k), problem.data), {"spec": problem.spec})
 
 
 class TrustBFGS(optx.AbstractBFGS):
@@ -259,11 +247,15 @@ class Evaluator:
         return value, grad.copy()
 
     def many(self, us: Float[np.ndarray, "b k"]) -> list[tuple[float, np.ndarray]]:
-        """Evaluate each row of ``us``, spread over the thread pool."""
+        """Evaluate each row of ``us``, spread over the thread pool (repeated rows once)."""
         us = np.asarray(us, dtype=np.float64)
-        if us.shape[0] == 1:
-            return [self(us[0])]
-        return list(self._pool.map(self, list(us)))
+        first: dict[bytes, int] = {}
+        for i, u in enumerate(us):
+            first.setdefault(u.tobytes(), i)
+        rows = [us[i] for i in first.values()]
+        results = [self(rows[0])] if len(rows) == 1 else list(self._pool.map(self, rows))
+        found = dict(zip(first, results, strict=True))
+        return [(found[u.tobytes()][0], found[u.tobytes()][1].copy()) for u in us]
 
 
 def _objective(evaluator: Evaluator, shift: float, lower: np.ndarray, upper: np.ndarray):
@@ -524,16 +516,19 @@ def _fit(problem, parameters, ev, opts, t0) -> BlockFit:
     A_last = np.broadcast_to(scale0, (n, k, k)).copy()
     for _ in range(math.ceil(opts.max_steps / opts.cycle_steps)):
         todo = np.flatnonzero(~converged)
-        H = _fd_hessians(ev, us[todo], np.broadcast_to(scale0, (len(todo), k, k)), 1e-4,
-                         central=False)  # fmt: skip
+        # the unconverged starts repeated to all n rows: one compilation of `run` serves
+        # every cycle (a repeated row costs no evaluation, Evaluator.many)
+        rows = np.resize(todo, n)
+        H = _fd_hessians(ev, us[rows], np.broadcast_to(scale0, (n, k, k)), 1e-4, central=False)
         As = np.stack(
             [_whitening(h, max(floor_prior, 1e-10 * float(np.max(np.abs(h))), 1e-12)) for h in H]
         )
-        A_last[todo] = As
-        ys, taken = run(jnp.asarray(us[todo]), jnp.asarray(As))
-        us[todo] = us[todo] + np.einsum("bij,bj->bi", As, np.asarray(ys))
-        steps[todo] += np.asarray(taken)
-        for j, (_, grad), A in zip(todo, ev.many(us[todo]), As, strict=True):
+        ys, taken = run(jnp.asarray(us[rows]), jnp.asarray(As))
+        m = len(todo)
+        A_last[todo] = As[:m]
+        us[todo] = us[todo] + np.einsum("bij,bj->bi", As[:m], np.asarray(ys)[:m])
+        steps[todo] += np.asarray(taken)[:m]
+        for j, (_, grad), A in zip(todo, ev.many(us[todo]), As[:m], strict=True):
             converged[j] = bool(np.max(np.abs(A.T @ grad)) < opts.gtol)
         if converged.all():
             break
@@ -917,7 +912,10 @@ def translation_block(
 
 
 def tune(
-    record: ImuRecord, settings: TuneSettings | None = None, *, track: TrackSettings | None = None
+    record: ImuRecord,
+    settings: TuneSettings | None = None,
+    *,
+    track: TrackSettings | None = None,
 ) -> TuneResult:
     """Tune the noise levels of one or both filter blocks on ``record``.
 
@@ -927,6 +925,7 @@ def tune(
     launch problem (:func:`tune_setup`), or with ``track`` the model
     :func:`jaxins.track.track` runs with those settings (:func:`track_setup`): its result
     feeds ``jaxins track --params``.
+
     """
     s = TuneSettings() if settings is None else settings
     t0 = time.perf_counter()

@@ -147,7 +147,9 @@ class VectorizedLogProb:
             arr = jax.device_put(arr, self._sharding)
         return np.asarray(self._batched(arr, *self.args), dtype=float)
 
-    def __call__(self, thetas: np.ndarray) -> np.ndarray:
+    def __call__(self, thetas: np.ndarray, *, threaded: bool = True) -> np.ndarray:
+        """The log-probability of each row of ``thetas``; ``threaded=False`` evaluates the
+        chunks one after the other on the calling thread."""
         began = time.perf_counter()
         thetas = np.atleast_2d(np.asarray(thetas, dtype=float))
         n = thetas.shape[0]
@@ -157,7 +159,7 @@ class VectorizedLogProb:
             chunks = -(-n // self.lanes)
             padded = np.concatenate([thetas, np.repeat(thetas[-1:], chunks * self.lanes - n, 0)])
             parts = np.split(padded, chunks)
-            if self._pool is not None and chunks > 1:
+            if threaded and self._pool is not None and chunks > 1:
                 parts = list(self._pool.map(self._batch, parts))
             else:
                 parts = [self._batch(part) for part in parts]
@@ -178,8 +180,11 @@ def walker_speedup(
 
     Both are compiled first; the best of ``repeat`` runs of the vectorised call and of
     ``loops`` (default ``repeat``) runs of the walker-by-walker loop is kept (one loop
-    already averages over the walkers).  Returns seconds per ensemble evaluation for each,
-    their ratio and the largest difference of the values.
+    already averages over the walkers).  The loop runs on one thread, as emcee calls a
+    log-probability that is not vectorised; the vectorised call spreads its chunks over
+    ``evaluate.workers`` threads, and is also timed on one thread (its chunks one after
+    the other), which is the gain of the batch axis alone.  Returns seconds per ensemble
+    evaluation for each, their ratios and the largest difference of the values.
     """
     thetas = np.asarray(thetas, dtype=float)
     batched = evaluate(thetas)
@@ -194,14 +199,17 @@ def walker_speedup(
         return min(times)
 
     vectorised = best(lambda: evaluate(thetas), repeat)
+    one_thread = best(lambda: evaluate(thetas, threaded=False), repeat)
     one_by_one = best(lambda: [evaluate.one(theta) for theta in thetas], loops or repeat)
     finite = np.isfinite(batched) & np.isfinite(looped)
     return {
         "walkers": int(thetas.shape[0]),
         "workers": evaluate.workers,
         "vectorized_s": vectorised,
+        "vectorized_one_thread_s": one_thread,
         "walker_by_walker_s": one_by_one,
         "speedup": one_by_one / vectorised,
+        "speedup_one_thread": one_by_one / one_thread,
         "max_abs_difference": float(np.max(np.abs(batched[finite] - looped[finite])))
         if finite.any()
         else math.nan,

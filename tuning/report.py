@@ -49,6 +49,7 @@ from jax.scipy.special import ndtr
 from jaxins import attitude as att
 from jaxins import reconstruct as rc
 from jaxins import translation as tr
+from jaxins._aot import compiled
 from jaxins.noise_levels import NoiseLevels, apply_noise_levels
 from jaxins.record import ImuRecord
 from tuning.likelihood import BlockProblem, _log_posterior, with_parameters
@@ -264,6 +265,7 @@ class PosteriorReport(NamedTuple):
                 "retained_samples": int(b.posterior.samples.shape[0]),
                 "seconds": float(b.posterior.seconds),
                 "vectorized_speedup": float(b.speedup["speedup"]),
+                "vectorized_speedup_one_thread": float(b.speedup["speedup_one_thread"]),
             }
             for name, b in self.blocks.items()
         }
@@ -364,6 +366,26 @@ def _predict_batch(u_a, u_t, fixed, prep_params, inputs, summary_args, **static)
     return jax.vmap(one)(u_a, u_t)
 
 
+#: rows of posterior samples per call of :func:`_predict_batch` (a thread per core)
+_PUSH_BATCH = 4
+
+
+def _push_program(prep: rc.Prepared, parameters: Sequence[ParameterSet]):
+    """:func:`_predict_batch` compiled for ``parameters`` and the problem ``prep`` (its
+    arguments other than the rows, and the executable), once per process."""
+    s = prep.settings
+    fixed = tuple({k: jnp.asarray(v) for k, v in p.fixed_values().items()} for p in parameters)
+    static = {
+        "layouts": tuple(p.layout() for p in parameters),
+        "smoothed": s.smoothed,
+        "subtract": s.subtract_accel_bias and s.accel_bias_states,
+        "long_axis": s.long_axis,
+    }
+    args = (fixed, (prep.attitude, prep.translation), prep.inputs, prep.summary_args())
+    rows = tuple(jnp.zeros((_PUSH_BATCH, p.size)) for p in parameters)
+    return args, compiled(_predict_batch, rows + args, static)
+
+
 def _push(
     prep: rc.Prepared,
     parameters: Sequence[ParameterSet],
@@ -373,19 +395,12 @@ def _push(
 ) -> list[np.ndarray]:
     """The reconstruction's answers at each row of ``rows`` (the two blocks' coordinates
     ``u``, ``(m, k)`` each, over ``parameters``): the :func:`_predict_batch` outputs,
-    concatenated; batches of 4 on a thread per core, one compilation.  ``progress`` gets
-    the samples done."""
-    s = prep.settings
-    fixed = tuple({k: jnp.asarray(v) for k, v in p.fixed_values().items()} for p in parameters)
-    static = {
-        "layouts": tuple(p.layout() for p in parameters),
-        "smoothed": s.smoothed,
-        "subtract": s.subtract_accel_bias and s.accel_bias_states,
-        "long_axis": s.long_axis,
-    }
+    concatenated; batches of :data:`_PUSH_BATCH` on a thread per core, one compilation.
+    ``progress`` gets the samples done."""
+    args, program = _push_program(prep, parameters)
     m = rows[0].shape[0]
     workers = max(1, settings.workers or os.cpu_count() or 1)
-    batch = 4
+    batch = _PUSH_BATCH
     starts = list(range(0, m, batch))
 
     def run(i):
@@ -394,22 +409,12 @@ def _push(
         if short:  # pad to one shape so that a single compilation serves every batch
             ua = np.concatenate([ua, np.repeat(ua[-1:], short, 0)])
             ut = np.concatenate([ut, np.repeat(ut[-1:], short, 0)])
-        out = _predict_batch(
-            jnp.asarray(ua),
-            jnp.asarray(ut),
-            fixed,
-            (prep.attitude, prep.translation),
-            prep.inputs,
-            prep.summary_args(),
-            **static,
-        )
+        out = program(jnp.asarray(ua), jnp.asarray(ut), *args)
         return [np.asarray(o)[: batch - short] for o in out]
 
-    parts = [run(0)]  # compiles once, before the threads start
-    if progress is not None:
-        progress(min(batch, m))
+    parts = []
     with ThreadPoolExecutor(workers) as pool:
-        for part in pool.map(run, starts[1:]):
+        for part in pool.map(run, starts):
             parts.append(part)
             if progress is not None:
                 progress(min(batch * len(parts), m))

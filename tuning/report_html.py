@@ -380,7 +380,7 @@ def render_html(report: PosteriorReport, *, record_name: str = "") -> str:
             int(b.posterior.thin),
             int(b.posterior.samples.shape[0]),
             float(b.posterior.seconds),
-            float(b.speedup["speedup"]),
+            f"{b.speedup['speedup']:.1f}x ({b.speedup['speedup_one_thread']:.1f}x on one thread)",
             "yes" if b.posterior.trustworthy else "NO",
         ]
         for name, b in report.blocks.items()

@@ -153,8 +153,9 @@ def run(args: argparse.Namespace) -> int:
             f"= {b.posterior.chain_in_tau:.0f} autocorrelation times, acceptance "
             f"{b.posterior.acceptance.mean():.2f}, {b.posterior.seconds:.0f} s; vectorised "
             f"log-probability {sp['vectorized_s'] * 1e3:.0f} ms per {sp['walkers']} walkers "
-            f"against {sp['walker_by_walker_s'] * 1e3:.0f} ms walker by walker "
-            f"({sp['speedup']:.2f}x, {sp['workers']} threads)"
+            f"on {sp['workers']} threads against {sp['walker_by_walker_s'] * 1e3:.0f} ms "
+            f"walker by walker on one ({sp['speedup']:.2f}x; the batch axis alone, both on "
+            f"one thread: {sp['speedup_one_thread']:.2f}x)"
         )
     say(f"wrote {path} and report.json in {time.perf_counter() - stages.total:.0f} s")
     if args.json:
