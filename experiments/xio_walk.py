@@ -20,12 +20,23 @@ What it shows (at the time of writing): the closure is 0.278 m with the defaults
 smoothed) and 0.221 m with the forward filters (``smooth=False``), 16 strides either way (x-io
 counts 17 moving periods; the 17th is likely the small foot movement at 40.5 s).  The
 issue's target, 0.2 m, is not met with the defaults.  The vertical is the larger part and
-always positive.  What was learnt before, with a pipeline of this script's own (gravity at
-every body-frame quasi-static sample with σ 0.25 m/s², the gyro bias held at the rest value
-within 0.01 °/s, the forward attitude: 0.175 m): the closure moves by about -3.5 cm per ms of
-gyro advance against the accelerometer, and by +0.09 m from trusting the stance gravity less
-(0.1 -> 0.5 m/s²); not by the accelerometer scale, g or the ZUPT noise; and the RTS-smoothed
-attitude made it worse then too (+0.22 m), though it lowers the velocity drift at the ZUPTs.
+always positive.
+
+:func:`attitude_check` runs x-io's own translation (its steps 2 to 4) on track's attitude,
+which separates the two blocks: on the forward attitude it closes to 0.116 m, on the
+smoothed one to 0.170 m (x-io's attitude: 0.082 m).  The closure moves by about 4 cm for
+every half sample (1.25 ms) the accelerometer is paired later with the attitude: 0.082 m
+half a sample earlier, 0.162 m half a sample later.  Track's translation block pairs each
+accelerometer sample with the attitude at the middle of its interval (right for interval
+means, and to first order for simultaneous instantaneous samples, whose rate-driven
+attitude runs half a sample ahead), which is the "half a sample later" row; x-io pairs it
+with the attitude at the interval's end.  So most of the gap to x-io is how the
+accelerometer is aligned with the gyro, and the record cannot say which is right: the
+velocity left at the stance entries is smallest with the accelerometer read 3.75 ms later,
+where the closure is worse (0.25 m).  The foot's own placement at the end is not known to
+better than a few centimetres either.  What was learnt before, with a pipeline of this
+script's own: the closure moves by +0.09 m from trusting the stance gravity less (0.1 ->
+0.5 m/s²), not by the accelerometer scale, g or the ZUPT noise.
 
 ``--out`` (default ``experiments/out/xio_walk``) receives ``path.png`` (the walked path seen
 from above and its height against time, stances marked), ``neighbourhood.png`` and
@@ -55,10 +66,11 @@ if str(ROOT) not in sys.path:
     sys.path.insert(0, str(ROOT))
 
 import jaxins  # noqa: E402
+from jaxins import quaternion as quat  # noqa: E402
 from jaxins import records  # noqa: E402
 from jaxins import rest as rest_mod  # noqa: E402
 from jaxins.record import ImuRecord  # noqa: E402
-from jaxins.track import TrackResult, TrackSettings, track  # noqa: E402
+from jaxins.track import STANDARD_GRAVITY, TrackResult, TrackSettings, track  # noqa: E402
 
 jaxins.enable_float64()
 
@@ -123,6 +135,53 @@ def run_walk(record: ImuRecord, settings: TrackSettings = WALK) -> WalkResult:
         strides=len(rest_mod.moving_periods(result.rest)),
         distance=float(np.linalg.norm(np.diff(position, axis=0), axis=1).sum()),
     )
+
+
+def xio_integration(
+    record: ImuRecord,
+    q: Float[np.ndarray, "n 4"],
+    stance: Bool[np.ndarray, " n"],
+    *,
+    g: float = STANDARD_GRAVITY,
+    accel_delay: float = 0.0,
+) -> Float[np.ndarray, " 3"]:
+    """The closure of x-io's translation (steps 2 to 4 of PROVENANCE) on the attitude ``q``
+    (body to navigation, one per sample): the navigation-frame acceleration ``R(q) f - g``,
+    the velocity integrated only while moving and zero in stance, its linear drift removed
+    over each moving period, the position integrated.  ``accel_delay`` reads the
+    accelerometer that many seconds later than its stamps (interpolated), as if it lagged
+    the gyro.  Separates what the attitude does to the closure from what the translation
+    block does."""
+    t = np.asarray(record.t, dtype=float)
+    unique, first = np.unique(t, return_index=True)
+    accel = np.asarray(record.accel, dtype=float)
+    f = np.stack([np.interp(t + accel_delay, unique, accel[first, j]) for j in range(3)], axis=1)
+    a = np.einsum("nij,nj->ni", np.asarray(quat.to_dcm(q)), f) - np.array([0.0, 0.0, g])
+    dt = np.diff(t, prepend=t[0])
+    v = np.zeros_like(a)
+    for k in range(1, t.size):
+        v[k] = 0.0 if stance[k] else v[k - 1] + a[k] * dt[k]
+    for start, end in rest_mod.moving_periods(stance):
+        n = end - start
+        v[start:end] -= v[end - 1] / n * np.arange(1, n + 1)[:, None]
+    p = np.cumsum(v * dt[:, None], axis=0)
+    return p[-1] - p[0]
+
+
+def attitude_check(record: ImuRecord, base: WalkResult) -> list[tuple[str, np.ndarray]]:
+    """``(label, closure)`` of :func:`xio_integration` on the track's forward and smoothed
+    attitudes, the accelerometer as stamped and read half a sample later or earlier."""
+    forward = run_walk(record, dataclasses.replace(WALK, smooth=False))
+    half = 0.5 * float(np.median(np.diff(np.asarray(record.t))))
+    rows = []
+    for name, result in (("forward", forward), ("smoothed", base)):
+        cols = result.track.trajectory
+        q = np.stack([cols[f"q{i}"] for i in range(4)], axis=1)
+        for delay, when in ((0.0, "as stamped"), (half, "half a sample later"),
+                            (-half, "half a sample earlier")):  # fmt: skip
+            closure = xio_integration(record, q, result.stance, accel_delay=delay)
+            rows.append((f"{name} attitude, accelerometer {when}", closure))
+    return rows
 
 
 def neighbourhood(base: TrackSettings = WALK) -> list[tuple[str, str, str, TrackSettings]]:
@@ -278,6 +337,9 @@ def main(argv: list[str] | None = None) -> int:
     for note in base.track.notes:
         print(f"note: {note}", file=sys.stderr)
     _plot_path(base, record.t, out / "path.png")
+    print("x-io's translation (its steps 2 to 4) on track's attitude:")
+    for label, closure in attitude_check(record, base):
+        print(f"  {label}: closure {np.linalg.norm(closure):.3f} m (vertical {closure[2]:+.3f} m)")
     if not args.no_sweep:
         rows = []
         for group, setting, value, settings in neighbourhood():

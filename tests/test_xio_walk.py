@@ -89,3 +89,23 @@ def test_jaxins_track_with_stances_closes_the_walk(tmp_path, capsys, extra, clos
     assert doc["moving_periods"] == 16
     assert doc["final_position_sigma_m"] == [None, None, None]
     assert "the position's σ is not given" in captured.err
+
+
+def test_xio_integration_recovers_a_known_stride():
+    """x-io's translation on an exact record (level, at rest, 0.5 s of constant acceleration
+    along x and 0.5 s of the same deceleration, at rest again): the foot moves
+    ``a t²`` = 0.5 m; with the accelerometer read late, the closure moves."""
+    from jaxins.record import ImuRecord
+
+    xw = load_experiment("xio_walk")
+    rate, a = 400.0, 2.0
+    t = np.arange(int(3 * rate)) / rate
+    ax = np.where((t > 1.0) & (t <= 1.5), a, 0.0) - np.where((t > 1.5) & (t <= 2.0), a, 0.0)
+    accel = np.stack([ax, np.zeros_like(t), np.full_like(t, 9.80665)], axis=1)
+    record = ImuRecord(t=t, gyro=np.zeros_like(accel), accel=accel)
+    q = np.tile([1.0, 0.0, 0.0, 0.0], (t.size, 1))
+    stance = (t <= 1.0) | (t > 2.0)
+    closure = xw.xio_integration(record, q, stance)
+    np.testing.assert_allclose(closure, [a * 0.5**2, 0.0, 0.0], atol=0.01)
+    late = xw.xio_integration(record, q, stance, accel_delay=0.1)
+    assert abs(late[0] - closure[0]) > 0.05
