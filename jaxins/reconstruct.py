@@ -94,6 +94,7 @@ __all__ = [
     "probability_over",
     "reconstruct",
     "reconstruct_core",
+    "reconstruction_from",
     "rest_noise",
     "results_from_summary",
     "subtracted_accel_bias",
@@ -1687,6 +1688,20 @@ def reconstruct(
     core = jax.tree.map(np.asarray, jax.block_until_ready(core))
     summary = {k: np.asarray(v) for k, v in summary.items()}
     timing["run"] = time.perf_counter() - clock
+    return reconstruction_from(prep, core, summary, timing)
+
+
+def reconstruction_from(
+    prep: Prepared,
+    core: CoreResult,
+    summary: Mapping[str, np.ndarray],
+    timing: Mapping[str, float] | None = None,
+) -> Reconstruction:
+    """The :class:`Reconstruction` of ``prep`` from its :func:`reconstruct_core` output and
+    that output's :func:`summarize_core` summary (NumPy), however they were computed (one
+    record, or one row of a batch): the health check, the values with their σ and notes,
+    the verdict."""
+    s = prep.settings
     check_health(core, np.asarray(prep.inputs.t))
     values, sigma, notes = results_from_summary(prep, summary)
     rejected = np.isfinite(np.asarray(prep.inputs.depth)) & ~np.asarray(core.depth_accepted)
@@ -1710,7 +1725,7 @@ def reconstruct(
         verdict=verdict,
         prepared=prep,
         core=core,
-        timing=timing,
+        timing=dict(timing or {}),
     )
 
 

@@ -95,6 +95,28 @@ def test_predictive_at_the_optimum_equals_the_reconstruction(small_report, launc
             assert sigmas[j] == pytest.approx(recon.sigma[key], rel=1e-9)
 
 
+def test_the_reconstruction_at_the_optimum_is_jaxins_reconstruct(small_report, launch):
+    """The report reconstructs the optimum through the predictive's compiled program: every
+    value, σ and note is what :func:`jaxins.reconstruct.reconstruct` gives at those levels."""
+    r = small_report
+    s = r.settings.reconstruct
+    at_optimum = dataclasses.replace(
+        s, **{b: {**getattr(s, b), **levels} for b, levels in r.optimum.items()}
+    )
+    direct = rc.reconstruct(launch[0], at_optimum)
+    recon = r.reconstruction
+    assert recon.values.keys() == direct.values.keys()
+    for key, value in direct.values.items():
+        if value is None:
+            assert recon.values[key] is None, key
+            continue
+        assert recon.values[key] == pytest.approx(value, rel=1e-10, abs=1e-10), key
+        if direct.sigma.get(key) is not None:
+            assert recon.sigma[key] == pytest.approx(direct.sigma[key], rel=1e-8), key
+    assert recon.notes == direct.notes and recon.verdict == direct.verdict
+    np.testing.assert_allclose(recon.core.translation_x, direct.core.translation_x, atol=1e-9)
+
+
 def test_intervals_are_ordered_and_near_the_reconstruction(small_report, launch):
     r = small_report
     _, truth = launch

@@ -361,7 +361,7 @@ def _predict_batch(u_a, u_t, fixed, prep_params, inputs, summary_args, **static)
         depth = -core.translation_x[:, z]
         depth_s = jnp.sqrt(core.translation_variance[:, z])
         deg = 180.0 / math.pi
-        return scalars, sigmas, depth, depth_s, incl * deg, incl_s * deg
+        return scalars, sigmas, depth, depth_s, incl * deg, incl_s * deg, core, summary
 
     return jax.vmap(one)(u_a, u_t)
 
@@ -409,7 +409,7 @@ def _push(
         if short:  # pad to one shape so that a single compilation serves every batch
             ua = np.concatenate([ua, np.repeat(ua[-1:], short, 0)])
             ut = np.concatenate([ut, np.repeat(ut[-1:], short, 0)])
-        out = program(jnp.asarray(ua), jnp.asarray(ut), *args)
+        out = program(jnp.asarray(ua), jnp.asarray(ut), *args)[:6]  # not the cores
         return [np.asarray(o)[: batch - short] for o in out]
 
     parts = []
@@ -419,6 +419,30 @@ def _push(
             if progress is not None:
                 progress(min(batch * len(parts), m))
     return [np.concatenate([p[j] for p in parts]) for j in range(len(parts[0]))]
+
+
+def optimum_reconstruction(
+    record: ImuRecord,
+    settings: rc.ReconstructSettings,
+    parameters: Sequence[ParameterSet],
+    rows: Sequence[np.ndarray],
+) -> rc.Reconstruction:
+    """What :func:`jaxins.reconstruct.reconstruct` gives for ``record`` with ``settings``
+    (the optimum's levels), through the predictive's compiled program instead of compiling
+    the filters and smoothers a second time: the launch problem is built with ``settings``,
+    and the levels ``rows`` (per block, its coordinates over ``parameters``, the
+    predictive's sets) are applied to it, as to every posterior sample."""
+    clock = time.perf_counter()
+    prep = rc.prepare(record, settings)
+    rc.check_memory(prep)
+    timing = {"events": time.perf_counter() - clock}
+    clock = time.perf_counter()
+    args, program = _push_program(prep, parameters)
+    batch = [jnp.broadcast_to(jnp.asarray(r, dtype=float), (_PUSH_BATCH, len(r))) for r in rows]
+    out = program(*batch, *args)
+    core, summary = jax.tree.map(lambda x: np.asarray(x[0]), (out[6], out[7]))
+    timing["run"] = time.perf_counter() - clock
+    return rc.reconstruction_from(prep, core, summary, timing)
 
 
 #: :func:`insensitive_levels` holds a level where, over its optimum ± ``HOLD_SPREAD``
@@ -758,9 +782,12 @@ def posterior_report(
             f"{chain.chain_in_tau:.0f} autocorrelation times"
         )
 
+    # the predictive's parameter sets (a held level's full set) and the optimum in them
+    sets = [screened[n][0] if n in screened else problems[n].parameters for n in names]
+    rows = [screened[n][1] if n in screened else np.asarray(centers[n]) for n in names]
     with ThreadPoolExecutor(1) as side:
         # the reconstruction needs only the optimum: it runs beside the chains
-        reconstructed = side.submit(rc.reconstruct, record, rs)
+        reconstructed = side.submit(optimum_reconstruction, record, rs, sets, rows)
         blocks = sample_blocks(problems, centers, covs, s, chain_progress, chain_done)
         recon = reconstructed.result()
     timing["chains"] = time.perf_counter() - clock
