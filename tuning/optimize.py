@@ -255,7 +255,7 @@ class Evaluator:
         rows = [us[i] for i in first.values()]
         results = [self(rows[0])] if len(rows) == 1 else list(self._pool.map(self, rows))
         found = dict(zip(first, results, strict=True))
-        return [(found[u.tobytes()][0], found[u.tobytes()][1].copy()) for u in us]
+        return [(value, grad.copy()) for value, grad in (found[u.tobytes()] for u in us)]
 
 
 def _objective(evaluator: Evaluator, shift: float, lower: np.ndarray, upper: np.ndarray):
@@ -925,7 +925,6 @@ def tune(
     launch problem (:func:`tune_setup`), or with ``track`` the model
     :func:`jaxins.track.track` runs with those settings (:func:`track_setup`): its result
     feeds ``jaxins track --params``.
-
     """
     s = TuneSettings() if settings is None else settings
     t0 = time.perf_counter()
