@@ -91,6 +91,20 @@ XIO_COLUMNS = {
 XIO_CLOSURE = 0.082
 #: moving periods x-io's detector finds (PROVENANCE)
 XIO_MOVING_PERIODS = 17
+#: x-io's moving periods (first and last moving sample, s), from its ``gait_tracking.py``
+#: (commit ac0dbf6, imufusion 1.2.2, NumPy 1.26) with its moving mask printed.  The first,
+#: 60 ms at the very start while the foot rests, is the AHRS's start-up transient: it starts
+#: from the identity attitude, so for the first samples its Earth-frame acceleration holds
+#: the tilt's share of gravity (the foot is tilted 34°).  The other 16 are the strides.
+XIO_PERIODS = (
+    (0.103, 0.163),
+    (15.490, 16.432), (16.653, 17.559), (17.765, 18.679), (18.854, 19.753),
+    (19.984, 20.886), (21.169, 22.126), (22.359, 23.276), (23.567, 24.526),
+    (24.865, 25.824), (26.060, 27.006), (27.185, 28.136), (28.319, 29.218),
+    (29.419, 30.363), (30.599, 31.578), (31.847, 32.736), (32.992, 33.823),
+)  # fmt: skip
+#: x-io's strides: its moving periods after the start-up transient
+XIO_STRIDES = XIO_PERIODS[1:]
 #: what ``jaxins track --stances`` runs
 WALK = TrackSettings(stances=True)
 
@@ -135,6 +149,17 @@ def run_walk(record: ImuRecord, settings: TrackSettings = WALK) -> WalkResult:
         strides=len(rest_mod.moving_periods(result.rest)),
         distance=float(np.linalg.norm(np.diff(position, axis=0), axis=1).sum()),
     )
+
+
+def stride_offset(record: ImuRecord, result: WalkResult) -> float | None:
+    """The largest difference (s) between the first and last moving samples of the walk's
+    strides and those of :data:`XIO_STRIDES`; None where the counts differ."""
+    periods = rest_mod.moving_periods(result.stance)
+    if len(periods) != len(XIO_STRIDES):
+        return None
+    t = np.asarray(record.t)
+    ours = np.stack([t[periods[:, 0]], t[periods[:, 1] - 1]], axis=1)
+    return float(np.abs(ours - np.asarray(XIO_STRIDES)).max())
 
 
 def xio_integration(
@@ -192,6 +217,7 @@ def neighbourhood(base: TrackSettings = WALK) -> list[tuple[str, str, str, Track
         ("gravity motion allowance (m/s²)", "accel_motion_sigma", [(0.25, "0.25"), (2.0, "2")]),
         ("gyro noise factor over rest", "gyro_motion_factor", [(1.5, "1.5"), (6.0, "6")]),
         ("gyro scale noise (√s)", "gyro_scale_noise", [(0.0, "0"), (0.01, "0.01")]),
+        ("accelerometer scale noise (√s)", "accel_scale_noise", [(0.0, "0"), (0.03, "0.03")]),
         ("gravity correlation time (s)", "gravity_correlation", [(0.25, "0.25"), (4.0, "4")]),
         ("gravity gate on ‖f‖ − g (m/s²)", "gravity_gate", [(0.25, "0.25"), (1.0, "1")]),
         ("quasi-static ‖ω‖ (rad/s)", "quasi_static_rate", [(0.5, "0.5"), (2.0, "2")]),
@@ -296,7 +322,8 @@ def _write_table(rows: list[dict], out: Path) -> None:
         "",
         f"Neighbourhood ({len(near)} runs, base included): closure min {min(near):.3f}, "
         f"median {float(np.median(near)):.3f}, max {max(near):.3f} m; x-io's pipeline "
-        f"{XIO_CLOSURE} m; x-io finds {XIO_MOVING_PERIODS} moving periods.",
+        f"{XIO_CLOSURE} m; x-io finds {XIO_MOVING_PERIODS} moving periods, of which "
+        f"{len(XIO_STRIDES)} strides after its AHRS's start-up transient.",
     ]
     (out / "table.md").write_text("\n".join(lines) + "\n", encoding="utf-8")
 
@@ -327,8 +354,12 @@ def main(argv: list[str] | None = None) -> int:
     )
     print(
         f"strides (moving periods between stances): {base.strides} (x-io: "
-        f"{XIO_MOVING_PERIODS}); path length {base.distance:.1f} m"
+        f"{XIO_MOVING_PERIODS} moving periods, {len(XIO_STRIDES)} after its AHRS's start-up "
+        f"transient); path length {base.distance:.1f} m"
     )
+    offset = stride_offset(record, base)
+    if offset is not None:
+        print(f"  each stride starts and ends within {1e3 * offset:.0f} ms of x-io's")
     print(
         f"closure |p_end - p_start| = {np.linalg.norm(c):.3f} m (horizontal "
         f"{np.linalg.norm(c[:2]):.3f} m, vertical {c[2]:+.3f} m); x-io: {XIO_CLOSURE} m "

@@ -72,6 +72,9 @@ PROPERTIES: dict[str, ParameterProperties] = {
     "gyro_scale_noise": ParameterProperties(
         "√s", 1e-5, 0.1, zero=True, help="gyro noise density per rad/s of rate (scale errors)"
     ),
+    "accel_scale_noise": ParameterProperties(
+        "√s", 1e-5, 0.1, zero=True, help="velocity noise density per m/s² of specific force"
+    ),
     "gyro_bias_sigma0": ParameterProperties("rad/s", 1e-7, 0.5, help="prior σ of a gyro bias"),
     "accel_bias_sigma0": ParameterProperties(
         "m/s²", 1e-5, 2.0, help="prior σ of an accelerometer bias"

@@ -147,6 +147,8 @@ TRANSLATION_OPTIONS: dict[str, float | None] = {
     # a depth sample more than 5σ from the prediction (χ²₁ > 25, a chance of 6e-7) is
     # rejected and counted: one corrupt gauge cell must not move the result
     "depth_gate": 25.0,
+    # a launch's tilt error is hundredths of a degree: the paper's white accelerometer noise
+    "accel_scale_noise": 0.0,
 }
 #: what a user may set per block: the noise levels (:mod:`jaxins.noise_levels`), then the
 #: model options

@@ -25,7 +25,12 @@ with what a record in free motion needs instead of a launch's events:
   ``|f|`` by only 0.45 m/s²), and the gyro's white noise is ``gyro_motion_factor`` times
   its value at rest, plus ``gyro_scale_noise`` times the rate (scale-factor and
   misalignment errors at high rates).  With the noise levels measured at rest and no gate,
-  a motion-capture record had gravity NIS of 86 to 265 and a heading drifting to 8–12° RMS;
+  a motion-capture record had gravity NIS of 86 to 265 and a heading drifting to 8–12° RMS.
+  The translation block's velocity noise grows likewise by ``accel_scale_noise`` times the
+  specific force: the attitude's tilt error turns ``f``, and the open-loop block takes the
+  attitude as known.  With the accelerometer's noise at rest alone, x-io's walk had
+  zero-velocity NIS 4.6 times its expectation and an end position σ 14 times below its
+  closure error;
 * **heading from the magnetometer** (``magnetometer``, ``--mag``): a heading-only update
   (:class:`jaxins.attitude.HeadingMeasurement`, its gain projected onto the rotation about
   the vertical), the reference field the mean reading at the first rest, readings whose
@@ -94,6 +99,10 @@ class TrackSettings:
             misalignment: a MEMS gyro's 0.1–1 %), as white noise of density ``k |ω|``, √s
             (:attr:`jaxins.attitude.AttitudeTheta.gyro_scale_noise`; 0.003: a 0.3 % error
             correlated over 1 s).
+        accel_scale_noise: the translation block's velocity noise density per m/s² of
+            specific force, √s (:attr:`jaxins.translation.TranslationTheta.
+            accel_scale_noise`; 0.01: a 0.5° tilt error held for about 1 s, which turns the
+            specific force by 0.9 % of its size, and a 0.3 % scale error).
         gravity_gate: use gravity only where ``| |f| - g |`` is below this, m/s².
         gravity_nis_gate: the gravity update's NIS gate (χ²₃; inf: none).
         quasi_static_rate: outside the rests, gravity is read only where ``|ω|`` stays
@@ -149,6 +158,7 @@ class TrackSettings:
     accel_motion_sigma: float = 1.0
     gyro_motion_factor: float = 3.0
     gyro_scale_noise: float = 0.003
+    accel_scale_noise: float = 0.01
     gravity_gate: float = 0.5
     gravity_nis_gate: float = GRAVITY_NIS_GATE
     quasi_static_rate: float = 1.0
@@ -178,6 +188,8 @@ class TrackSettings:
             raise ValueError("the gyro's motion factor must be a number >= 1")
         if not (math.isfinite(self.gyro_scale_noise) and self.gyro_scale_noise >= 0):
             raise ValueError("the gyro's scale noise must be a number >= 0 √s")
+        if not (math.isfinite(self.accel_scale_noise) and self.accel_scale_noise >= 0):
+            raise ValueError("the accelerometer's scale noise must be a number >= 0 √s")
         if not self.gravity_gate > 0:
             raise ValueError(f"the gravity gate must be positive, got {self.gravity_gate}")
         if not self.gravity_nis_gate > 0:
@@ -338,7 +350,7 @@ def _motion_levels(
         # a given σ is one reading's (as ``jaxins tune --track`` fits it): scaled the same way
         given = np.asarray(s.attitude["accel_sigma"], dtype=float) * math.sqrt(readings)
         attitude["accel_sigma"] = given.tolist() if given.ndim else float(given)
-    return attitude, dict(s.translation)
+    return attitude, {"accel_scale_noise": s.accel_scale_noise, **s.translation}
 
 
 def heading_aid(

@@ -8,7 +8,8 @@ Inputs per interval (:class:`TranslationInput`): the accelerometer reading, the 
 body rate and the attitude at both ends of the interval, all from the attitude block (open
 loop, as in the paper: nothing feeds back).  Process noise ``w`` has one component per state
 (``G = I``): position noise (m²/s), the accelerometer's white noise (velocity random walk,
-(m/s²)²/Hz) and the accelerometer-bias random walk ((m/s²)²/s).
+(m/s²)²/Hz) and the accelerometer-bias random walk ((m/s²)²/s); the velocity's part may grow
+with the specific force (:attr:`TranslationTheta.accel_scale_noise`).
 """
 
 from __future__ import annotations
@@ -33,6 +34,7 @@ __all__ = [
     "TranslationDynamics",
     "TranslationInput",
     "TranslationLayout",
+    "TranslationTheta",
     "ZeroVelocityMeasurement",
     "translation_params",
 ]
@@ -71,6 +73,23 @@ class TranslationInput(NamedTuple):
     q_end: Float[Array, "n 4"]
 
 
+class TranslationTheta(NamedTuple):
+    """The translation block's model constants (a pytree).
+
+    Attributes:
+        g: gravity, m/s².
+        accel_scale_noise: an error of the body-frame specific force proportional to it,
+            as white noise of density ``k |f|`` on the velocity (√s): the accelerometer's
+            scale factor and misalignment (0.1–1 % for a MEMS part) and, above all in
+            motion, the attitude's tilt error, which turns ``f`` by ``δθ`` and which this
+            open-loop block takes as known (a tilt error ``δθ`` held for ``τ`` seconds reads
+            as ``k = δθ √τ``).  0: none, as in the paper.
+    """
+
+    g: Float[ArrayLike, ""]
+    accel_scale_noise: Float[ArrayLike, ""] = 0.0
+
+
 @dataclass(frozen=True)
 class TranslationDynamics:
     """Strapdown translation kinematics in body-axes velocity (eq. 16, corrected).
@@ -86,8 +105,8 @@ class TranslationDynamics:
 
     paper_form: bool = False
 
-    def f(self, x: Array, u: TranslationInput, s: Array, theta: Array) -> Array:
-        g = theta
+    def f(self, x: Array, u: TranslationInput, s: Array, theta: TranslationTheta) -> Array:
+        g = theta.g
         q = quat.normalize((1.0 - s) * u.q_start + s * u.q_end)
         R = quat.to_dcm(q)
         v = x[3:6]
@@ -102,13 +121,17 @@ class TranslationDynamics:
     #: the accelerometer biases are random walks: their rows of ``F`` are zero
     coupled_states = 6
 
-    def noise_input(self, x: Array, u: TranslationInput, s: Array, theta: Array) -> Array:
+    def noise_input(self, x: Array, u: TranslationInput, s: Array, theta: TranslationTheta) -> Array:
         return jnp.eye(9, dtype=x.dtype)
 
     def noise_covariance(
-        self, x: Array, u: TranslationInput, s: Array, theta: Array, Q: Array
+        self, x: Array, u: TranslationInput, s: Array, theta: TranslationTheta, Q: Array
     ) -> Array:
-        return Q  # G = I
+        """``Q`` (``G = I``), the velocity's block grown by ``(k |f|)² I`` with ``k`` =
+        ``theta.accel_scale_noise``."""
+        force2 = jnp.sum(u.accel * u.accel)
+        grow = jnp.zeros(9, dtype=Q.dtype).at[3:6].set(theta.accel_scale_noise**2 * force2)
+        return Q + jnp.diag(grow)
 
     def null_space(self, x: Array) -> Array:
         return jnp.zeros((9, 0), dtype=x.dtype)
@@ -157,6 +180,7 @@ def translation_params(
     depth_sigma: float = _LEVELS.depth_sigma.default,
     zupt_sigma: float = _LEVELS.zupt_sigma.default,
     g: float = STANDARD_GRAVITY,
+    accel_scale_noise: float = 0.0,
     nis_gate: float = math.inf,
     depth_gate: float | None = None,
     zupt: bool = False,
@@ -174,6 +198,7 @@ def translation_params(
         depth_sigma: pressure-gauge depth noise, m (eq. 24; the paper's 1.6 m).
         zupt_sigma: zero-velocity pseudo-measurement noise, m/s.
         g: gravity, m/s².
+        accel_scale_noise: :attr:`TranslationTheta.accel_scale_noise`, √s.
         nis_gate: innovation gate on every update.
         depth_gate: innovation gate on the depth updates alone (None: ``nis_gate``): a
             gauge sample whose normalised innovation squared exceeds it is not used.
@@ -193,4 +218,8 @@ def translation_params(
         measurements.append(MeasurementParams(R=jnp.eye(1) * depth_sigma**2, nis_gate=gate))
     if zupt:
         measurements.append(MeasurementParams(R=jnp.eye(3) * zupt_sigma**2, nis_gate=nis_gate))
-    return EKFParams(x0=x0, P0=P0, Q=Q, dynamics=jnp.asarray(g), measurements=tuple(measurements))
+    theta = TranslationTheta(
+        g=jnp.asarray(g, dtype=x0.dtype),
+        accel_scale_noise=jnp.asarray(accel_scale_noise, dtype=x0.dtype),
+    )
+    return EKFParams(x0=x0, P0=P0, Q=Q, dynamics=theta, measurements=tuple(measurements))

@@ -15,7 +15,7 @@ import pytest
 import jaxins  # noqa: F401
 from jaxins import quaternion as quat
 from jaxins.attitude import AttitudeDynamics, GravityMeasurement, GravityTheta
-from jaxins.translation import TranslationDynamics, TranslationInput
+from jaxins.translation import TranslationDynamics, TranslationInput, TranslationTheta
 
 G = 9.80665
 RNG = np.random.default_rng(7)
@@ -99,7 +99,8 @@ def test_eq17_against_autodiff(paper_form):
         q_end=jnp.asarray(q),
     )
     x = jnp.asarray(RNG.normal(size=9))
-    F = np.asarray(jax.jacfwd(TranslationDynamics(paper_form=paper_form).f)(x, u, 0.5, G))
+    theta = TranslationTheta(g=G)
+    F = np.asarray(jax.jacfwd(TranslationDynamics(paper_form=paper_form).f)(x, u, 0.5, theta))
     R = np.asarray(quat.to_dcm(q))
     expected = np.zeros((9, 9))
     expected[:3, 3:6] = R

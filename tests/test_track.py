@@ -105,17 +105,21 @@ def test_smoother_no_worse_than_the_filter_on_average(runs):
 
 
 def test_position_withheld_without_aids_and_noted(runs):
-    """A free motion of 28 s between two rests: the translation block's σ leaves out the
-    attitude's error, so the horizontal position is not reported and a note says why."""
+    """A free motion of 28 s between two rests: the horizontal position drifts with the
+    attitude's error, which the open-loop translation block holds only as an allowance
+    (``accel_scale_noise``), so it is not reported and a note says why."""
     _, _, result = runs["300 deg/s, 1 g", 0]
     assert result.aids == ("gravity", "zupt") and not result.position
     summary = result.summary()
     assert "final_position_m" not in summary and "x" not in result.trajectory
     assert any("horizontal position is not reported" in n for n in result.notes)
-    # what the translation block would have claimed, and how far off it was
+    # what the translation block would have claimed: 8.4 m off after 28 s, with a σ of
+    # 5.3–5.8 m per axis from the allowance (0.34 m without it, for an error of 1.27 m then)
     x = result.core.translation_x
     claimed = np.sqrt(result.core.translation_variance[-1, :3])
-    assert np.linalg.norm(x[-1, :3] - x[0, :3]) > 3 * np.max(claimed)  # 1.27 m, σ 0.34 m
+    error = np.linalg.norm(x[-1, :3] - x[0, :3])
+    assert error < 3.37 * np.sqrt(np.mean(claimed**2))  # the 99 % radius in 3-D
+    assert error > 1.0  # a real drift, which the note withholds
 
 
 def test_gravity_is_read_only_where_the_body_is_still(runs):

@@ -52,8 +52,11 @@ def test_closure_of_the_loop_with_the_track_defaults(walk):
 
 def test_stances_match_the_strides_and_the_rests(walk):
     xw, record, result = walk
-    # x-io's detector finds 17 moving periods; a detector should find 17 ± 1
-    assert abs(result.strides - xw.XIO_MOVING_PERIODS) <= 1
+    # x-io's detector finds 17 moving periods: its 16 strides, and 60 ms at the start while
+    # its AHRS converges from the identity attitude; the same strides, to a few samples
+    assert len(xw.XIO_PERIODS) == xw.XIO_MOVING_PERIODS
+    assert result.strides == len(xw.XIO_STRIDES) == 16
+    assert xw.stride_offset(record, result) < 0.02
     # the foot rests at both ends, over 10 s at the start
     spans = xw.rest_mod.intervals(result.stance)
     assert result.stance[0] and result.stance[-1]
@@ -64,16 +67,21 @@ def test_stances_match_the_strides_and_the_rests(walk):
     assert all(0.1 < d < 0.5 for d in walking)
 
 
-@pytest.mark.parametrize(("extra", "closure"), [([], 0.23), (["--gyro-scale-noise", "0"], 0.2)])
+@pytest.mark.parametrize(
+    ("extra", "closure"),
+    [([], 0.2), (["--accel-scale-noise", "0"], 0.23)],
+)
 def test_jaxins_track_with_stances_closes_the_walk(tmp_path, capsys, extra, closure):
     """The same walk through the command line, not a script: ``jaxins track --stances
     --no-smooth`` (x-io's stance detector on the navigation-frame acceleration after a first
-    forward pass, the track defaults otherwise).  Measured: closure 0.221 m with the
-    defaults, whose gyro scale noise (0.3 %) widens the swings' attitude σ; 0.198 m without
-    it (``--gyro-scale-noise 0``; the issue's target 0.2 m; x-io's own 0.082 m); 16 moving
-    periods either way, as the experiment finds.  The end point's σ is withheld: the
-    zero-velocity updates' NIS is about 10, so the open-loop translation block would claim
-    13 mm."""
+    forward pass, the track defaults otherwise); 16 moving periods, as the experiment finds.
+    Measured: closure 0.189 m with the defaults (the issue's target 0.2 m; x-io's own
+    0.082 m; 0.234 m with ``--gyro-scale-noise 0``, which gave 0.198 m before the
+    accelerometer's allowance: a few centimetres either way from one option).  The end point's σ holds the closure: the translation block's velocity noise
+    grows with the specific force (``--accel-scale-noise``, the attitude's tilt error
+    turning ``f``).  With the accelerometer's noise at rest alone (``--accel-scale-noise
+    0``) the closure is 0.221 m and the σ is withheld: the zero-velocity updates' NIS is 4.6
+    per degree of freedom, so the open-loop block would claim 13 mm."""
     if not CSV.is_file():
         pytest.skip(f"{CSV} is absent")
     from jaxins.cli import main
@@ -87,8 +95,16 @@ def test_jaxins_track_with_stances_closes_the_walk(tmp_path, capsys, extra, clos
     doc = json.loads(captured.out)
     assert doc["closure_m"] < closure
     assert doc["moving_periods"] == 16
-    assert doc["final_position_sigma_m"] == [None, None, None]
-    assert "the position's σ is not given" in captured.err
+    sigma = doc["final_position_sigma_m"]
+    if "--accel-scale-noise" in extra:
+        assert sigma == [None, None, None]
+        assert "the position's σ is not given" in captured.err
+        return
+    # the closure is the end point's error (the start is the origin, σ 0): within the 99 %
+    # radius of its 3-D Gaussian (3.37 σ), and not hidden under a σ many times too large
+    radius = float(np.sqrt(np.mean(np.square(sigma))))
+    assert doc["closure_m"] < 3.37 * radius
+    assert doc["closure_m"] > 0.5 * radius
 
 
 def test_xio_integration_recovers_a_known_stride():

@@ -49,6 +49,7 @@ TRACK_SETTINGS = (
     "accel_motion_sigma",
     "gyro_motion_factor",
     "gyro_scale_noise",
+    "accel_scale_noise",
     "gravity_gate",
     "gravity_correlation",
     "quasi_static_rate",

@@ -33,6 +33,9 @@ _MOTION = (
      "gyro white noise used, in multiples of its value at rest"),
     ("--gyro-scale-noise", "gyro_scale_noise", "SQRT_S",
      "gyro noise density per rad/s of rate (scale-factor and misalignment errors)"),
+    ("--accel-scale-noise", "accel_scale_noise", "SQRT_S",
+     "translation velocity noise density per m/s² of specific force (the attitude's tilt "
+     "error, accelerometer scale errors)"),
     ("--gravity-gate", "gravity_gate", "M_S2", "read gravity only where | |f| - g | is below this"),
     ("--gravity-nis-gate", "gravity_nis_gate", "CHI2",
      "NIS gate of the gravity update (inf: none)"),
