@@ -121,7 +121,9 @@ class TranslationDynamics:
     #: the accelerometer biases are random walks: their rows of ``F`` are zero
     coupled_states = 6
 
-    def noise_input(self, x: Array, u: TranslationInput, s: Array, theta: TranslationTheta) -> Array:
+    def noise_input(
+        self, x: Array, u: TranslationInput, s: Array, theta: TranslationTheta
+    ) -> Array:
         return jnp.eye(9, dtype=x.dtype)
 
     def noise_covariance(

@@ -77,11 +77,12 @@ def test_jaxins_track_with_stances_closes_the_walk(tmp_path, capsys, extra, clos
     forward pass, the track defaults otherwise); 16 moving periods, as the experiment finds.
     Measured: closure 0.189 m with the defaults (the issue's target 0.2 m; x-io's own
     0.082 m; 0.234 m with ``--gyro-scale-noise 0``, which gave 0.198 m before the
-    accelerometer's allowance: a few centimetres either way from one option).  The end point's σ holds the closure: the translation block's velocity noise
-    grows with the specific force (``--accel-scale-noise``, the attitude's tilt error
-    turning ``f``).  With the accelerometer's noise at rest alone (``--accel-scale-noise
-    0``) the closure is 0.221 m and the σ is withheld: the zero-velocity updates' NIS is 4.6
-    per degree of freedom, so the open-loop block would claim 13 mm."""
+    accelerometer's allowance: a few centimetres either way from one option).  The end
+    point's σ holds the closure: the translation block's velocity noise grows with the
+    specific force (``--accel-scale-noise``, the attitude's tilt error turning ``f``).
+    With the accelerometer's noise at rest alone (``--accel-scale-noise 0``) the closure is
+    0.221 m and the σ is withheld: the zero-velocity updates' NIS is 4.6 per degree of
+    freedom, so the open-loop block would claim 13 mm."""
     if not CSV.is_file():
         pytest.skip(f"{CSV} is absent")
     from jaxins.cli import main
