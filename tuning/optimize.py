@@ -911,11 +911,22 @@ def translation_block(
     return problem, forward
 
 
+def _compile_translation_ahead(setup: TuneSetup) -> None:
+    """Compile the programs the translation block's fit runs (the attitude smoother and the
+    translation likelihood's value and gradient), for their shapes, on the attitude's
+    reference levels: they do not depend on the levels, and compiling them beside the
+    attitude's fit, which leaves a core idle while it compiles and once its starts have
+    converged but one, takes them off the critical path."""
+    problem, _ = translation_block(setup, setup.attitude.parameters.reference)
+    _compiled_value_and_grad(problem)
+
+
 def tune(
     record: ImuRecord,
     settings: TuneSettings | None = None,
     *,
     track: TrackSettings | None = None,
+    setup: TuneSetup | None = None,
 ) -> TuneResult:
     """Tune the noise levels of one or both filter blocks on ``record``.
 
@@ -924,13 +935,20 @@ def tune(
     fitted.  See :mod:`tuning.likelihood` for what enters each likelihood.  The model is the
     launch problem (:func:`tune_setup`), or with ``track`` the model
     :func:`jaxins.track.track` runs with those settings (:func:`track_setup`): its result
-    feeds ``jaxins track --params``.
+    feeds ``jaxins track --params``.  ``setup``: that model already built (by
+    :func:`tune_setup` or :func:`track_setup` with these settings).
     """
     s = TuneSettings() if settings is None else settings
     t0 = time.perf_counter()
-    setup = tune_setup(record, s) if track is None else track_setup(record, track, s)
+    if setup is None:
+        setup = tune_setup(record, s) if track is None else track_setup(record, track, s)
     problem_a, pt = setup.attitude, setup.translation
-    fit_a = fit_block(problem_a, s.fit) if s.block in ("attitude", "both") else None
+    fitted = s.block in ("attitude", "both")
+    with ThreadPoolExecutor(1) as side:
+        ahead = side.submit(_compile_translation_ahead, setup) if pt and fitted else None
+        fit_a = fit_block(problem_a, s.fit) if fitted else None
+        if ahead is not None:
+            ahead.result()
     u_a = fit_a.u if fit_a is not None else problem_a.parameters.reference
     fit_t, forward = None, None
     problems = {"attitude": problem_a}

@@ -178,29 +178,32 @@ def walker_speedup(
 ) -> dict[str, float]:
     """Time the vmapped, vectorised log-probability against calling it walker by walker.
 
-    Both are compiled first; the best of ``repeat`` runs of the vectorised call and of
-    ``loops`` (default ``repeat``) runs of the walker-by-walker loop is kept (one loop
-    already averages over the walkers).  The loop runs on one thread, as emcee calls a
-    log-probability that is not vectorised; the vectorised call spreads its chunks over
+    Both are compiled first (one walker each, untimed); the best of ``repeat`` runs of the
+    vectorised call and of ``loops`` (default ``repeat``) runs of the walker-by-walker loop
+    is kept (one loop already averages over the walkers), the first run of each also giving
+    the values compared.  The loop runs on one thread, as emcee calls a log-probability
+    that is not vectorised; the vectorised call spreads its chunks over
     ``evaluate.workers`` threads, and is also timed on one thread (its chunks one after
     the other), which is the gain of the batch axis alone.  Returns seconds per ensemble
     evaluation for each, their ratios and the largest difference of the values.
     """
     thetas = np.asarray(thetas, dtype=float)
-    batched = evaluate(thetas)
-    looped = np.array([evaluate.one(theta) for theta in thetas])
+    evaluate(thetas[:1])
+    evaluate.one(thetas[0])
 
-    def best(fn: Callable[[], object], runs: int) -> float:
-        times = []
-        for _ in range(runs):
-            start = time.perf_counter()
-            fn()
-            times.append(time.perf_counter() - start)
-        return min(times)
+    def timed(fn: Callable[[], np.ndarray]) -> tuple[float, np.ndarray]:
+        start = time.perf_counter()
+        out = fn()
+        return time.perf_counter() - start, out
 
-    vectorised = best(lambda: evaluate(thetas), repeat)
-    one_thread = best(lambda: evaluate(thetas, threaded=False), repeat)
-    one_by_one = best(lambda: [evaluate.one(theta) for theta in thetas], loops or repeat)
+    def loop() -> np.ndarray:
+        return np.array([evaluate.one(theta) for theta in thetas])
+
+    first, batched = timed(lambda: evaluate(thetas))
+    vectorised = min([first] + [timed(lambda: evaluate(thetas))[0] for _ in range(repeat - 1)])
+    one_thread = min(timed(lambda: evaluate(thetas, threaded=False))[0] for _ in range(repeat))
+    first, looped = timed(loop)
+    one_by_one = min([first] + [timed(loop)[0] for _ in range((loops or repeat) - 1)])
     finite = np.isfinite(batched) & np.isfinite(looped)
     return {
         "walkers": int(thetas.shape[0]),

@@ -634,7 +634,7 @@ def sample_blocks(
                 center=center,
                 covariance=np.asarray(covariances[name], dtype=float),
                 posterior=chains[name],
-                speedup=walker_speedup(evaluators[name], probe, repeat=3, loops=1),
+                speedup=walker_speedup(evaluators[name], probe, repeat=2, loops=1),
                 info=problem.info,
             )
     finally:
@@ -711,7 +711,15 @@ def posterior_report(
     clock = time.perf_counter()
     if params is None:
         tell("tuning", "tuning the noise levels of both blocks (the posterior's starting point)")
-        tuned = tune(record, s.tune)
+        setup = tune_setup(record, s.tune)
+        with ThreadPoolExecutor(1) as side:
+            # the predictive's program (it also screens the levels below) depends only on
+            # the problem's shapes: it compiles beside the fits, which leave a core idle
+            if setup.translation is not None:
+                side.submit(
+                    _push_program, setup.prepared, (setup.attitude.parameters, setup.translation)
+                )
+            tuned = tune(record, s.tune, setup=setup)
         fits = {"attitude": tuned.attitude, "translation": tuned.translation}
         problems = dict(tuned.problems)
         prep = tuned.prepared
