@@ -534,3 +534,30 @@ def test_structural_shortcuts_equal_the_generic_filter(launch):
         np.testing.assert_allclose(fast.P_post / scale, slow.P_post / scale, atol=1e-9)
         np.testing.assert_allclose(fast.transition, slow.transition, atol=1e-12)
         assert float(fast.loglik) == pytest.approx(float(slow.loglik), rel=1e-10)
+
+
+def test_accel_scale_noise_grows_the_velocity_variance_with_the_specific_force():
+    """Level and still (ω = 0, so ``-ω × v`` vanishes; f = g up): over T seconds without aids
+    the body velocity's variance grows by ``(σ_a² + (k |f|)²) T`` per axis, and by ``σ_a² T``
+    alone with ``k = 0`` (the paper's white accelerometer noise), plus the bias random
+    walk's ``q_b T³ / 3``."""
+    n, rate, sigma_a, k = 201, 100.0, 0.003, 0.01
+    t = jnp.arange(n) / rate
+    gyro = jnp.zeros((n, 3))
+    accel = jnp.tile(jnp.array([0.0, 0.0, tr.STANDARD_GRAVITY]), (n, 1))
+    states = jnp.zeros((n, 7)).at[:, 0].set(1.0)
+    duration = float(t[-1])
+    for scale in (0.0, k):
+        pt = tr.translation_params(
+            accel_noise_density=sigma_a,
+            accel_bias_sigma0=1e-9,
+            accel_scale_noise=scale,
+            depth=False,
+        )
+        result = cascade.run_translation(
+            pt, t, cascade.translation_input(gyro, accel, states), store="marginal"
+        )
+        grown = np.asarray(result.P_post[-1])[3:6] - np.asarray(pt.P0)[3:6, 3:6].diagonal()
+        walk = float(pt.Q[6, 6]) * duration**3 / 3
+        expected = (sigma_a**2 + (scale * tr.STANDARD_GRAVITY) ** 2) * duration + walk
+        np.testing.assert_allclose(grown, expected, rtol=1e-9)

@@ -181,6 +181,7 @@ def test_cli_writes_track_csv_result_json_and_figure(motion_csv, tmp_path, capsy
         (["--rest-window", "-1"], "rest window must be positive"),
         (["--gravity-gate", "0"], "gravity gate must be positive"),
         (["--gyro-motion-factor", "nan"], "--gyro-motion-factor must be a number"),
+        (["--accel-scale-noise", "-1"], "accelerometer's scale noise must be a number >= 0"),
         (["--mag", "--mag-gate", "0"], "mag gate must be positive"),
     ],
 )
