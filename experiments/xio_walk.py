@@ -16,11 +16,11 @@ the motion allowances, the RTS smoothers).  The table moves each of track's opti
 a time to a smaller and a larger value (the neighbourhood) and reports the closure, its
 horizontal and vertical parts and the strides found.
 
-What it shows (at the time of writing): the closure is 0.278 m with the defaults (RTS
-smoothed) and 0.221 m with the forward filters (``smooth=False``), 16 strides either way (x-io
-counts 17 moving periods; the 17th is likely the small foot movement at 40.5 s).  The
-issue's target, 0.2 m, is not met with the defaults.  The vertical is the larger part and
-always positive.
+What it shows (at the time of writing): the closure is 0.234 m with the defaults (RTS
+smoothed) and 0.189 m with the forward filters (``smooth=False``), 16 strides either way, each
+within 15 ms of x-io's (x-io counts 17 moving periods: its 16 strides and its AHRS's start-up
+transient, :data:`XIO_PERIODS`).  The issue's target, 0.2 m, is met with the forward filters,
+not with the defaults.  The vertical is the larger part and always positive.
 
 :func:`attitude_check` runs x-io's own translation (its steps 2 to 4) on track's attitude,
 which separates the two blocks: on the forward attitude it closes to 0.116 m, on the

@@ -39,7 +39,7 @@ def test_record_is_read_with_its_repeated_stamps(walk):
 
 
 def test_closure_of_the_loop_with_the_track_defaults(walk):
-    """``jaxins track --stances`` with its defaults (RTS-smoothed): closure 0.278 m measured
+    """``jaxins track --stances`` with its defaults (RTS-smoothed): closure 0.234 m measured
     (the issue's target 0.2 m is not met; x-io's own 0.082 m), over a path of about 25 m."""
     _, _, result = walk
     closure = float(np.linalg.norm(result.closure))
