@@ -945,7 +945,9 @@ def tune(
     problem_a, pt = setup.attitude, setup.translation
     fitted = s.block in ("attitude", "both")
     with ThreadPoolExecutor(1) as side:
-        ahead = side.submit(_compile_translation_ahead, setup) if pt and fitted else None
+        ahead = None
+        if pt is not None and fitted:
+            ahead = side.submit(_compile_translation_ahead, setup)
         fit_a = fit_block(problem_a, s.fit) if fitted else None
         if ahead is not None:
             ahead.result()

@@ -715,11 +715,13 @@ def posterior_report(
         with ThreadPoolExecutor(1) as side:
             # the predictive's program (it also screens the levels below) depends only on
             # the problem's shapes: it compiles beside the fits, which leave a core idle
+            ahead = None
             if setup.translation is not None:
-                side.submit(
-                    _push_program, setup.prepared, (setup.attitude.parameters, setup.translation)
-                )
+                sets = (setup.attitude.parameters, setup.translation)
+                ahead = side.submit(_push_program, setup.prepared, sets)
             tuned = tune(record, s.tune, setup=setup)
+            if ahead is not None:
+                ahead.result()
         fits = {"attitude": tuned.attitude, "translation": tuned.translation}
         problems = dict(tuned.problems)
         prep = tuned.prepared
