@@ -65,3 +65,13 @@ def make_record() -> Callable[..., ImuRecord]:
         )
 
     return make
+
+
+#: the test files that take longest (minutes on a 2-core machine), run first: pytest-xdist
+#: (``--dist loadfile``, pyproject.toml) hands the files to its workers in collection order,
+#: and a long file handed out last keeps one worker busy after the other has finished
+_LONGEST_FILES = ("test_report.py", "test_impact.py", "test_reconstruct.py", "test_precision.py")
+
+
+def pytest_collection_modifyitems(config: pytest.Config, items: list[pytest.Item]) -> None:
+    items.sort(key=lambda item: item.path.name not in _LONGEST_FILES)
