@@ -101,7 +101,7 @@ def test_jaxins_track_with_stances_closes_the_walk(tmp_path, capsys, extra, clos
         assert sigma == [None, None, None]
         assert "the position's σ is not given" in captured.err
         return
-    # the closure is the end point's error (the start is the origin, σ 0): within the 99 %
+    # the closure is the end point's error (the start is the origin, σ 1 cm): within the 99 %
     # radius of its 3-D Gaussian (3.37 σ), and not hidden under a σ many times too large
     radius = float(np.sqrt(np.mean(np.square(sigma))))
     assert doc["closure_m"] < 3.37 * radius
