@@ -56,7 +56,7 @@ from typing import NamedTuple
 
 import matplotlib
 import numpy as np
-from jaxtyping import Bool, Float
+from jaxtyping import Bool, Float, Int
 
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt
@@ -117,7 +117,8 @@ class WalkResult(NamedTuple):
         position: the navigation-frame position (x along the initial heading, z up), m.
         stance: the samples at rest or in stance (zero-velocity updates).
         closure: ``p_end - p_start``, m.
-        strides: the moving periods between the stances.
+        periods: ``[start, stop)`` sample indices of the moving periods between the
+            stances (the strides).
         distance: the length of the estimated path, m.
     """
 
@@ -125,8 +126,13 @@ class WalkResult(NamedTuple):
     position: Float[np.ndarray, "n 3"]
     stance: Bool[np.ndarray, " n"]
     closure: Float[np.ndarray, " 3"]
-    strides: int
+    periods: Int[np.ndarray, "m 2"]
     distance: float
+
+    @property
+    def strides(self) -> int:
+        """The number of moving periods between the stances."""
+        return len(self.periods)
 
 
 def load_walk(path: str | Path = DEFAULT_DATA) -> ImuRecord:
@@ -146,7 +152,7 @@ def run_walk(record: ImuRecord, settings: TrackSettings = WALK) -> WalkResult:
         position=position,
         stance=np.asarray(result.rest),
         closure=position[-1] - position[0],
-        strides=len(rest_mod.moving_periods(result.rest)),
+        periods=rest_mod.moving_periods(result.rest),
         distance=float(np.linalg.norm(np.diff(position, axis=0), axis=1).sum()),
     )
 
@@ -154,11 +160,10 @@ def run_walk(record: ImuRecord, settings: TrackSettings = WALK) -> WalkResult:
 def stride_offset(record: ImuRecord, result: WalkResult) -> float | None:
     """The largest difference (s) between the first and last moving samples of the walk's
     strides and those of :data:`XIO_STRIDES`; None where the counts differ."""
-    periods = rest_mod.moving_periods(result.stance)
-    if len(periods) != len(XIO_STRIDES):
+    if result.strides != len(XIO_STRIDES):
         return None
     t = np.asarray(record.t)
-    ours = np.stack([t[periods[:, 0]], t[periods[:, 1] - 1]], axis=1)
+    ours = np.stack([t[result.periods[:, 0]], t[result.periods[:, 1] - 1]], axis=1)
     return float(np.abs(ours - np.asarray(XIO_STRIDES)).max())
 
 

@@ -438,6 +438,7 @@ def optimum_reconstruction(
     timing = {"events": time.perf_counter() - clock}
     clock = time.perf_counter()
     args, program = _push_program(prep, parameters)
+    # the optimum in every row of one batch: a few passes more than needed, a compilation less
     batch = [jnp.broadcast_to(jnp.asarray(r, dtype=float), (_PUSH_BATCH, len(r))) for r in rows]
     out = program(*batch, *args)
     core, summary = jax.tree.map(lambda x: np.asarray(x[0]), (out[6], out[7]))
@@ -717,8 +718,8 @@ def posterior_report(
             # the problem's shapes: it compiles beside the fits, which leave a core idle
             ahead = None
             if setup.translation is not None:
-                sets = (setup.attitude.parameters, setup.translation)
-                ahead = side.submit(_push_program, setup.prepared, sets)
+                full = (setup.attitude.parameters, setup.translation)
+                ahead = side.submit(_push_program, setup.prepared, full)
             tuned = tune(record, s.tune, setup=setup)
             if ahead is not None:
                 ahead.result()
