@@ -29,6 +29,7 @@ from __future__ import annotations
 
 import argparse
 import ast
+import dataclasses
 import json
 import math
 import sys
@@ -180,6 +181,13 @@ def ahrs_filters(record: ImuRecord) -> dict[str, np.ndarray]:
     }
 
 
+#: ``--velocity-bound`` of the *bound* runs, m/s: the IMU is held in a hand inside a
+#: motion-capture volume, so its velocity stays within about a metre per second of zero
+#: (decided from that, not tuned: 0.5 and 2 m/s gave 0.97 and 1.13° on trial 31's forward
+#: filter against 1.03° with 1 m/s)
+VELOCITY_BOUND = 1.0
+
+
 def tuned_levels(record: ImuRecord) -> dict[str, float]:
     """The attitude levels ``jaxins tune --track --block attitude`` fits on the record (no
     truth): the innovation likelihood of the track's model."""
@@ -194,16 +202,16 @@ def run_trial(path: Path, *, tuned: bool = True, peers: bool = True) -> dict:
     qs = ATTITUDE_STATE.quaternion
     row: dict = {"trial": path.stem, "published": published(path.stem)}
     began = time.perf_counter()
-    settings = {"default": {}}
+    settings = {"default": TrackSettings(), "bound": TrackSettings(velocity_bound=VELOCITY_BOUND)}
     if tuned:
-        settings["tuned"] = tuned_levels(record)
-        row["levels"] = settings["tuned"]
-    for label, levels in settings.items():
-        six = track(record, TrackSettings(attitude=levels))
+        row["levels"] = tuned_levels(record)
+        settings["tuned"] = TrackSettings(attitude=row["levels"])
+    for label, setting in settings.items():
+        six = track(record, setting)
         q = np.asarray(six.core.attitude_x[:, qs])
         incl, heading = errors(q, truth, scored)
         inside, ratio = tilt_honesty(q, np.asarray(six.core.attitude_rotation_P), truth, scored)
-        nine = track(record, TrackSettings(magnetometer=True, attitude=levels))
+        nine = track(record, dataclasses.replace(setting, magnetometer=True))
         field_n = np.asarray(nine.problem.attitude.measurements[1].theta.field_n)
         q9, P9 = to_enu(
             np.asarray(nine.core.attitude_x[:, qs]),
@@ -221,7 +229,11 @@ def run_trial(path: Path, *, tuned: bool = True, peers: bool = True) -> dict:
             "ratio_9d": ratio9,
             "heading_9d": heading9,
             "heading_inside_9d": heading_honesty(q9, P9, truth, scored),
+            "notes": list(six.notes),
         }
+        if setting.velocity_bound is not None:
+            v = np.asarray(six.core.attitude_x[:, ATTITUDE_STATE.velocity])
+            row[label]["velocity_rms"] = np.sqrt(np.mean(v**2, axis=0)).tolist()
     if peers:
         for name, q in ahrs_filters(record).items():
             incl, heading = errors(q, truth, scored, remove_offset=name.endswith("6"))
@@ -231,25 +243,26 @@ def run_trial(path: Path, *, tuned: bool = True, peers: bool = True) -> dict:
 
 
 def _tables(rows: list[dict]) -> list[str]:
-    tuned = "tuned" in rows[0]
+    labels = tuple(x for x in ("default", "bound", "tuned") if x in rows[0])
     peers = "madgwick6" in rows[0]
+    names = " | ".join(labels)
     lines = [
         "# jaxins track (6-D) on BROAD",
         "",
-        "Inclination RMSE (deg). *default*: `jaxins track`'s defaults; *tuned*: with the "
-        "attitude levels `jaxins tune --track --block attitude` fits on the trial itself "
-        "(no truth). Honesty: the tilt's share within its 95 % radius and its RMS error / σ "
-        "(at most 1 when the σ holds). *ahrs*: the `ahrs` package's Madgwick and Mahony 6-D "
-        "at the published shared settings, run here. *published*: the benchmark's 9-D "
-        "figures, shared / best (the best chosen with the truth).",
+        "Inclination RMSE (deg). *default*: `jaxins track`'s defaults; *bound*: with "
+        f"`--velocity-bound {VELOCITY_BOUND:g}` (the IMU stays within reach: its velocity, "
+        "integrated by the attitude block, is held near zero); *tuned*: with the attitude "
+        "levels `jaxins tune --track --block attitude` fits on the trial itself (no truth). "
+        "Honesty: the tilt's share within its 95 % radius and its RMS error / σ (at most 1 "
+        "when the σ holds), in the same order. *ahrs*: the `ahrs` package's Madgwick and "
+        "Mahony 6-D at the published shared settings, run here. *published*: the benchmark's "
+        "9-D figures, shared / best (the best chosen with the truth).",
         "",
-        "| trial | default | " + ("tuned | " if tuned else "") + "within 95 % | error / σ | "
+        f"| trial | {names} | within 95 % | error / σ | "
         + ("ahrs Madgwick / Mahony | " if peers else "")
         + "published Madgwick | published Mahony | below both bests |",
-        "|---|---|" + ("---|" if tuned else "") + "---|---|" + ("---|" if peers else "")
-        + "---|---|---|",
-    ]  # fmt: skip
-    labels = ("default", "tuned") if tuned else ("default",)
+        "|---|" + "---|" * len(labels) + "---|---|" + ("---|" if peers else "") + "---|---|---|",
+    ]
     below = dict.fromkeys(labels, 0)
     for row in rows:
         pub = row["published"]
@@ -260,9 +273,7 @@ def _tables(rows: list[dict]) -> list[str]:
             ok = row[label]["inclination"] < best
             below[label] += ok
             yes.append("yes" if ok else "no")
-        cells = [row["trial"], f"{row['default']['inclination']:.2f}"]
-        if tuned:
-            cells.append(f"{row['tuned']['inclination']:.2f}")
+        cells = [row["trial"], *(f"{row[label]['inclination']:.2f}" for label in labels)]
         cells.append(" / ".join(f"{100 * row[label]['inside']:.0f} %" for label in labels))
         cells.append(" / ".join(f"{row[label]['ratio']:.2f}" for label in labels))
         if peers:
@@ -284,23 +295,23 @@ def _tables(rows: list[dict]) -> list[str]:
         "# jaxins track --mag (9-D: the magnetometer as a heading aid) on BROAD",
         "",
         "Heading RMSE against magnetic north (deg, no offset removed), as the published "
-        "9-D figures; the relative heading's share within 2σ.",
+        "9-D figures, and the 9-D inclination; the relative heading's share within 2σ.",
         "",
-        "| trial | inclination | heading | " + ("tuned heading | " if tuned else "")
-        + "within 2σ | " + ("ahrs Madgwick / Mahony | " if peers else "")
+        f"| trial | inclination ({' / '.join(labels)}) | heading ({' / '.join(labels)}) | "
+        "within 2σ | " + ("ahrs Madgwick / Mahony | " if peers else "")
         + "published Madgwick | published Mahony | below both bests |",
-        "|---|---|---|" + ("---|" if tuned else "") + "---|" + ("---|" if peers else "")
-        + "---|---|---|",
+        "|---|---|---|---|" + ("---|" if peers else "") + "---|---|---|",
     ]  # fmt: skip
     for row in rows:
         pub = row["published"]
         m, h = pub["madgwick"], pub["mahony"]
         best = min(m["best_heading"], h["best_heading"])
-        d = row["default"]
-        cells = [row["trial"], f"{d['inclination_9d']:.2f}", f"{d['heading_9d']:.2f}"]
-        if tuned:
-            cells.append(f"{row['tuned']['heading_9d']:.2f}")
-        cells.append(" / ".join(f"{100 * row[x]['heading_inside_9d']:.0f} %" for x in labels))
+        cells = [
+            row["trial"],
+            " / ".join(f"{row[x]['inclination_9d']:.2f}" for x in labels),
+            " / ".join(f"{row[x]['heading_9d']:.2f}" for x in labels),
+            " / ".join(f"{100 * row[x]['heading_inside_9d']:.0f} %" for x in labels),
+        ]
         if peers:
             cells.append(f"{row['madgwick9']['heading']:.2f} / {row['mahony9']['heading']:.2f}")
         cells += [
@@ -333,7 +344,7 @@ def main(argv: list[str] | None = None) -> int:
         rows.append(row)
         done = ", ".join(
             f"{label} {row[label]['inclination']:.2f}° / heading {row[label]['heading_9d']:.2f}°"
-            for label in ("default", "tuned")
+            for label in ("default", "bound", "tuned")
             if label in row
         )
         print(f"{path.stem:<44} {done} ({row['seconds']:.0f} s)", flush=True)

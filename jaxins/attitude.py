@@ -10,8 +10,20 @@ Process noise ``w = [n_gyro (3), n_gyro_bias (3), n_accel_bias (3)]``: the gyro'
 noise (spectral density in (rad/s)²/Hz, i.e. the square of the angle random walk in
 rad/s/√Hz) and the bias random walks ((rad/s)²/s, (m/s²)²/s).
 
+Optionally (13 states, with the accelerometer biases) also ``[v_x, v_y, v_z]``, the body's
+velocity in the navigation frame, m/s, integrated from the specific force
+(``v̇ = R(q) (f - bias_a) - g e_z``; the input is then ``[gyro, accel]``, and ``w`` gains
+the velocity's white noise, (m/s²)²/Hz).  It carries the tilt through motion where gravity
+cannot be read: a tilt error ``δθ`` turns ``g`` into a horizontal acceleration ``g δθ``, so
+the velocity drifts by ``g δθ t``.  A body that stays within reach (a hand, a head, a
+motion-capture volume, a ship's heave) has a velocity bounded about zero, and
+:class:`VelocityBoundMeasurement` reads that bound; the tilt then follows the mean of the
+specific force over many seconds, as a complementary filter's low pass does, but with the
+gyro's and the accelerometer's errors weighed.
+
 Measurement models: the accelerometer's reading of gravity (eq. 19 corrected, in this
-project's sign convention) and a magnetometer heading aid (the paper's further step).
+project's sign convention), a magnetometer heading aid (the paper's further step) and the
+velocity bound.
 """
 
 from __future__ import annotations
@@ -42,6 +54,7 @@ __all__ = [
     "HeadingMeasurement",
     "MagnetometerMeasurement",
     "MagnetometerTheta",
+    "VelocityBoundMeasurement",
     "attitude_params",
     "level_quaternion",
 ]
@@ -51,17 +64,23 @@ STANDARD_GRAVITY = 9.80665
 
 class AttitudeLayout(NamedTuple):
     """Where each part of the attitude block's state lies (slices of ``x``, and of each
-    axis of ``P``): the quaternion, the gyro biases (rad/s) and, in the 10-state block, the
-    accelerometer biases (m/s²).  Code outside this module indexes states by these names
+    axis of ``P``): the quaternion, the gyro biases (rad/s), in the 10-state block the
+    accelerometer biases (m/s²) and in the 13-state block the navigation-frame velocity
+    (m/s).  Code outside this module indexes states by these names
     (``x[..., ATTITUDE_STATE.gyro_bias]``), never by number."""
 
     quaternion: slice = slice(0, 4)
     gyro_bias: slice = slice(4, 7)
     accel_bias: slice = slice(7, 10)
+    velocity: slice = slice(10, 13)
 
     def has_accel_bias(self, x: Array) -> bool:
-        """Whether the states ``x`` (``(..., d)``) are the 10-state block's."""
+        """Whether the states ``x`` (``(..., d)``) hold the accelerometer biases (10 or 13)."""
         return x.shape[-1] >= self.accel_bias.stop
+
+    def has_velocity(self, x: Array) -> bool:
+        """Whether the states ``x`` (``(..., d)``) are the 13-state block's."""
+        return x.shape[-1] >= self.velocity.stop
 
 
 #: the attitude block's state layout
@@ -90,10 +109,15 @@ class AttitudeTheta(NamedTuple):
             misalignment), as white noise of density ``k |ω|`` per axis added to the gyro's
             own, √s: a scale error ``s`` correlated over ``τ`` is about ``k = s √τ``.  0 by
             default.
+        g: gravity, m/s² (the 13-state block's velocity).
+        accel_scale_noise: the 13-state block's velocity noise density per m/s² of
+            specific force (the accelerometer's scale and misalignment errors), √s.
     """
 
     heading_sigma_max: Float[ArrayLike, ""] = math.inf
     gyro_scale_noise: Float[ArrayLike, ""] = 0.0
+    g: Float[ArrayLike, ""] = STANDARD_GRAVITY
+    accel_scale_noise: Float[ArrayLike, ""] = 0.0
 
 
 @dataclass(frozen=True)
@@ -102,16 +126,25 @@ class AttitudeDynamics:
 
     ``q̇ = ½ Ξ(q) (ω_gyro - bias_g)``, ``ḃias_g = 0`` plus noise.  Its Jacobian is eq. 15 with
     the sign of row 2, column 7 corrected (PAPER-NOTES item 2; ``tests/test_attitude.py``
-    checks the corrected matrix against ``jax.jacfwd``).
+    checks the corrected matrix against ``jax.jacfwd``).  In the 13-state block (module
+    docstring) ``u = [ω_gyro, f]`` and ``v̇ = R(q) (f - bias_a) - g e_z``.
     """
 
     def f(self, x: Array, u: Array, s: Array, theta: AttitudeTheta | None) -> Array:
         q, bias = x[:4], x[4:7]
-        qdot = 0.5 * jnp.sum(_xi(q) * (u - bias), axis=-1)
-        return jnp.concatenate([qdot, jnp.zeros(x.shape[0] - 4, dtype=x.dtype)])
+        qdot = 0.5 * jnp.sum(_xi(q) * (u[:3] - bias), axis=-1)
+        if x.shape[0] < ATTITUDE_STATE.velocity.stop:
+            return jnp.concatenate([qdot, jnp.zeros(x.shape[0] - 4, dtype=x.dtype)])
+        g = STANDARD_GRAVITY if theta is None else theta.g
+        a_n = quat.rotate(q, u[3:6] - x[ATTITUDE_STATE.accel_bias])
+        vdot = a_n - jnp.stack([0.0, 0.0, g]).astype(x.dtype)
+        return jnp.concatenate([qdot, jnp.zeros(6, dtype=x.dtype), vdot])
 
-    #: only the quaternion's derivative depends on the state (the biases are random walks)
-    coupled_states = 4
+    @staticmethod
+    def coupled_states(d: int) -> int:
+        """Only the quaternion's derivative depends on the state (the biases are random
+        walks), and in the 13-state block the velocity's, which comes last."""
+        return d if d >= ATTITUDE_STATE.velocity.stop else 4
 
     def noise_input(self, x: Array, u: Array, s: Array, theta: AttitudeTheta | None) -> Array:
         n = x.shape[0]
@@ -123,15 +156,21 @@ class AttitudeDynamics:
         self, x: Array, u: Array, s: Array, theta: AttitudeTheta | None, Q: Array
     ) -> Array:
         """``G Q Gᵀ`` by blocks, with ``G = [[-½Ξ(q), 0], [0, I]]``; the gyro's block grows by
-        ``(k |ω|)² I`` with ``k`` = ``theta.gyro_scale_noise``."""
+        ``(k |ω|)² I`` with ``k`` = ``theta.gyro_scale_noise``, and the 13-state block's
+        velocity block by ``(k_a |f|)² I`` with ``k_a`` = ``theta.accel_scale_noise``."""
         half_xi = -0.5 * _xi(x[:4])
-        Q_gyro = Q[:3, :3]
+        Q_gyro, Q_rest = Q[:3, :3], Q[3:, 3:]
         if theta is not None:
-            rate2 = jnp.sum(u * u)
+            rate2 = jnp.sum(u[:3] * u[:3])
             Q_gyro = Q_gyro + theta.gyro_scale_noise**2 * rate2 * jnp.eye(3, dtype=Q.dtype)
+            if x.shape[0] >= ATTITUDE_STATE.velocity.stop:
+                # the velocity's white noise, last in w, grows with the specific force
+                force2 = jnp.sum(u[3:6] * u[3:6])
+                grow = theta.accel_scale_noise**2 * force2
+                Q_rest = Q_rest.at[6:, 6:].add(grow * jnp.eye(3, dtype=Q.dtype))
         qq = matmul(matmul(half_xi, Q_gyro), half_xi.T)
         qb = matmul(half_xi, Q[:3, 3:])
-        return jnp.block([[qq, qb], [qb.T, Q[3:, 3:]]])
+        return jnp.block([[qq, qb], [qb.T, Q_rest]])
 
     def bound_covariance(self, x: Array, P: Array, theta: AttitudeTheta | None) -> Array:
         """Cap the heading's variance at ``theta.heading_sigma_max²`` (rad²).
@@ -233,7 +272,7 @@ class GravityMeasurement:
             [2 * (b * d - a * c), 2 * (c * d + a * b), a * a - b * b - c * c + d * d]
         )
         # with accelerometer-bias states (10-state block) the reading includes the bias
-        return gravity + x[7:10] if x.shape[0] == 10 else gravity
+        return gravity + x[ATTITUDE_STATE.accel_bias] if x.shape[0] >= 10 else gravity
 
     def valid(self, z: Array, u: Array, theta: GravityTheta) -> Bool[Array, ""]:
         return jnp.abs(jnp.linalg.norm(z) - theta.g) <= theta.max_deviation
@@ -333,6 +372,26 @@ class HeadingMeasurement:
         return K.at[4:].set(0.0)
 
 
+@dataclass(frozen=True)
+class VelocityBoundMeasurement:
+    """The body stays within reach: its navigation-frame velocity is zero within the
+    measurement's σ (13-state block; ``h(x) = v``, observed as 0).
+
+    The body's velocity is correlated over the motion's time scale, so where it is read at
+    every sample its σ is scaled by ``√(τ f_s)`` as gravity's in motion is
+    (:class:`jaxins.track.TrackSettings`); with that the velocity, integrated from the
+    specific force, is held to the bound over many seconds, which holds the tilt (module
+    docstring).  True only of bounded motion: a walk, a vehicle or a fall has a velocity
+    far from zero, and the bound would turn the tilt to explain it.
+    """
+
+    def h(self, x: Array, u: Array, theta: None) -> Array:
+        return x[ATTITUDE_STATE.velocity]
+
+    def valid(self, z: Array, u: Array, theta: None) -> Bool[Array, ""]:
+        return jnp.asarray(True)
+
+
 def attitude_params(
     *,
     q0: Float[ArrayLike, " 4"],
@@ -356,6 +415,10 @@ def attitude_params(
     heading_nis_gate: float | None = None,
     heading_sigma_max: float | None = None,
     gyro_scale_noise: float = 0.0,
+    velocity: bool = False,
+    velocity_bound: float = math.inf,
+    velocity_noise_density: float = 0.0,
+    accel_scale_noise: float = 0.0,
 ) -> EKFParams:
     """Parameters of the attitude block in SI units.
 
@@ -388,7 +451,15 @@ def attitude_params(
             (:meth:`AttitudeDynamics.bound_covariance`); None or ``inf``: no cap.  Ignored
             with a magnetometer, which observes the heading.
         gyro_scale_noise: :attr:`AttitudeTheta.gyro_scale_noise`, √s.
+        velocity: the 13-state block (module docstring; needs ``accel_bias``): the
+            navigation-frame velocity, starting at 0 with the σ ``velocity_bound``, and the
+            velocity bound (:class:`VelocityBoundMeasurement`) as the last measurement
+            model, with σ ``velocity_bound`` (m/s) per reading.
+        velocity_noise_density: the velocity's white noise, m/s²/√Hz (the accelerometer's).
+        accel_scale_noise: :attr:`AttitudeTheta.accel_scale_noise`, √s.
     """
+    if velocity and not accel_bias:
+        raise ValueError("the attitude block's velocity needs its accelerometer-bias states")
     q0 = quat.normalize(jnp.asarray(q0, dtype=float))
     # prior on the rotation error δθ (navigation frame) mapped to the quaternion:
     # δq = ½ [0, δθ] ⊗ q, so Cov(q) = ¼ Ξ̃ Σθ Ξ̃ᵀ with Ξ̃ the left-multiplication matrix
@@ -396,13 +467,15 @@ def attitude_params(
     a, b, c, d = q0
     left = jnp.array([[-b, -c, -d], [a, d, -c], [-d, a, b], [c, -b, a]])
     bias_sigmas = [gyro_bias_sigma0] * 3 + ([accel_bias_sigma0] * 3 if accel_bias else [])
+    bias_sigmas += [velocity_bound] * 3 if velocity else []
     n = 4 + len(bias_sigmas)
     P0 = jnp.zeros((n, n))
     P0 = P0.at[:4, :4].set(0.25 * left @ sigma_theta @ left.T)
-    P0 = P0.at[4:, 4:].set(jnp.diag(jnp.array(bias_sigmas) ** 2))
+    P0 = P0.at[4:, 4:].set(jnp.diag(jnp.asarray(bias_sigmas) ** 2))
     walks = [gyro_noise_density] * 3 + [gyro_bias_walk] * 3
     walks += [accel_bias_walk] * 3 if accel_bias else []
-    Q = jnp.diag(jnp.array(walks) ** 2)
+    walks += [velocity_noise_density] * 3 if velocity else []
+    Q = jnp.diag(jnp.asarray(walks) ** 2)
     measurements = [
         MeasurementParams(
             R=jnp.eye(3) * accel_sigma**2,
@@ -418,12 +491,17 @@ def attitude_params(
                 R=jnp.eye(m) * magnetometer_sigma**2, nis_gate=gate, theta=magnetometer
             )
         )
+    if velocity:
+        measurements.append(MeasurementParams(R=jnp.eye(3) * velocity_bound**2))
     parts = [q0, jnp.asarray(gyro_bias0, dtype=float)]
     parts += [jnp.asarray(accel_bias0, dtype=float)] if accel_bias else []
+    parts += [jnp.zeros(3)] if velocity else []
     x0 = jnp.concatenate(parts)
     cap = math.inf if heading_sigma_max is None or magnetometer is not None else heading_sigma_max
     dynamics = AttitudeTheta(
         heading_sigma_max=jnp.asarray(cap, dtype=x0.dtype),
         gyro_scale_noise=jnp.asarray(gyro_scale_noise, dtype=x0.dtype),
+        g=jnp.asarray(g, dtype=x0.dtype),
+        accel_scale_noise=jnp.asarray(accel_scale_noise, dtype=x0.dtype),
     )
     return EKFParams(x0=x0, P0=P0, Q=Q, dynamics=dynamics, measurements=tuple(measurements))

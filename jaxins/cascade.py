@@ -18,6 +18,7 @@ from jaxins.attitude import (
     GravityMeasurement,
     HeadingMeasurement,
     MagnetometerMeasurement,
+    VelocityBoundMeasurement,
 )
 from jaxins.translation import (
     DepthMeasurement,
@@ -47,14 +48,19 @@ class CascadeResult(NamedTuple):
     translation_input: TranslationInput
 
 
-def attitude_models(*, magnetometer: bool = False, heading_only: bool = False) -> tuple:
+def attitude_models(
+    *, magnetometer: bool = False, heading_only: bool = False, velocity: bool = False
+) -> tuple:
     """Dynamics and measurement models of the attitude block, in the order of
     :func:`jaxins.attitude.attitude_params`: gravity, then the optional magnetometer (the
-    full field, or with ``heading_only`` :class:`jaxins.attitude.HeadingMeasurement`)."""
+    full field, or with ``heading_only`` :class:`jaxins.attitude.HeadingMeasurement`), then
+    the 13-state block's velocity bound (:class:`jaxins.attitude.VelocityBoundMeasurement`)."""
     measurements = (GravityMeasurement(),)
     if magnetometer:
         mag = HeadingMeasurement() if heading_only else MagnetometerMeasurement()
         measurements = (*measurements, mag)
+    if velocity:
+        measurements = (*measurements, VelocityBoundMeasurement())
     return AttitudeDynamics(), measurements
 
 

@@ -71,9 +71,10 @@ class DynamicsModel(Protocol):
     Two optional members let :func:`predict` skip arithmetic the model's structure makes
     zero (the prediction is most of a filter step's cost):
 
-    * ``coupled_states: int``: only the first ``coupled_states`` components of ``f`` depend
-      on ``x`` (the rest, e.g. random-walk biases, are rows of zeros in ``F``), so ``F P`` is
-      formed for those rows only;
+    * ``coupled_states: int`` (or a function of the state's dimension ``d`` giving it): only
+      the first ``coupled_states`` components of ``f`` depend on ``x`` (the rest, e.g.
+      random-walk biases, are rows of zeros in ``F``), so ``F P`` is formed for those rows
+      only;
     * ``noise_covariance(x, u, s, theta, Q)``: ``G Q Gᵀ`` written out for the model's ``G``
       (by default it is formed from :meth:`noise_input`).
 
@@ -229,6 +230,7 @@ def predict(
 
     d = x.shape[0]
     rows = getattr(model, "coupled_states", d)
+    rows = rows(d) if callable(rows) else rows
 
     def noise_covariance(x, s):
         if hasattr(model, "noise_covariance"):

@@ -243,15 +243,17 @@ def apply_attitude_levels(attitude, levels: AttitudeNoise):
 
     ``Q = diag(σ²)`` over ``[gyro white (3), gyro-bias walk (3), accel-bias walk (3)]``, the
     last three only in the 10-state block; ``R = diag(accel_sigma²)``: exactly what
-    :func:`jaxins.attitude.attitude_params` builds from the same scalars.
+    :func:`jaxins.attitude.attitude_params` builds from the same scalars.  The 13-state
+    block's velocity noise (not a noise level) is kept as it is.
     """
     import jax.numpy as jnp
 
     walks = (levels.gyro_noise_density, levels.gyro_bias_walk, levels.accel_bias_walk)
     q = jnp.concatenate([jnp.asarray(w) for w in walks])[: attitude.Q.shape[0]]
+    Q = attitude.Q.at[: q.shape[0], : q.shape[0]].set(jnp.diag(q**2))
     gravity, *others = attitude.measurements
     gravity = gravity._replace(R=jnp.diag(jnp.asarray(levels.accel_sigma) ** 2))
-    return attitude._replace(Q=jnp.diag(q**2), measurements=(gravity, *others))
+    return attitude._replace(Q=Q, measurements=(gravity, *others))
 
 
 def apply_translation_levels(translation, levels: TranslationNoise):

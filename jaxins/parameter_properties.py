@@ -75,6 +75,16 @@ PROPERTIES: dict[str, ParameterProperties] = {
     "accel_scale_noise": ParameterProperties(
         "√s", 1e-5, 0.1, zero=True, help="velocity noise density per m/s² of specific force"
     ),
+    "velocity_bound": ParameterProperties(
+        "m/s",
+        1e-3,
+        1e3,
+        infinite=True,
+        help="σ of one reading of the attitude block's velocity bound (inf: no bound)",
+    ),
+    "velocity_noise_density": ParameterProperties(
+        "m/s²/√Hz", 1e-6, 1.0, zero=True, help="the attitude block's velocity white noise"
+    ),
     "gyro_bias_sigma0": ParameterProperties("rad/s", 1e-7, 0.5, help="prior σ of a gyro bias"),
     "accel_bias_sigma0": ParameterProperties(
         "m/s²", 1e-5, 2.0, help="prior σ of an accelerometer bias"

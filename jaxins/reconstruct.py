@@ -139,6 +139,11 @@ ATTITUDE_OPTIONS: dict[str, float | None] = {
     # reaches 0.1 rad
     "heading_sigma_max": 0.1,
     "gyro_scale_noise": 0.0,
+    # the 13-state block's velocity bound (jaxins.attitude.VelocityBoundMeasurement), m/s per
+    # reading: inf leaves the velocity out (a launch falls, its velocity is not bounded)
+    "velocity_bound": math.inf,
+    "velocity_noise_density": 0.0,
+    "accel_scale_noise": 0.0,
 }
 #: model options of the translation block (:func:`jaxins.translation.translation_params`)
 TRANSLATION_OPTIONS: dict[str, float | None] = {
@@ -310,7 +315,7 @@ class CoreResult(NamedTuple):
     that the memory grows by about 0.6 kB a sample, not by the ~8 kB of every covariance
     (:func:`jaxins.ekf.filter_smooth`).
 
-    Attitude block: ``attitude_x`` (q, gyro bias rad/s [, accel bias m/s²]),
+    Attitude block: ``attitude_x`` (q, gyro bias rad/s [, accel bias m/s² [, velocity m/s]]),
     ``attitude_bias_variance`` (the diagonal of its covariance after the quaternion's: the
     biases' variances), ``attitude_rotation_P`` (rad²,
     the covariance of the rotation error ``δθ`` in the navigation frame,
@@ -329,9 +334,10 @@ class CoreResult(NamedTuple):
     The ``*_innovation``, ``*_variance`` (the diagonal of ``S``), ``*_nis``, ``*_accepted``
     and ``*_gain`` fields are the forward filters' (the paper's residues, eq. 25): gravity
     (attitude), depth and ZUPT (translation), and with a magnetometer the heading
-    (attitude; None without).  ``attitude_loglik`` and ``translation_loglik``: the forward
-    filters' innovation log-likelihoods (what ``jaxins tune`` maximises, there with the
-    innovation gates open).
+    (attitude; None without), and with the 13-state block its velocity bound (``bound_*``,
+    :class:`jaxins.attitude.VelocityBoundMeasurement`; None without).  ``attitude_loglik``
+    and ``translation_loglik``: the forward filters' innovation log-likelihoods (what
+    ``jaxins tune`` maximises, there with the innovation gates open).
     """
 
     attitude_x: Float[Array, "n da"]
@@ -369,6 +375,11 @@ class CoreResult(NamedTuple):
     heading_nis: Float[Array, " n"] | None = None
     heading_accepted: Bool[Array, " n"] | None = None
     heading_gain: Float[Array, " n"] | None = None
+    bound_innovation: Float[Array, "n 3"] | None = None
+    bound_variance: Float[Array, "n 3"] | None = None
+    bound_nis: Float[Array, " n"] | None = None
+    bound_accepted: Bool[Array, " n"] | None = None
+    bound_gain: Float[Array, " n"] | None = None
 
 
 def subtracted_accel_bias(core: CoreResult) -> Float[Array, "n 3"]:
@@ -419,9 +430,13 @@ def _attitude_problem(attitude: ekf.EKFParams, inputs: CoreInputs, *, lazy: bool
     gravity observations are a function of the sample index (for
     :func:`jaxins.ekf.filter_smooth`: nothing of the record's length is built)."""
     mag = inputs.mag is not None
-    dynamics, measurements = cascade.attitude_models(magnetometer=mag, heading_only=True)
+    velocity = att.ATTITUDE_STATE.has_velocity(attitude.x0)
+    dynamics, measurements = cascade.attitude_models(
+        magnetometer=mag, heading_only=True, velocity=velocity
+    )
+    dtype = inputs.accel.dtype
     if lazy:
-        nan = jnp.full(3, jnp.nan, inputs.accel.dtype)
+        nan = jnp.full(3, jnp.nan, dtype)
 
         def gravity(k):
             return jnp.where(inputs.gravity_rows[k], inputs.accel[k], nan)
@@ -429,7 +444,18 @@ def _attitude_problem(attitude: ekf.EKFParams, inputs: CoreInputs, *, lazy: bool
     else:
         gravity = inputs.gravity_observations()
     observations = (gravity, inputs.mag) if mag else (gravity,)
-    return dynamics, measurements, attitude, inputs.t, inputs.gyro, observations
+    u = inputs.gyro
+    if velocity:  # the 13-state block integrates the specific force; its bound reads 0
+        if lazy:
+            observations = (*observations, lambda k: jnp.zeros(3, dtype))
+
+            def u(k):
+                return jnp.concatenate([inputs.gyro[k], inputs.accel[k]])
+
+        else:
+            observations = (*observations, jnp.zeros_like(inputs.accel))
+            u = jnp.concatenate([inputs.gyro, inputs.accel], axis=-1)
+    return dynamics, measurements, attitude, inputs.t, u, observations
 
 
 def translation_filter(
@@ -527,7 +553,8 @@ def reconstruct_core(
     tr_run = run(*args, keep=_translation_kept, cross=True)
     t_x, t_var, v_var, s_var, cross = tr_run.kept
     g_info = a.measurements[0]
-    h_info = a.measurements[1] if len(a.measurements) > 1 else None
+    h_info = a.measurements[1] if inputs.mag is not None else None
+    v_info = a.measurements[-1] if att.ATTITUDE_STATE.has_velocity(a_x) else None
     d_info, z_info = tr_run.measurements
     d = t_x.shape[-1]
     return CoreResult(
@@ -550,6 +577,7 @@ def reconstruct_core(
         **_infos("depth", d_info),
         **_infos("zupt", z_info),
         **(_infos("heading", h_info) if h_info is not None else {}),
+        **(_infos("bound", v_info) if v_info is not None else {}),
         attitude_loglik=a.loglik,
         translation_loglik=tr_run.loglik,
     )
@@ -939,7 +967,7 @@ class HeadingAid(NamedTuple):
     nis_gate: float
 
 
-@partial(jax.jit, static_argnames=("accel_bias",))
+@partial(jax.jit, static_argnames=("accel_bias", "velocity"))
 def _build_params(
     level_accel: Float[Array, " 3"],
     gyro_bias0: Float[Array, " 3"],
@@ -954,6 +982,7 @@ def _build_params(
     heading: tuple[Float[Array, " 3"], Float[Array, ""], Float[Array, ""], Float[Array, ""]] | None,
     *,
     accel_bias: bool,
+    velocity: bool = False,
 ) -> tuple[ekf.EKFParams, ekf.EKFParams]:
     """Both blocks' parameters, under one jit (built eagerly they cost a compilation per
     small operation): the priors and model options from the builders, ``Q`` and ``R`` from
@@ -973,7 +1002,9 @@ def _build_params(
             "heading_only": True,
             "heading_nis_gate": gate,
         }
-    pa = att.attitude_params(q0=q0, gyro_bias0=gyro_bias0, accel_bias=accel_bias, g=g, **a_kw)
+    pa = att.attitude_params(
+        q0=q0, gyro_bias0=gyro_bias0, accel_bias=accel_bias, velocity=velocity, g=g, **a_kw
+    )
     b = att.ATTITUDE_STATE.gyro_bias
     pa = pa._replace(P0=pa.P0.at[b, b].set(bias_block))
     zero = jnp.zeros_like(d0)
@@ -1188,6 +1219,7 @@ def build_problem(
         levels,
         heading_args,
         accel_bias=s.accel_bias_states,
+        velocity=math.isfinite(a_kw["velocity_bound"]),
     )
     # device_put of an aligned float64 array shares the record's memory (no second copy)
     inputs = CoreInputs(

@@ -141,6 +141,13 @@ class TrackSettings:
         heading_nis_gate: the heading update's NIS gate (χ²₁; 10.83 is its 99.9 %), on the
             innovation against one reading's own σ (before the correlation scaling): a
             reading whose heading is off by more than about 3.3 of those is left out.
+        velocity_bound: the body stays within reach (a hand, a head, a motion-capture
+            volume, a ship's heave; not a walk, a vehicle or a fall): its velocity is zero
+            within this σ, m/s, correlated over ``velocity_correlation`` (s).  The attitude
+            block then carries the navigation-frame velocity, integrated from the specific
+            force (:class:`jaxins.attitude.VelocityBoundMeasurement`), which holds the tilt
+            through motion where gravity cannot be read; its noise is the accelerometer's
+            at rest and ``accel_scale_noise`` times the specific force.  None: no bound.
         accel_bias_states: carry the accelerometer biases in the attitude block.
         attitude, translation: noise levels and model options given (names as
             :data:`jaxins.reconstruct.ATTITUDE_TUNABLE`, SI units): they replace the
@@ -175,6 +182,8 @@ class TrackSettings:
     mag_gate: float = 0.05
     mag_dip_gate: float = math.radians(3.0)
     heading_nis_gate: float = 10.83
+    velocity_bound: float | None = None
+    velocity_correlation: float = 1.0
     accel_bias_states: bool = True
     attitude: Mapping[str, Any] = field(default_factory=dict)
     translation: Mapping[str, Any] = field(default_factory=dict)
@@ -206,10 +215,16 @@ class TrackSettings:
             "max_unaided_s",
             "stance_threshold",
             "stance_padding",
+            "velocity_correlation",
         ):
             value = getattr(self, name)
             if not (value > 0):
                 raise ValueError(f"{name.replace('_', ' ')} must be positive, got {value}")
+        bound = self.velocity_bound
+        if bound is not None and not (math.isfinite(bound) and bound > 0):
+            raise ValueError(f"the velocity bound must be a positive number of m/s, got {bound}")
+        if bound is not None and not self.accel_bias_states:
+            raise ValueError("the velocity bound needs the accelerometer-bias states")
 
 
 @dataclass(frozen=True)
@@ -229,7 +244,8 @@ class TrackResult:
             updates' NIS lies above its 99 % interval, which says the translation block is
             surer than its innovations allow (the open-loop cascade leaves out the
             attitude's error), so its σ would be too small.
-        aids: the aids used, in ``("gravity", "zupt", "depth")``.
+        aids: the aids used, in ``("gravity", "heading", "bound", "zupt", "depth")`` (``bound``:
+            the velocity bound).
         nis: per aid used, its NIS consistency (:class:`jaxins.nis.NisSummary`).
         correlated: the aids whose readings are counted as correlated (their σ scaled by
             ``√(τ f_s)``): their NIS has no χ² interval to be tested against, since the
@@ -345,6 +361,11 @@ def _motion_levels(
         "gyro_scale_noise": s.gyro_scale_noise,
         "heading_sigma_max": s.heading_sigma_max,
     }
+    if s.velocity_bound is not None:
+        velocity_readings = _readings(s.velocity_correlation, record.sample_rate)
+        attitude["velocity_bound"] = s.velocity_bound * math.sqrt(velocity_readings)
+        attitude["velocity_noise_density"] = measured["accel"] / math.sqrt(record.sample_rate)
+        attitude["accel_scale_noise"] = s.accel_scale_noise
     attitude.update(s.attitude)
     if "accel_sigma" in s.attitude:
         # a given σ is one reading's (as ``jaxins tune --track`` fits it): scaled the same way
@@ -569,6 +590,11 @@ def track_problem(
                 "heading",
                 heading is not None and _readings(s.mag_correlation, record.sample_rate) > 1,
             ),
+            (
+                "bound",
+                s.velocity_bound is not None
+                and _readings(s.velocity_correlation, record.sample_rate) > 1,
+            ),
         )
         if scaled and not independent
     )
@@ -608,6 +634,7 @@ def track(record: ImuRecord, settings: TrackSettings | None = None) -> TrackResu
     core = jax.tree.map(np.asarray, core)
     rc.check_health(core, np.asarray(problem.inputs.t))
     aids = ("gravity",) + (("heading",) if s.magnetometer else ())
+    aids += ("bound",) if s.velocity_bound is not None else ()
     aids += (("zupt",) if zupt else ()) + (("depth",) if use_depth else ())
     nis = {}
     for aid in aids:
@@ -637,6 +664,18 @@ def track(record: ImuRecord, settings: TrackSettings | None = None) -> TrackResu
             f"{zupt_nis.upper:.3g}), so the translation block is surer than its innovations "
             "allow (it takes the attitude as known) and its σ would be too small."
         )
+    if s.velocity_bound is not None:
+        from jaxins.attitude import ATTITUDE_STATE
+
+        speed = np.sqrt(np.mean(np.asarray(core.attitude_x[:, ATTITUDE_STATE.velocity]) ** 2, 0))
+        if speed.max() > s.velocity_bound:
+            notes.append(
+                f"the velocity bound may not hold: the estimated velocity's RMS is "
+                f"{speed.max():.3g} m/s on the navigation {'xyz'[int(np.argmax(speed))]} axis, "
+                f"above the bound's σ of {s.velocity_bound:g} m/s; a body that does not stay "
+                "within reach (a walk, a vehicle) turns the tilt to meet the bound: run without "
+                "--velocity-bound, or with a larger one."
+            )
     rejected = int(np.asarray(problem.inputs.gravity_rows).sum())
     rejected -= nis["gravity"].count
     if rejected:

@@ -863,6 +863,13 @@ def track_setup(
             "follows those readings with a gyro noise hundreds of times too large; tune "
             "without --stances or give the levels with --set"
         )
+    if t.velocity_bound is not None:
+        raise ValueError(
+            "the velocity bound cannot be tuned: it reads the velocity at every sample, "
+            "correlated over the motion's time scale, and the likelihood would count each "
+            "reading as independent; tune without it, and track with --velocity-bound and "
+            "the levels tuned"
+        )
     t = dataclasses.replace(
         t,
         attitude={**t.attitude, **s.values.get("attitude", {})},

@@ -53,6 +53,8 @@ _MOTION = (
     ("--mag-dip-gate", "mag_dip_gate", "RAD",
      "with --mag: skip readings whose dip differs from the first rest's by this"),
     ("--heading-nis-gate", "heading_nis_gate", "CHI2", "with --mag: NIS gate of the heading"),
+    ("--velocity-correlation", "velocity_correlation", "S",
+     "with --velocity-bound: the body's velocity is correlated over this time"),
     ("--max-unaided", "max_unaided_s", "S",
      "report the horizontal position only where zero-velocity updates come this close"),
     ("--stance-threshold", "stance_threshold", "M_S2",
@@ -89,6 +91,15 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         "--mag",
         action="store_true",
         help="the magnetometer (columns mx, my, mz) as a heading aid that never moves the tilt",
+    )
+    aids.add_argument(
+        "--velocity-bound",
+        type=float,
+        metavar="M_S",
+        help="the body stays within reach (hand, head, motion-capture volume, ship's heave; "
+        "not a walk, a vehicle or a fall): its velocity is zero within this sigma, m/s, and "
+        "the attitude block integrates it, which holds the tilt through motion "
+        "(default: no bound)",
     )
     model = parser.add_argument_group("model")
     model.add_argument("--no-smooth", action="store_true", help="the forward filters only")
@@ -133,6 +144,8 @@ def _settings(args: argparse.Namespace):
     for option, name, _, _ in _MOTION:
         if math.isnan(getattr(args, name)):
             raise ValueError(f"{option} must be a number, got nan")
+    if args.velocity_bound is not None and math.isnan(args.velocity_bound):
+        raise ValueError("--velocity-bound must be a number, got nan")
     for option, name, _, _ in _REST:
         value = getattr(args, f"rest_{name}")
         if value is not None and math.isnan(value):
@@ -148,6 +161,7 @@ def _settings(args: argparse.Namespace):
         depth=args.depth,
         stances=args.stances,
         magnetometer=args.mag,
+        velocity_bound=args.velocity_bound,
         rest=rest,
         attitude=levels.get("attitude", {}),
         translation=levels.get("translation", {}),
