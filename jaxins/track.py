@@ -36,6 +36,15 @@ with what a record in free motion needs instead of a launch's events:
   the vertical), the reference field the mean reading at the first rest, readings whose
   field differs from it in size or dip left out, each reading's σ scaled like gravity's and
   gated against its own unscaled σ;
+* **a velocity bound** (``velocity_bound``, ``--velocity-bound``), for a body that stays
+  within reach (a hand, a head, a motion-capture volume, a ship's heave): the attitude block
+  then carries the navigation-frame velocity, integrated from the specific force, and reads
+  it as zero within the bound's σ (scaled like gravity's by ``√(τ f_s)``).  A tilt error
+  ``δθ`` makes that velocity drift by ``g δθ t``, so the bound holds the tilt through
+  motion where gravity cannot be read, as a complementary filter's low pass does, with the
+  gyro's and the accelerometer's errors weighed.  Off by default: a walk or a vehicle has a
+  velocity far from zero, and a `note:` says so where the estimated velocity's RMS exceeds
+  the bound;
 * **position** only where it is observable: the horizontal position where zero-velocity
   updates (the rests; a foot's stances) come at most ``max_unaided_s`` apart, the height
   also where depth samples aid it (:class:`TrackSettings`).
@@ -762,6 +771,14 @@ def _columns(result: TrackResult) -> dict[str, np.ndarray]:
     for i, name in enumerate(("roll_deg", "pitch_deg", "yaw_deg")):
         angle = np.unwrap(rpy[:, i]) if name == "yaw_deg" else rpy[:, i]
         cols[name], cols[name + "_sigma"] = angle * _DEG, rpy_s[:, i] * _DEG
+    if ATTITUDE_STATE.has_velocity(core.attitude_x):
+        # the velocity bound's states: the attitude block's navigation-frame velocity; its
+        # variances follow the quaternion's in attitude_bias_variance
+        v = core.attitude_x[:, ATTITUDE_STATE.velocity]
+        start = ATTITUDE_STATE.velocity.start - ATTITUDE_STATE.quaternion.stop
+        v_sd = np.sqrt(np.maximum(core.attitude_bias_variance[:, start : start + 3], 0.0))
+        for i, axis in enumerate("xyz"):
+            cols[f"v{axis}_nav"], cols[f"v{axis}_nav_sigma"] = v[:, i], v_sd[:, i]
     x = core.translation_x
     pos, vel = TRANSLATION_STATE.position, TRANSLATION_STATE.velocity
     sd = np.sqrt(np.maximum(core.translation_variance, 0.0))

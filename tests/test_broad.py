@@ -1,7 +1,8 @@
 """Real data: ``jaxins track`` (6-D, default settings and levels tuned on the trial) on the
 BROAD benchmark's eight trials (``experiments/broad.py``), against the inclination RMSE and
-σ honesty measured when the defaults were set: a regression bound, not the issue's target
-(below the published best Madgwick and Mahony on every trial, met on 5 of 8 either way).
+σ honesty measured when the defaults were set: a regression bound; and with the velocity
+bound (``--velocity-bound 1``) the issue's target: below the published best Madgwick and
+Mahony on every trial.
 Skipped where the data or h5py is absent."""
 
 from __future__ import annotations
@@ -66,6 +67,46 @@ def test_broad_inclination_no_worse_than_measured():
         published = broad.published(name)
         below += inclination < min(published["madgwick"]["best"], published["mahony"]["best"])
     assert below >= 5
+
+
+#: measured inclination RMSE (deg) with ``--velocity-bound 1`` (experiments/broad.py)
+BOUND = {
+    "02_undisturbed_slow_rotation_B": 0.33,
+    "05_undisturbed_slow_rotation_with_breaks_B": 0.29,
+    "07_undisturbed_fast_rotation_B": 0.95,
+    "11_undisturbed_slow_translation_B": 0.28,
+    "16_undisturbed_fast_translation_B": 0.45,
+    "25_disturbed_tapping_B": 0.28,
+    "31_disturbed_stationary_magnet_D": 0.79,
+    "33_disturbed_attached_magnet_2cm": 0.44,
+}
+
+
+def test_broad_velocity_bound_below_both_published_bests_on_every_trial():
+    """The issue's inclination target with the velocity bound (the IMU is held in a hand
+    inside the capture volume, ``experiments.broad.VELOCITY_BOUND`` = 1 m/s, decided from
+    that, not tuned): below the published best grid-tuned Madgwick and Mahony on all eight
+    trials, within 0.05° of the measured RMSE, and the tilt σ holding the error."""
+    pytest.importorskip("h5py")
+    broad = load_experiment("broad")
+    if not broad.DATA.is_dir():
+        pytest.skip(f"{broad.DATA} is absent")
+    from jaxins.attitude import ATTITUDE_STATE
+    from jaxins.track import TrackSettings, track
+
+    for name, measured in BOUND.items():
+        record, truth, scored = broad.load_trial(broad.DATA / f"{name}.hdf5")
+        result = track(record, TrackSettings(velocity_bound=broad.VELOCITY_BOUND))
+        q = np.asarray(result.core.attitude_x[:, ATTITUDE_STATE.quaternion])
+        inclination, _ = broad.errors(q, truth, scored)
+        assert inclination <= measured + 0.05, (name, inclination)
+        published = broad.published(name)
+        best = min(published["madgwick"]["best"], published["mahony"]["best"])
+        assert inclination < best, (name, inclination, best)
+        inside, ratio = broad.tilt_honesty(
+            q, np.asarray(result.core.attitude_rotation_P), truth, scored
+        )
+        assert inside >= 0.95 and ratio <= 1.0, (name, inside, ratio)
 
 
 def test_broad_heading_with_the_magnetometer_no_worse_than_measured():

@@ -99,7 +99,7 @@ def bounded():
 
 
 def test_velocity_bound_holds_the_tilt_through_motion(bounded):
-    """3 motions × 2 seeds (to 500 °/s and 2 g, velocities to 3.1 m/s), smoothed, with a
+    """3 motions × 2 seeds (to 500 °/s and 2 g, velocities to 2.9 m/s), smoothed, with a
     bound of 1 m/s: the inclination within 2σ at every sample (measured max |z| 0.87), its
     σ 2.1 to 6.1 times its RMS error (honest, not merely large), and the RMS error 0.12 to
     0.21°, on average 0.38 times the error without the bound (0.12 to 0.72°)."""
@@ -125,6 +125,12 @@ def test_forward_filter_and_smoother_agree_at_the_end(bounded):
     forward = track(record, TrackSettings(velocity_bound=1.0, smooth=False))
     assert np.allclose(forward.core.attitude_x[-1], bound.core.attitude_x[-1], atol=1e-9)
     assert forward.core.attitude_x.shape[1] == 13
+    cols = bound.trajectory  # the bound's velocity in track.csv, with its σ
+    assert np.allclose(cols["vy_nav"], bound.core.attitude_x[:, 11])
+    assert (
+        np.all(cols["vz_nav_sigma"] > 0)
+        and "vx_nav" not in bounded["300 deg/s, 1 g", 0][1].trajectory
+    )
 
 
 def test_a_bound_the_motion_exceeds_is_noted():
