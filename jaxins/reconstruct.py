@@ -1247,6 +1247,11 @@ def prepare(record: ImuRecord, settings: ReconstructSettings | None = None) -> P
     s = ReconstructSettings() if settings is None else settings
     if record.n < 10:
         raise ValueError(f"the record has {record.n} samples, too few to reconstruct")
+    if math.isfinite(s.attitude.get("velocity_bound", math.inf)):
+        raise ValueError(
+            "the velocity bound is for a body that stays within reach (jaxins track "
+            "--velocity-bound): a launch falls, and its velocity is not near zero"
+        )
     outliers = outliers_mod.screen(record)
     record = outliers_mod.exclude(record, outliers)
     t = np.asarray(record.t, dtype=float)

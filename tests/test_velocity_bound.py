@@ -183,3 +183,14 @@ def test_the_bound_is_not_tuned():
     record, _ = sim.simulate_motion(3, MOTIONS["100 deg/s, 0.5 g"], SENSOR)
     with pytest.raises(ValueError, match="velocity bound cannot be tuned"):
         tune(record, TuneSettings(block="attitude"), track=TrackSettings(velocity_bound=1.0))
+
+
+def test_a_launch_refuses_the_bound():
+    """A launch falls: ``jaxins reconstruct`` (and so ``tune`` and ``report``) refuse an
+    attitude ``velocity_bound`` with one sentence."""
+    from jaxins import reconstruct as rc
+
+    record, _ = sim.simulate_motion(3, MOTIONS["100 deg/s, 0.5 g"], SENSOR)
+    settings = rc.ReconstructSettings(attitude={"velocity_bound": 1.0})
+    with pytest.raises(ValueError, match="a launch falls"):
+        rc.prepare(record, settings)
