@@ -44,7 +44,7 @@ with what a record in free motion needs instead of a launch's events:
   motion where gravity cannot be read, as a complementary filter's low pass does, with the
   gyro's and the accelerometer's errors weighed.  Off by default: a walk or a vehicle has a
   velocity far from zero, and a `note:` says so where the estimated velocity's RMS exceeds
-  the bound;
+  twice the bound;
 * **position** only where it is observable: the horizontal position where zero-velocity
   updates (the rests; a foot's stances) come at most ``max_unaided_s`` apart, the height
   also where depth samples aid it (:class:`TrackSettings`).
@@ -677,13 +677,15 @@ def track(record: ImuRecord, settings: TrackSettings | None = None) -> TrackResu
         from jaxins.attitude import ATTITUDE_STATE
 
         speed = np.sqrt(np.mean(np.asarray(core.attitude_x[:, ATTITUDE_STATE.velocity]) ** 2, 0))
-        if speed.max() > s.velocity_bound:
+        # a velocity spread about zero with σ has an RMS of about σ: twice it is not that
+        # (BROAD's fast translation trial, which the bound helps most, has 1.2 σ vertically)
+        if speed.max() > 2.0 * s.velocity_bound:
             notes.append(
                 f"the velocity bound may not hold: the estimated velocity's RMS is "
                 f"{speed.max():.3g} m/s on the navigation {'xyz'[int(np.argmax(speed))]} axis, "
-                f"above the bound's σ of {s.velocity_bound:g} m/s; a body that does not stay "
-                "within reach (a walk, a vehicle) turns the tilt to meet the bound: run without "
-                "--velocity-bound, or with a larger one."
+                f"more than twice the bound's σ of {s.velocity_bound:g} m/s; a body that does "
+                "not stay within reach (a walk, a vehicle) turns the tilt to meet the bound: run "
+                "without --velocity-bound, or with a larger one."
             )
     rejected = int(np.asarray(problem.inputs.gravity_rows).sum())
     rejected -= nis["gravity"].count

@@ -134,8 +134,9 @@ def test_forward_filter_and_smoother_agree_at_the_end(bounded):
 
 
 def test_a_bound_the_motion_exceeds_is_noted():
-    """With a bound of 0.1 m/s on a motion whose velocity is 0.6 m/s RMS the result says
-    that the bound may not hold."""
+    """With a bound of 0.1 m/s on a motion whose velocity is 0.6 m/s RMS (the estimate's
+    0.41 m/s on its largest axis, more than twice the bound) the result says that the bound
+    may not hold."""
     record, _ = sim.simulate_motion(0, MOTIONS["300 deg/s, 1 g"], SENSOR)
     result = track(record, TrackSettings(velocity_bound=0.1))
     assert any("velocity bound may not hold" in n for n in result.notes)
