@@ -62,18 +62,20 @@ def _errors(result, truth):
     )
 
 
-@pytest.fixture(scope="module")
-def runs():
+def tracked_motions(seeds: int, *settings: TrackSettings) -> dict:
+    """Each of :data:`MOTIONS` simulated with ``range(seeds)``: ``{(motion, seed): (truth,
+    track with settings[0], track with settings[1], ...)}``."""
     out = {}
     for name, motion in MOTIONS.items():
-        for seed in range(3):
+        for seed in range(seeds):
             record, truth = sim.simulate_motion(seed, motion, SENSOR)
-            out[name, seed] = (
-                truth,
-                track(record, TrackSettings(smooth=False)),
-                track(record),
-            )
+            out[name, seed] = (truth, *(track(record, s) for s in settings))
     return out
+
+
+@pytest.fixture(scope="module")
+def runs():
+    return tracked_motions(3, TrackSettings(smooth=False), TrackSettings())
 
 
 def test_attitude_sigma_holds_the_error_over_seeds_and_motions(runs):

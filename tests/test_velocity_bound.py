@@ -12,7 +12,7 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 from _scripts import run_cli
-from test_track import MOTIONS, SENSOR, _errors
+from test_track import MOTIONS, SENSOR, _errors, tracked_motions
 
 from jaxins import attitude as att
 from jaxins import quaternion as quat
@@ -86,16 +86,7 @@ def test_velocity_needs_the_accelerometer_biases():
 
 @pytest.fixture(scope="module")
 def bounded():
-    out = {}
-    for name, motion in MOTIONS.items():
-        for seed in range(2):
-            record, truth = sim.simulate_motion(seed, motion, SENSOR)
-            out[name, seed] = (
-                truth,
-                track(record),
-                track(record, TrackSettings(velocity_bound=1.0)),
-            )
-    return out
+    return tracked_motions(2, TrackSettings(), TrackSettings(velocity_bound=1.0))
 
 
 def test_velocity_bound_holds_the_tilt_through_motion(bounded):
