@@ -56,7 +56,7 @@ def solve_lower(L: Float[Array, "m m"], B: Float[Array, "m ..."]) -> Float[Array
         acc = B[i]
         for k in range(i):
             acc = acc - L[i, k] * rows[k]
-        rows.append(acc / L[i, i])
+        rows.append(acc * (1.0 / L[i, i]))  # one division per row, not per column of B
     return jnp.stack(rows)
 
 
@@ -70,7 +70,7 @@ def solve_upper(U: Float[Array, "m m"], B: Float[Array, "m ..."]) -> Float[Array
         acc = B[i]
         for k in range(i + 1, m):
             acc = acc - U[i, k] * rows[k]
-        rows[i] = acc / U[i, i]
+        rows[i] = acc * (1.0 / U[i, i])
     return jnp.stack(rows)
 
 

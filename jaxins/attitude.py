@@ -185,8 +185,10 @@ class AttitudeDynamics:
         Where the heading variance ``v = hᵀ P h`` exceeds the cap ``c²``, a zero-innovation
         pseudo-measurement of the heading, with ``h = 2 ([0, e_z] ⊗ q)`` (the heading
         component of the rotation error ``δθ = 2 Lᵀ δq``) and noise ``r = v c² / (v - c²)``,
-        brings it down to exactly ``c²``.  It is a Kalman update in Joseph form, so ``P``
-        stays symmetric positive semi-definite and keeps ``P q = 0``; no variance grows; the
+        brings it down to exactly ``c²``.  It is a Kalman update whose gain lies along ``P h``,
+        for which the Joseph form is exactly the rank-one ``P - (P h)(P h)ᵀ / (v + r)``: ``P``
+        stays symmetric (by construction) and positive semi-definite (the Schur complement
+        of a positive ``v + r``) and keeps ``P q = 0``; no variance grows; the
         innovation being zero, the mean does not move.  The heading is a nuisance without a
         heading aid (the navigation x axis is defined by the initial heading): the update
         changes the heading's own σ, the vertical gyro bias's correlated with it, and the
@@ -205,13 +207,11 @@ class AttitudeDynamics:
         v = jnp.sum(h * Ph)
         excess = jnp.where(finite, jnp.maximum(v - cap2, 0.0), 0.0)
         v = jnp.maximum(v, cap2)  # where the cap is not reached the update below is zero
-        # gain K = P h / (v + r) = P h (v - c²) / v², and r K Kᵀ = c² (v - c²) / v³ P h hᵀ P
-        K = Ph * (excess / (v * v))
-        A = P - K[:, None] * Ph[None, :]  # (I - K hᵀ) P
-        Ah = Ph - K * v
-        noise = (cap2 * excess / (v * v * v)) * (Ph[:, None] * Ph[None, :])
-        P_new = A - Ah[:, None] * K[None, :] + noise
-        return 0.5 * (P_new + P_new.T)
+        # gain K = α P h with α = 1 / (v + r) = (v - c²) / v²; the gain being along P h, the
+        # Joseph form P - K hᵀP - P h Kᵀ + (v + r) K Kᵀ is the rank-one P + β (P h)(P h)ᵀ
+        # with β = -2α + α² (v + r) = -α, exactly symmetric
+        alpha = excess / (v * v)
+        return P - alpha * (Ph[:, None] * Ph[None, :])
 
     def null_space(self, x: Array) -> Array:
         rest = jnp.zeros(x.shape[0] - 4, dtype=x.dtype)

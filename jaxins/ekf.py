@@ -310,9 +310,11 @@ def update(
     loglik = -0.5 * (nis + log_det + m * math.log(2.0 * math.pi))
 
     # Joseph form (I - KH) P (I - KH)ᵀ + K R Kᵀ, with (I - KH) applied as low-rank updates:
-    # A = (I - KH) P = P - K (HP), then A (I - KH)ᵀ + K R Kᵀ = A - (A Hᵀ - K R) Kᵀ
+    # A = (I - KH) P = P - K (HP), then A (I - KH)ᵀ + K R Kᵀ = A - (A Hᵀ - K R) Kᵀ, where
+    # A Hᵀ - K R = (HP)ᵀ - K S for any K (S = H P Hᵀ + R): the expanded Joseph form
+    # P - K HP - (HP)ᵀ Kᵀ + K S Kᵀ, at a d x m product instead of a d x d one
     A = P - matmul(K, HP)
-    P_joseph = _symmetrize(A - matmul(matmul(A, H.T) - matmul(K, R), K.T))
+    P_joseph = _symmetrize(A - matmul(HP.T - matmul(K, S), K.T))
     x_new = jnp.where(accepted, x + matvec(K, innovation), x)
     P_new = jnp.where(accepted, P_joseph, P)
     info = MeasurementInfo(
