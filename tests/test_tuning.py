@@ -47,7 +47,13 @@ from tuning import (
     tune_setup,
     write_params_file,
 )
-from tuning.optimize import Evaluator, _fd_hessians
+from tuning.optimize import (
+    FORWARD_MODE_MAX,
+    Evaluator,
+    _compiled_value_and_grad,
+    _fd_hessians,
+    gradient_mode,
+)
 
 FACTOR = 1.5  # tuned σ within this factor of the truth
 Z_MAX = 2.5  # |ln σ̂ - ln σ| / se: "truth inside about 2 standard errors" (fixed seeds)
@@ -204,8 +210,9 @@ def problems(launch, launch_fit):
 
 
 def test_gradient_matches_finite_differences(problems):
-    """The gradient the optimiser gets (reverse-mode autodiff through the filter's scan) against
-    central differences of the log posterior, at the reference and off it."""
+    """The gradient the optimiser gets (forward-mode autodiff through the filter's scan, the
+    directions as vector lanes) against central differences of the log posterior, at the
+    reference and off it."""
     for problem in problems:
         ev = Evaluator(problem)
         try:
@@ -216,6 +223,24 @@ def test_gradient_matches_finite_differences(problems):
                 np.testing.assert_allclose(grad, fd, rtol=2e-5, atol=1e-3 + 1e-6 * np.abs(fd).max())
         finally:
             ev.close()
+
+
+def test_forward_and_reverse_gradients_agree(launch):
+    """Blocks of up to FORWARD_MODE_MAX unknowns take the gradient in forward mode, larger
+    ones (here every attitude level per axis: 9) in reverse mode: the same derivative."""
+    record, _ = launch
+    per_axis = ("gyro_noise_density", "gyro_bias_walk", "accel_sigma")
+    settings = TuneSettings(start="defaults", per_axis={"attitude": per_axis})
+    problem = tune_setup(record, settings).attitude
+    k = problem.parameters.size
+    assert k > FORWARD_MODE_MAX and gradient_mode(k) == "reverse"
+    assert gradient_mode(FORWARD_MODE_MAX) == "forward"
+    u = jnp.asarray(problem.parameters.reference + np.linspace(-0.3, 0.2, k))
+    forward = _compiled_value_and_grad(problem, "forward")(u, problem.data)
+    reverse = _compiled_value_and_grad(problem, "reverse")(u, problem.data)
+    assert float(forward[0]) == pytest.approx(float(reverse[0]), rel=1e-13)
+    scale = float(np.abs(reverse[1]).max())
+    np.testing.assert_allclose(forward[1], reverse[1], rtol=1e-9, atol=1e-11 * scale)
 
 
 def test_laplace_hessian_matches_second_differences(problems):

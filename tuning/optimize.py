@@ -4,27 +4,28 @@ standard errors.
 **Optimiser: BFGS with a trust region** (:class:`TrustBFGS`: optimistix's BFGS Hessian
 approximation, :class:`optimistix.ClassicalTrustRegion`, :class:`optimistix.DoglegDescent`).
 The unknowns are few (3 to 8 log standard deviations), one objective evaluation is a whole
-filter pass, and its gradient by reverse-mode autodiff through the ``lax.scan`` costs a few
-passes more.  A quasi-Newton method needs one value-and-gradient per iteration; an
-exact-Hessian Newton method would need ``k`` more gradient passes per iteration (by finite
-differences) or a forward-over-reverse Hessian whose compilation alone takes longer than the
-whole fit.  The trust region instead of optimistix's default backtracking line search:
-far from the optimum the log-likelihood in ``log σ`` of a measurement noise is nowhere near
-quadratic (an exponential wall below the optimum, nearly linear above it), and on the
-bundled launch plain :class:`optimistix.BFGS` from the start at one third of the reference
-levels stalled (100 steps, log posterior 17327 against 21888, gradient norm 1e4), while the
-trust region converges from every start.  The problem is also badly scaled as posed (the
-curvature in ``log accel_sigma`` is about ``2·3·n``, that of a prior-dominated bias walk
-``1/ln(10)²``), so the optimiser works in *whitened* coordinates ``u = u₀ + A y`` with ``A``
-from the finite-difference Hessian at ``u₀`` (eigenvalues in absolute value, floored at the
-prior's curvature), and restarts every :attr:`FitOptions.cycle_steps` steps with a new
-``A`` at the point reached: far from the optimum the quasi-Newton model learnt on the way
-can be poor enough to stall the trust region (observed on a noisy-gyro bench record with the
-initial biases free, from the builders' defaults).  A start stops when the gradient in its
-whitened coordinates falls below :attr:`FitOptions.gtol` (about that many standard errors
-from the optimum); within a cycle optimistix's Cauchy criterion may also end it early, the
-next cycle then goes on.  Near the optimum the trust region's ratio of actual to predicted
-decrease is round-off, so the gradient test is the one that ends a fit.
+filter pass, and its gradient by autodiff through the ``lax.scan`` costs a few passes more
+(forward mode up to :data:`FORWARD_MODE_MAX` unknowns, below).  A quasi-Newton method needs
+one value-and-gradient per iteration; an exact-Hessian Newton method would need ``k`` more
+gradient passes per iteration (by finite differences) or a forward-over-reverse Hessian
+whose compilation alone takes longer than the whole fit.  The trust region instead of
+optimistix's default backtracking line search: far from the optimum the log-likelihood in
+``log σ`` of a measurement noise is nowhere near quadratic (an exponential wall below the
+optimum, nearly linear above it), and on the bundled launch plain :class:`optimistix.BFGS`
+from the start at one third of the reference levels stalled (100 steps, log posterior 17327
+against 21888, gradient norm 1e4), while the trust region converges from every start.  The
+problem is also badly scaled as posed (the curvature in ``log accel_sigma`` is about
+``2·3·n``, that of a prior-dominated bias walk ``1/ln(10)²``), so the optimiser works in
+*whitened* coordinates ``u = u₀ + A y`` with ``A`` from the finite-difference Hessian at
+``u₀`` (eigenvalues in absolute value, floored at the prior's curvature), and restarts every
+:attr:`FitOptions.cycle_steps` steps with a new ``A`` at the point reached: far from the
+optimum the quasi-Newton model learnt on the way can be poor enough to stall the trust
+region (observed on a noisy-gyro bench record with the initial biases free, from the
+builders' defaults).  A start stops when the gradient in its whitened coordinates falls
+below :attr:`FitOptions.gtol` (about that many standard errors from the optimum); within a
+cycle optimistix's Cauchy criterion may also end it early, the next cycle then goes on.
+Near the optimum the trust region's ratio of actual to predicted decrease is round-off, so
+the gradient test is the one that ends a fit.
 
 **Several starts** (:attr:`FitOptions.start_factors`: the reference noise levels times 1, 3
 and 1/3 by default) run as one ``jax.vmap`` of :func:`optimistix.minimise`.  Their results
@@ -40,6 +41,16 @@ by the record when the likelihood alone (the Hessian less the prior's curvature)
 standard error below :data:`IDENTIFIED_RATIO` times one decade (``ln 10``; for an initial
 bias, times its prior σ); otherwise its value says more about the prior than the record.
 Standard errors in SI units follow by the delta method, ``se(σ) = σ·se(log σ)``.
+
+**The gradient in forward mode.** With at most :data:`FORWARD_MODE_MAX` unknowns the
+gradient is ``k`` directional derivatives (:func:`jax.jvp`) carried through one filter pass,
+the directions as the innermost, vectorised axis (:func:`jaxins._lanes.vmap_innermost`, as
+the sampler's walkers): the primal filter runs once, the ``k`` tangents ride in the vector
+lanes beside it, and nothing is stored for a backward pass.  On the bundled launch (2-core
+AMD EPYC, float64) it compiles in 10.2 s of CPU against reverse mode's 15.0 (attitude) and
+5.4 against 11.1 (translation), and evaluates in about the same time (119 against 107 ms,
+75 against 73 ms); the gradients agree to 3e-14 relative.  More unknowns (per-axis levels)
+use reverse mode, whose cost does not grow with ``k``.
 
 **Compiling once.** The value-and-gradient of the log posterior is compiled once per block
 (:class:`Evaluator`) and reached from inside optimistix's loop through
@@ -73,6 +84,7 @@ from jaxins import ekf
 from jaxins import noise_levels as nl
 from jaxins import reconstruct as rc
 from jaxins._aot import compiled
+from jaxins._lanes import vmap_innermost
 from jaxins.precision import float64_enabled
 from jaxins.reconstruct import ReconstructSettings
 from jaxins.record import ImuRecord
@@ -90,7 +102,9 @@ from tuning.likelihood import (
 from tuning.parameters import ParameterSet, attitude_parameters, translation_parameters
 
 __all__ = [
+    "FORWARD_MODE_MAX",
     "IDENTIFIED_RATIO",
+    "VALUE_AND_GRAD",
     "BlockFit",
     "Evaluator",
     "FitOptions",
@@ -102,6 +116,7 @@ __all__ = [
     "autodiff_hessian",
     "finite_difference_gradient",
     "fit_block",
+    "gradient_mode",
     "translation_block",
     "tune",
     "tune_setup",
@@ -168,14 +183,42 @@ class FitOptions:
             raise ValueError("bound_sd must be positive")
 
 
-_VALUE_AND_GRAD = jax.jit(jax.value_and_grad(_log_posterior), static_argnames="spec")
+#: blocks with at most this many unknowns get their gradient in forward mode (two 256-bit
+#: or one 512-bit vector of float64 directions; the module docstring)
+FORWARD_MODE_MAX = 8
 
 
-def _compiled_value_and_grad(problem: BlockProblem):
+def _forward_value_and_grad(u: Array, data, spec: tuple) -> tuple[Array, Array]:
+    """``(log posterior, gradient)`` at ``u`` by forward mode, the ``k`` directions in the
+    vector lanes."""
+
+    def along(direction, u):
+        return jax.jvp(lambda u: _log_posterior(u, data, spec), (u,), (direction,))
+
+    eye = jnp.eye(u.shape[0], dtype=u.dtype)
+    values, grad = vmap_innermost(along, in_axes=(0, None))(eye, u)
+    return values[0], grad
+
+
+#: the log posterior's value and gradient, by mode (:func:`_compiled_value_and_grad`)
+VALUE_AND_GRAD = {
+    "forward": jax.jit(_forward_value_and_grad, static_argnames="spec"),
+    "reverse": jax.jit(jax.value_and_grad(_log_posterior), static_argnames="spec"),
+}
+
+
+def gradient_mode(k: int) -> Literal["forward", "reverse"]:
+    """How the gradient of ``k`` unknowns is computed (the module docstring)."""
+    return "forward" if k <= FORWARD_MODE_MAX else "reverse"
+
+
+def _compiled_value_and_grad(problem: BlockProblem, mode: str | None = None):
     """The value-and-gradient of the log posterior compiled for this problem's static part and
-    array shapes (kept for the process, so that problems of the same layout share it)."""
+    array shapes (kept for the process, so that problems of the same layout share it);
+    ``mode`` forces ``"forward"`` or ``"reverse"`` (default :func:`gradient_mode`)."""
     k = problem.parameters.size
-    return compiled(_VALUE_AND_GRAD, (jnp.zeros(k), problem.data), {"spec": problem.spec})
+    fn = VALUE_AND_GRAD[mode or gradient_mode(k)]
+    return compiled(fn, (jnp.zeros(k), problem.data), {"spec": problem.spec})
 
 
 class TrustBFGS(optx.AbstractBFGS):
