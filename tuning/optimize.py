@@ -47,9 +47,10 @@ gradient is ``k`` directional derivatives (:func:`jax.jvp`) carried through one 
 the directions as the innermost, vectorised axis (:func:`jaxins._lanes.vmap_innermost`, as
 the sampler's walkers): the primal filter runs once, the ``k`` tangents ride in the vector
 lanes beside it, and nothing is stored for a backward pass.  On the bundled launch (2-core
-AMD EPYC, float64) it compiles in 10.2 s of CPU against reverse mode's 15.0 (attitude) and
-5.4 against 11.1 (translation), and evaluates in about the same time (119 against 107 ms,
-75 against 73 ms); the gradients agree to 3e-14 relative.  More unknowns (per-axis levels)
+AMD EPYC, float64, two runs) it compiles in 7.3-8.6 s of CPU against reverse mode's
+11.1-13.1 s (attitude) and 4.1-4.4 s against 7.0-8.0 s (translation), and evaluates as fast
+(109-116 against 96-138 ms, 71-77 against 69-111 ms); the gradients agree to 3e-14
+relative.  More unknowns (per-axis levels)
 use reverse mode, whose cost does not grow with ``k``.
 
 **Compiling once.** The value-and-gradient of the log posterior is compiled once per block
