@@ -50,8 +50,8 @@ lanes beside it, and nothing is stored for a backward pass.  On the bundled laun
 AMD EPYC, float64, two runs) it compiles in 7.3-8.6 s of CPU against reverse mode's
 11.1-13.1 s (attitude) and 4.1-4.4 s against 7.0-8.0 s (translation), and evaluates as fast
 (109-116 against 96-138 ms, 71-77 against 69-111 ms); the gradients agree to 3e-14
-relative.  More unknowns (per-axis levels)
-use reverse mode, whose cost does not grow with ``k``.
+relative.  More unknowns (per-axis levels) use reverse mode, whose cost does not grow with
+``k``.
 
 **Compiling once.** The value-and-gradient of the log posterior is compiled once per block
 (:class:`Evaluator`) and reached from inside optimistix's loop through
