@@ -149,6 +149,20 @@ def test_tolerance_probability_follows_the_mixture(small_report):
         assert prob == pytest.approx(expected, abs=0.1)
 
 
+def test_disagreeing_tuning_starts_make_the_report_untrustworthy(params_file):
+    """The report's chains propose around the best optimum only: where the tuning's starts
+    reached different optima, a warning names the block and its starts' log posteriors."""
+    _, result = params_file
+    fits = {"attitude": result.attitude, "translation": result.translation}
+    assert all(f.agree for f in fits.values())
+    assert report.disagreeing_starts(fits) == []
+    split = fits["translation"]._replace(agree=False)
+    (warning,) = report.disagreeing_starts({**fits, "translation": split})
+    assert warning.startswith("translation block: the tuning's 3 starts reached different optima")
+    for start in split.starts:
+        assert f"{start.log_posterior:.1f}" in warning
+
+
 def test_mixture_quantiles_by_bisection_match_root_finding():
     rng = np.random.default_rng(1)
     means = rng.normal(0.0, 1.0, (7, 3))

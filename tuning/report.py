@@ -53,7 +53,7 @@ from jaxins._aot import compiled
 from jaxins.noise_levels import NoiseLevels, apply_noise_levels
 from jaxins.record import ImuRecord
 from tuning.likelihood import BlockProblem, _log_posterior, with_parameters
-from tuning.optimize import TuneSettings, translation_block, tune, tune_setup
+from tuning.optimize import BlockFit, TuneSettings, translation_block, tune, tune_setup
 from tuning.parameters import ParameterSet
 from tuning.params_file import MODEL_SETTINGS, ParamsFile
 from tuning.posterior import (
@@ -230,7 +230,8 @@ class PosteriorReport(NamedTuple):
 
     @property
     def trustworthy(self) -> bool:
-        """Every chain is long enough and mixes, and no predictive sample failed."""
+        """Every chain is long enough and mixes, no predictive sample failed, and the
+        tuning's starts reached one optimum."""
         return not self.warnings
 
     @property
@@ -679,6 +680,20 @@ def _covariance(cov: np.ndarray, k: int) -> np.ndarray:
     return (V * w) @ V.T
 
 
+def disagreeing_starts(fits: Mapping[str, BlockFit]) -> list[str]:
+    """One warning per block whose tuning's starts reached different optima
+    (:attr:`tuning.optimize.BlockFit.agree`): the chains start at the best optimum and
+    propose around it, so a second mode that another start found would not be sampled."""
+    return [
+        f"{name} block: the tuning's {len(f.starts)} starts reached different optima "
+        f"(log posteriors {', '.join(f'{st.log_posterior:.1f}' for st in f.starts)}), so "
+        "its posterior may have more than one mode and the chain samples around the best "
+        "one only"
+        for name, f in fits.items()
+        if not f.agree
+    ]
+
+
 def posterior_report(
     record: ImuRecord,
     settings: ReportSettings | None = None,
@@ -729,6 +744,7 @@ def posterior_report(
         centers = {k: np.asarray(f.u) for k, f in fits.items()}
         covs = {k: _covariance(f.covariance, f.u.size) for k, f in fits.items()}
         source = "tuned"
+        tuning_warnings = disagreeing_starts(fits)
     else:
         tell("tuning", "setting up the likelihoods at the params file's levels")
         tune_settings = _settings_from_params(params, s.tune)
@@ -743,6 +759,7 @@ def posterior_report(
         covs = {k: _start_covariance(problems[k], params, k) for k in problems}
         s = dataclasses.replace(s, tune=tune_settings)
         source = params_source or "params file"
+        tuning_warnings = []
     held: dict[str, dict[str, float | list[float]]] = {}
     screened: dict[str, tuple[ParameterSet, np.ndarray, list[int]]] = {}
     if s.hold_insensitive:
@@ -815,7 +832,9 @@ def posterior_report(
     timing["predictive"] = time.perf_counter() - clock
 
     intervals: dict[str, Interval | None] = {}
-    warnings = [f"{name} block: {w}" for name, b in blocks.items() for w in b.posterior.warnings]
+    warnings = tuning_warnings + [
+        f"{name} block: {w}" for name, b in blocks.items() for w in b.posterior.warnings
+    ]
     for j, key in enumerate(QUANTITIES):
         # what the reconstruction cannot estimate (no impact, ...) has a note already
         known = recon.values.get(key) is not None
