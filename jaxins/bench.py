@@ -16,7 +16,7 @@ What the filterpy peer computes (:class:`FilterpyAttitude`): the model of
 with hand-written NumPy Jacobians (eq. 15 corrected and the negative of eq. 20 corrected,
 see ``tests/test_paper_equations.py``).  Its predict is the same discretisation as
 :func:`jaxins.ekf.predict`: one RK4 step of ``ẋ = f`` and ``Ṗ = F P + P Fᵀ + G Q Gᵀ``
-jointly, in NumPy, assigned to ``ekf.x`` and ``ekf.P``; filterpy's own
+jointly, the noise term at the midpoint state, in NumPy, assigned to ``ekf.x`` and ``ekf.P``; filterpy's own
 ``ExtendedKalmanFilter.update(z, HJacobian, Hx, R)`` does the update (gain through
 ``inv(S)``, Joseph form), applied where the accelerometer row is finite and its norm within
 the gravity gate of ``g``; after it, the same constraint as
@@ -187,14 +187,15 @@ class FilterpyAttitude:
 
     def predict(self, w: np.ndarray, dt: float) -> None:
         """RK4 of ``x`` and ``P`` jointly over ``dt`` (as :func:`jaxins.ekf.predict`)."""
-        Q = self.Q
-
-        def derivative(x, P):
-            F, G = self.F(x, w), self.G(x)
-            return self.f(x, w), F @ P + P @ F.T + G @ Q @ G.T
-
         x, P = self.kf.x, self.kf.P
         half = 0.5 * dt
+        G = self.G(x + half * self.f(x, w))  # the noise at the midpoint state, once
+        noise = G @ self.Q @ G.T
+
+        def derivative(x, P):
+            F = self.F(x, w)
+            return self.f(x, w), F @ P + P @ F.T + noise
+
         k1x, k1P = derivative(x, P)
         k2x, k2P = derivative(x + half * k1x, P + half * k1P)
         k3x, k3P = derivative(x + half * k2x, P + half * k2P)

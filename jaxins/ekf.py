@@ -4,7 +4,8 @@ The filter follows the paper's eqs. 1 to 8:
 
 * **predict** (eqs. 3 to 5): over each sample interval the state is integrated with the full
   nonlinear ``f`` and the covariance with ``Ṗ = F P + P Fᵀ + G Q Gᵀ``, jointly, by one
-  classical Runge-Kutta (RK4) step.  ``F = ∂f/∂x`` comes from :func:`jax.jacfwd`.
+  classical Runge-Kutta (RK4) step, the noise term ``G Q Gᵀ`` taken once per step at the
+  state half a step on.  ``F = ∂f/∂x`` comes from :func:`jax.jacfwd`.
 * **update** (eqs. 6 to 8): for each measurement model in turn, with the gain from a Cholesky
   solve of the innovation covariance ``S = H P Hᵀ + R`` (never an explicit inverse) and the
   Joseph form ``P⁺ = (I - K H) P (I - K H)ᵀ + K R Kᵀ``, symmetrised.
