@@ -16,10 +16,10 @@ What the filterpy peer computes (:class:`FilterpyAttitude`): the model of
 with hand-written NumPy Jacobians (eq. 15 corrected and the negative of eq. 20 corrected,
 see ``tests/test_paper_equations.py``).  Its predict is the same discretisation as
 :func:`jaxins.ekf.predict`: one RK4 step of ``ẋ = f`` and ``Ṗ = F P + P Fᵀ + G Q Gᵀ``
-jointly, the noise term at the midpoint state, in NumPy, assigned to ``ekf.x`` and ``ekf.P``; filterpy's own
-``ExtendedKalmanFilter.update(z, HJacobian, Hx, R)`` does the update (gain through
-``inv(S)``, Joseph form), applied where the accelerometer row is finite and its norm within
-the gravity gate of ``g``; after it, the same constraint as
+jointly, the noise term at the midpoint state, in NumPy, assigned to ``ekf.x`` and
+``ekf.P``; filterpy's own ``ExtendedKalmanFilter.update(z, HJacobian, Hx, R)`` does the
+update (gain through ``inv(S)``, Joseph form), applied where the accelerometer row is finite
+and its norm within the gravity gate of ``g``; after it, the same constraint as
 :meth:`jaxins.attitude.AttitudeDynamics.constrain` (quaternion renormalised, covariance
 carried by ``T P Tᵀ``).  The two agree to rounding; ``max_abs_diff_vs_filterpy`` is the
 largest absolute difference of the posterior states over every sample and component.
@@ -186,7 +186,8 @@ class FilterpyAttitude:
         return H
 
     def predict(self, w: np.ndarray, dt: float) -> None:
-        """RK4 of ``x`` and ``P`` jointly over ``dt`` (as :func:`jaxins.ekf.predict`)."""
+        """RK4 of ``x`` and ``P`` jointly over ``dt``, the noise ``G Q Gᵀ`` at the midpoint
+        state (as :func:`jaxins.ekf.predict`)."""
         x, P = self.kf.x, self.kf.P
         half = 0.5 * dt
         G = self.G(x + half * self.f(x, w))  # the noise at the midpoint state, once
