@@ -241,13 +241,12 @@ def predict(
         return matmul(G, matmul(Q, G.T))
 
     half = 0.5 * dt
-    f1 = model.f(x, u, 0.0, theta)
-    # the noise integral ∫ G Q Gᵀ over the step by the midpoint rule, at the state a half
-    # step on: u is held over the step, so only the state moves G, by O(dt) in a step, and
-    # one evaluation instead of one per stage is O(dt³) from RK4's weighting of the four
-    half_noise = 0.5 * noise_covariance(x + half * f1, 0.5)
+    # the noise integral ∫ G Q Gᵀ over the step by the midpoint rule: u is held over the
+    # step, so only the state moves G, and one evaluation at the state half a step on
+    # differs from RK4's four by O(dt³) per step (XLA shares f(x) with the first stage)
+    half_noise = 0.5 * noise_covariance(x + half * model.f(x, u, 0.0, theta), 0.5)
 
-    def derivative(x, P, s, fx=None):
+    def derivative(x, P, s):
         # Ṗ = M + Mᵀ with M = F P + ½ G Q Gᵀ, F's rows below `rows` being zero.  Written as
         # separate blocks: adding explicit zeros made XLA's loop about twice as slow.
         F = jax.jacfwd(lambda x: model.f(x, u, s, theta)[:rows])(x)
@@ -255,9 +254,9 @@ def predict(
         if rows < d:
             M = jnp.concatenate([M, half_noise[rows:]])
             F = jnp.concatenate([F, jnp.zeros((d - rows, d), F.dtype)])
-        return model.f(x, u, s, theta) if fx is None else fx, M + M.T, F
+        return model.f(x, u, s, theta), M + M.T, F
 
-    k1x, k1P, F1 = derivative(x, P, 0.0, f1)
+    k1x, k1P, F1 = derivative(x, P, 0.0)
     k2x, k2P, F2 = derivative(x + half * k1x, P + half * k1P, 0.5)
     k3x, k3P, F3 = derivative(x + half * k2x, P + half * k2P, 0.5)
     k4x, k4P, F4 = derivative(x + dt * k3x, P + dt * k3P, 1.0)
