@@ -146,6 +146,13 @@ class AttitudeDynamics:
         walks), and in the 13-state block the velocity's, which comes last."""
         return d if d >= ATTITUDE_STATE.velocity.stop else 4
 
+    @staticmethod
+    def coupled_columns(d: int) -> int:
+        """The quaternion's derivative depends on the quaternion and the gyro bias only (not
+        on the 10-state block's accelerometer bias); the 13-state block's velocity also on
+        the accelerometer bias."""
+        return d if d >= ATTITUDE_STATE.velocity.stop else ATTITUDE_STATE.gyro_bias.stop
+
     def noise_input(self, x: Array, u: Array, s: Array, theta: AttitudeTheta | None) -> Array:
         n = x.shape[0]
         G = jnp.zeros((n, n - 1), dtype=x.dtype)

@@ -76,6 +76,10 @@ class DynamicsModel(Protocol):
       the first ``coupled_states`` components of ``f`` depend on ``x`` (the rest, e.g.
       random-walk biases, are rows of zeros in ``F``), so ``F P`` is formed for those rows
       only;
+    * ``coupled_columns: int`` (or a function of ``d``): those rows depend only on the
+      first ``coupled_columns`` components of ``x`` (e.g. not on an accelerometer bias that
+      only a measurement reads), so ``F`` is differentiated along them and ``F P`` summed
+      over them only;
     * ``noise_covariance(x, u, s, theta, Q)``: ``G Q Gᵀ`` written out for the model's ``G``
       (by default it is formed from :meth:`noise_input`).
 
@@ -233,6 +237,8 @@ def predict(
     d = x.shape[0]
     rows = getattr(model, "coupled_states", d)
     rows = rows(d) if callable(rows) else rows
+    cols = getattr(model, "coupled_columns", d)
+    cols = cols(d) if callable(cols) else cols
 
     def noise_covariance(x, s):
         if hasattr(model, "noise_covariance"):
@@ -249,11 +255,18 @@ def predict(
     def derivative(x, P, s):
         # Ṗ = M + Mᵀ with M = F P + ½ G Q Gᵀ, F's rows below `rows` being zero.  Written as
         # separate blocks: adding explicit zeros made XLA's loop about twice as slow.
-        F = jax.jacfwd(lambda x: model.f(x, u, s, theta)[:rows])(x)
-        M = matmul(F, P) + half_noise[:rows]
+        # F's columns past `cols` are zero too: differentiated along the first `cols` only
+        F = jax.jacfwd(lambda head: model.f(jnp.concatenate([head, x[cols:]]), u, s, theta)[:rows])(
+            x[:cols]
+        )
+        M = matmul(F, P[:cols]) + half_noise[:rows]
         if rows < d:
             M = jnp.concatenate([M, half_noise[rows:]])
-            F = jnp.concatenate([F, jnp.zeros((d - rows, d), F.dtype)])
+        if transition:
+            if cols < d:
+                F = jnp.concatenate([F, jnp.zeros((rows, d - cols), F.dtype)], axis=1)
+            if rows < d:
+                F = jnp.concatenate([F, jnp.zeros((d - rows, d), F.dtype)])
         return model.f(x, u, s, theta), M + M.T, F
 
     k1x, k1P, F1 = derivative(x, P, 0.0)

@@ -502,9 +502,10 @@ class _Generic:
 
 
 def test_structural_shortcuts_equal_the_generic_filter(launch):
-    """``coupled_states``, ``noise_covariance`` and a leading-block constraint only skip
-    zeros: both blocks give the same states, covariances and likelihood through the
-    release, the fall and the impact as the generic formulas."""
+    """``coupled_states``, ``coupled_columns``, ``noise_covariance`` and a leading-block
+    constraint only skip zeros: both blocks give the same states, covariances, transition
+    matrices and likelihood through the release, the fall and the impact as the generic
+    formulas."""
     record, _, result, (pa, pt, rest) = launch
     sl = slice(1500, 3500)
     t = jnp.asarray(record.t[sl])
@@ -525,6 +526,9 @@ def test_structural_shortcuts_equal_the_generic_filter(launch):
         (attitude_dynamics, attitude_measurements, pa, attitude_in, attitude_obs),
         (translation_dynamics, translation_measurements, pt, inputs, translation_obs),
     ]
+    # the attitude block's quaternion rows skip the accelerometer bias's columns
+    d = pa.x0.shape[0]
+    assert attitude_dynamics.coupled_states(d) == 4 and attitude_dynamics.coupled_columns(d) == 7
     for dynamics, measurements, params, u, z in cases:
         assert hasattr(dynamics, "coupled_states") and hasattr(dynamics, "noise_covariance")
         fast = ekf.filter(dynamics, measurements, params, t, u, z)

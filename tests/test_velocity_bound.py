@@ -51,6 +51,10 @@ def test_velocity_derivative_is_the_navigation_acceleration():
     xdot = dyn.f(x, jnp.concatenate([gyro, moving]), 0.0, theta)
     assert np.allclose(xdot[A.velocity], a_n, atol=1e-12)
     assert dyn.coupled_states(13) == 13 and dyn.coupled_states(10) == 4
+    # the velocity reads the accelerometer bias; the 10-state quaternion rows do not
+    assert dyn.coupled_columns(13) == 13 and dyn.coupled_columns(10) == 7
+    eps = 1e-3 * jnp.zeros(13).at[A.accel_bias].set(1.0)
+    assert np.allclose(dyn.f(x[:10] + eps[:10], gyro, 0.0, theta), dyn.f(x[:10], gyro, 0.0, theta))
 
 
 def test_velocity_noise_grows_with_the_specific_force():
