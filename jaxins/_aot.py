@@ -7,6 +7,12 @@ likelihoods' value and gradient, the reconstruction, the posterior predictive's 
 A thread that asks for a program while another compiles it waits for that compilation
 instead of starting its own.  The persistent compilation cache (``jaxins.cli``) still
 serves the next process.
+
+Programs are traced and lowered one at a time (:data:`_TRACING`), then compiled
+concurrently.  Tracing and lowering are Python and hold the GIL: three programs traced on
+three threads at once advance a third as fast each and all reach XLA's compiler (which
+releases the GIL and uses the other cores) late; one after the other, the first compiles
+while the next is traced.
 """
 
 from __future__ import annotations
@@ -23,6 +29,7 @@ __all__ = ["compiled"]
 
 _PROGRAMS: dict[Any, Future] = {}
 _LOCK = threading.Lock()
+_TRACING = threading.RLock()
 
 
 def _key(fn: Callable, args: Sequence[Any], static: Mapping[str, Any]) -> tuple:
@@ -46,7 +53,9 @@ def compiled(
             future = _PROGRAMS[key] = Future()
     if owner:
         try:
-            future.set_result(fn.lower(*args, **static).compile())
+            with _TRACING:
+                lowered = fn.lower(*args, **static)
+            future.set_result(lowered.compile())
         except BaseException as error:
             with _LOCK:
                 del _PROGRAMS[key]

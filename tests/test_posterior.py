@@ -10,6 +10,7 @@ import pytest
 import scipy.stats
 
 import jaxins  # noqa: F401
+from jaxins import _aot
 from tuning import posterior
 
 MEAN = np.array([0.5, -1.0, 2.0])
@@ -41,11 +42,13 @@ def test_sampler_recovers_a_correlated_gaussian_and_stops_at_50_tau():
     assert result.trustworthy, result.warnings
     steps = result.chain.shape[0]
     assert steps < 4000 and steps >= 50 * result.autocorr_time.max()
-    assert calls[-1] == (steps, 4000) and len(calls) == steps
     assert result.chain.shape == (steps, 16, 3)
     assert result.chain_log_prob.shape == (steps, 16)
-    # the adaptation (ensemble moves, then a trial of the frozen t) comes before the chain
-    assert result.adaptation_steps >= 20
+    # the ensemble rounds come before the chain, and the frozen t's trial of 10 steps is
+    # the chain's start (progress counts on from it)
+    assert result.proposal == "frozen Student-t" and result.adaptation_steps >= 10
+    assert [done for done, _ in calls] == list(range(11, steps + 1))
+    assert calls[-1] == (steps, 4000)
     assert result.evaluations == (steps + result.adaptation_steps) * 16
     # the frozen Student-t proposal mixes in about 1.5 steps, the stretch move needs ~35
     assert result.autocorr_time.max() < 3
@@ -177,7 +180,9 @@ def test_one_compilation_serves_every_batch_size():
         looped = np.array([float(gaussian_log_prob(jnp.asarray(th))) for th in thetas])
         np.testing.assert_allclose(evaluate(thetas), looped, rtol=1e-12)
     evaluate.close()
-    assert evaluate._batched._cache_size() == 1
+    # one executable of the batched program (jaxins._aot keys them by function and shapes)
+    assert sum(key[0] is evaluate._batched for key in _aot._PROGRAMS) == 1
+    assert evaluate._batched._cache_size() == 0  # nothing compiled beside it by jax.jit
 
 
 @pytest.mark.parametrize("lanes", [0, -3, 2.5, True])

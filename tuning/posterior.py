@@ -28,8 +28,9 @@ an *adapted, then frozen* independence sampler:
 2. that t is **frozen** and tried for ``adapt_steps``: every walker proposes independently
    from it (:class:`IndependenceMove`, Metropolis-Hastings with the proposal's density
    ratio), all walkers in one vectorised call;
-3. **the chain** runs with the frozen t where the trial accepted at least 65 % of its
-   proposals, and with the ensemble moves otherwise.  A fixed proposal leaves the
+3. **the chain** goes on with the frozen t where the trial accepted at least 65 % of its
+   proposals (the trial's steps are its first: one fixed kernel from the trial's first
+   step), and runs with the ensemble moves otherwise.  A fixed proposal leaves the
    posterior invariant whatever its quality, and the t's heavy tails keep the sampler
    uniformly ergodic where the posterior's tails are heavier than a Gaussian's.  On the
    bundled launch both blocks' chains then have τ ≈ 1.1 to 1.7 steps (the ensemble moves:
@@ -45,8 +46,9 @@ an *adapted, then frozen* independence sampler:
    the ensemble rounds lead to a t that fails its trials and to the ensemble moves (107
    steps at τ 3.1).
 
-The adaptation is burn-in and is not part of the returned chain (its length and
-evaluations are reported).  Given ``moves``, the chain runs with them from the start.
+The ensemble rounds (and a trial that failed) are burn-in and are not part of the
+returned chain (their length and evaluations are reported).  Given ``moves``, the chain
+runs with them from the start.
 **Chain length** adapts: the sampler runs in rounds of ``check_every`` steps and stops when
 the chain is :data:`MIN_AUTOCORR_TIMES` integrated autocorrelation times long with τ stable
 to 10 % between rounds, or at ``steps``.  Burn-in is two τ, thinning half of one.
@@ -70,6 +72,7 @@ import numpy as np
 from jax.scipy.special import ndtr
 from jaxtyping import Array, Float, Int
 
+from jaxins._aot import compiled
 from jaxins._lanes import vmap_innermost
 
 __all__ = [
@@ -141,9 +144,19 @@ class VectorizedLogProb:
         if self._pool is not None:
             self._pool.shutdown(wait=True)
 
+    def compile(self, theta: Float[np.ndarray, " k"]) -> None:
+        """Compile the batched program for parameter vectors like ``theta`` now (the first
+        call would otherwise; on a single device, once per process: :mod:`jaxins._aot`)."""
+        if self._sharding is None:
+            chunk = jax.ShapeDtypeStruct((self.lanes, np.size(theta)), jnp.asarray(theta).dtype)
+            compiled(self._batched, (chunk, *self.args))
+
     def _batch(self, x: np.ndarray) -> np.ndarray:
         arr = jnp.asarray(x)
-        if self._sharding is not None and x.shape[0] % len(jax.devices()) == 0:
+        if self._sharding is None:
+            program = compiled(self._batched, (arr, *self.args))
+            return np.asarray(program(arr, *self.args), dtype=float)
+        if x.shape[0] % len(jax.devices()) == 0:
             arr = jax.device_put(arr, self._sharding)
         return np.asarray(self._batched(arr, *self.args), dtype=float)
 
@@ -170,7 +183,8 @@ class VectorizedLogProb:
 
     def one(self, theta: np.ndarray) -> float:
         """One walker's log-probability through the unbatched jitted function."""
-        return float(self._single(jnp.asarray(theta, dtype=float), *self.args))
+        theta = jnp.asarray(theta, dtype=float)
+        return float(compiled(self._single, (theta, *self.args))(theta, *self.args))
 
 
 def walker_speedup(
@@ -422,14 +436,17 @@ def _adapt(evaluate, start, state, walkers: int, steps: int, rounds: int):
     ``w = p / q`` at them are then nearly equal; their effective sample size
     ``(Σ w)² / (m Σ w²)`` must reach :data:`ADAPTED_ESS`.  Walkers still moving towards the
     posterior have ``p`` varying far more than ``q`` across them and fail it.  A trial of
-    ``steps`` with the frozen proposal follows; it is kept for the chain where its acceptance
-    reaches :data:`INDEPENDENCE_ACCEPTANCE`.  Otherwise the next round's fit also uses the
+    ``steps`` with the frozen proposal follows; where its acceptance reaches
+    :data:`INDEPENDENCE_ACCEPTANCE` the proposal and the trial's steps are kept: they are the
+    chain's first steps (the kernel is fixed from the trial's first step on, so the chain
+    is one run of it).  Otherwise the next round's fit also uses the
     trial's draws (they are posterior draws: the kernel is exact), as a small ensemble's
     half-round is too few points for a good fit; a posterior with a skewed or heavy direction
     fails both trials (:data:`MAX_TRIALS`), and the chain then runs with the ensemble moves.
 
-    Returns the last state, the random state, the move for the chain (None: the ensemble
-    moves) and the number of adaptation steps run, the trial's included.
+    Returns the last state, the random state, the move for the chain and the trial's
+    sampler holding its first steps (both None: the ensemble moves), and the number of
+    adaptation steps run before the chain (a failed trial's included, a kept one's not).
     """
     k = start.shape[1]
     current, run, trials = start, 0, 0
@@ -452,14 +469,15 @@ def _adapt(evaluate, start, state, walkers: int, steps: int, rounds: int):
         trial = emcee.EnsembleSampler(walkers, k, evaluate, vectorize=True, moves=move)
         trial.random_state = state
         current = trial.run_mcmc(current, steps)
-        state, run = trial.random_state, run + steps
+        state = trial.random_state
         if float(np.mean(trial.acceptance_fraction)) >= INDEPENDENCE_ACCEPTANCE:
-            return current, state, move, run
+            return current, state, move, trial, run
+        run += steps
         trials += 1
         if trials == MAX_TRIALS:
             break
         trial_draws = trial.get_chain(flat=True)  # posterior draws: the next fit uses them
-    return current, state, None, run
+    return current, state, None, None, run
 
 
 def sample_posterior(
@@ -516,20 +534,23 @@ def sample_posterior(
     proposal = "given moves" if moves is not None else "ensemble"
     began = time.perf_counter()
     try:
+        sampler = None
         if adapted:
-            start, state, moves, adapted = _adapt(
+            start, state, moves, sampler, adapted = _adapt(
                 evaluate, start, state, walkers, adapted, max_adapt_rounds
             )
             proposal = "ensemble" if moves is None else "frozen Student-t"
-        sampler = emcee.EnsembleSampler(
-            walkers,
-            k,
-            evaluate,
-            vectorize=True,
-            moves=default_moves(walkers, k) if moves is None else moves,
-        )
-        sampler.random_state = state
-        current, previous, tau, done = start, math.inf, math.nan, 0
+        if sampler is None:
+            sampler = emcee.EnsembleSampler(
+                walkers,
+                k,
+                evaluate,
+                vectorize=True,
+                moves=default_moves(walkers, k) if moves is None else moves,
+            )
+            sampler.random_state = state
+        done = sampler.iteration
+        current, previous, tau = start, math.inf, math.nan
         while done < steps:
             n = min(check_every, steps - done)
             if math.isfinite(tau):  # a short τ is checked more often: the chain stops sooner

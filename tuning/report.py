@@ -601,8 +601,14 @@ def sample_blocks(
         for name, problem in problems.items()
     }
 
+    singles = []
+
     def chain(name: str) -> PosteriorSamples:
         tell = None if progress is None else partial(progress, name)
+        evaluators[name].compile(centers[name])
+        # the walker-by-walker function, timed below, compiles beside the chains (traced
+        # after their programs: jaxins._aot traces one program at a time)
+        singles.append(pool.submit(evaluators[name].one, centers[name]))
         samples = sample_posterior(
             evaluators[name],
             centers[name],
@@ -619,8 +625,6 @@ def sample_blocks(
 
     try:
         with ThreadPoolExecutor(2 * len(problems)) as pool:
-            # the walker-by-walker function, timed below, compiles beside the chains
-            singles = [pool.submit(evaluators[n].one, centers[n]) for n in problems]
             chains = dict(zip(problems, pool.map(chain, problems), strict=True))
             for single in singles:
                 single.result()
