@@ -41,7 +41,11 @@ OUT = ROOT / "experiments" / "out"
 def run_one(record, truth, settings: ReportSettings) -> dict:
     began = time.perf_counter()
     report = posterior_report(record, settings)
-    row: dict = {"seconds": time.perf_counter() - began, "trustworthy": report.trustworthy}
+    row: dict = {
+        "seconds": time.perf_counter() - began,
+        "trustworthy": report.trustworthy,
+        "warnings": list(report.warnings),
+    }
     for key in QUANTITIES:
         interval = report.intervals[key]
         true = float(getattr(truth, key))  # the truth has the same names
@@ -70,7 +74,8 @@ def summarise(rows: list[dict]) -> dict:
             }
         out[key] = entry
     out["mean_seconds_per_launch"] = float(np.mean([r["seconds"] for r in rows]))
-    out["untrustworthy_chains"] = int(sum(not r["trustworthy"] for r in rows))
+    out["untrustworthy_reports"] = int(sum(not r["trustworthy"] for r in rows))
+    out["warnings"] = sorted({w for r in rows for w in r.get("warnings", [])})
     return out
 
 
@@ -94,8 +99,9 @@ def markdown(summary: dict) -> str:
     lines += [
         "",
         "± is the binomial standard error of the rate at its nominal value, √(p(1−p)/n).",
-        f"Mean time per launch: {summary['mean_seconds_per_launch']:.0f} s; chains flagged "
-        f"as too short: {summary['untrustworthy_chains']}.",
+        f"Mean time per launch: {summary['mean_seconds_per_launch']:.0f} s; reports flagged "
+        f"NOT TRUSTWORTHY: {summary['untrustworthy_reports']}.",
+        *(f"- {w}" for w in summary["warnings"]),
     ]
     return "\n".join(lines) + "\n"
 

@@ -7,6 +7,7 @@ from __future__ import annotations
 import dataclasses
 import json
 import math
+from types import SimpleNamespace
 
 import jax
 import jax.numpy as jnp
@@ -149,18 +150,38 @@ def test_tolerance_probability_follows_the_mixture(small_report):
         assert prob == pytest.approx(expected, abs=0.1)
 
 
-def test_disagreeing_tuning_starts_make_the_report_untrustworthy(params_file):
-    """The report's chains propose around the best optimum only: where the tuning's starts
-    reached different optima, a warning names the block and its starts' log posteriors."""
+def test_tuning_starts_apart_warn_only_where_the_chain_missed_their_optimum(params_file):
+    """The chains start at the best optimum: a start that stopped elsewhere is a warning
+    (NOT TRUSTWORTHY) only where its optimum lies outside the sampled posterior with a log
+    posterior near the best; inside it (a flat direction) or far below it, a note."""
     _, result = params_file
     fits = {"attitude": result.attitude, "translation": result.translation}
     assert all(f.agree for f in fits.values())
-    assert report.disagreeing_starts(fits) == []
-    split = fits["translation"]._replace(agree=False)
-    (warning,) = report.disagreeing_starts({**fits, "translation": split})
-    assert warning.startswith("translation block: the tuning's 3 starts reached different optima")
-    for start in split.starts:
-        assert f"{start.log_posterior:.1f}" in warning
+    fit = fits["translation"]
+    sd = np.sqrt(np.diag(fit.covariance))
+    samples = fit.u + np.random.default_rng(0).standard_normal((4000, fit.u.size)) * sd
+    blocks = {"translation": SimpleNamespace(posterior=SimpleNamespace(samples=samples))}
+    assert report.starts_check(fits, blocks) == ([], [])
+    best = fit.starts[0]._replace(u=fit.u, log_posterior=fit.log_posterior)
+    e0 = np.eye(fit.u.size)[0]
+
+    def apart(shift_sd: float, drop: float):
+        moved = best._replace(
+            u=fit.u + shift_sd * sd[0] * e0, log_posterior=best.log_posterior - drop
+        )
+        return {**fits, "translation": fit._replace(agree=False, starts=(best, moved, best))}
+
+    warnings, notes = report.starts_check(apart(1.5, 0.6), blocks)  # a flat shoulder
+    assert warnings == [] and len(notes) == 1 and "flat direction" in notes[0]
+    (warning,), notes = report.starts_check(apart(8.0, 1.0), blocks)  # a second mode
+    assert warning.startswith("translation block: a tuning start reached another optimum")
+    assert f"{best.log_posterior - 1.0:.1f}" in warning and "8.0 standard deviations" in warning
+    warnings, (note,) = report.starts_check(apart(8.0, 20.0), blocks)  # a minor one
+    assert warnings == [] and "minor optimum" in note
+    # held levels: only the sampled coordinates count
+    keep = list(range(1, fit.u.size))
+    held = {"translation": SimpleNamespace(posterior=SimpleNamespace(samples=samples[:, keep]))}
+    assert report.starts_check(apart(8.0, 1.0), held, {"translation": keep})[0] == []
 
 
 def test_mixture_quantiles_by_bisection_match_root_finding():

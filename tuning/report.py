@@ -53,7 +53,14 @@ from jaxins._aot import compiled
 from jaxins.noise_levels import NoiseLevels, apply_noise_levels
 from jaxins.record import ImuRecord
 from tuning.likelihood import BlockProblem, _log_posterior, with_parameters
-from tuning.optimize import BlockFit, TuneSettings, translation_block, tune, tune_setup
+from tuning.optimize import (
+    BlockFit,
+    FitOptions,
+    TuneSettings,
+    translation_block,
+    tune,
+    tune_setup,
+)
 from tuning.parameters import ParameterSet
 from tuning.params_file import MODEL_SETTINGS, ParamsFile
 from tuning.posterior import (
@@ -209,6 +216,7 @@ class PosteriorReport(NamedTuple):
         timing: seconds per stage.
         settings: the settings used.
         held: per block, the levels held at the optimum (:func:`insensitive_levels`), SI.
+        tuning_notes: :func:`starts_check`'s notes.
     """
 
     intervals: dict[str, Interval | None]
@@ -222,6 +230,7 @@ class PosteriorReport(NamedTuple):
     timing: dict[str, float]
     settings: ReportSettings
     held: dict[str, dict[str, float | list[float]]] | None = None
+    tuning_notes: tuple[str, ...] = ()
 
     @property
     def tolerance_deg(self) -> float:
@@ -230,14 +239,15 @@ class PosteriorReport(NamedTuple):
 
     @property
     def trustworthy(self) -> bool:
-        """Every chain is long enough and mixes, no predictive sample failed, and the
-        tuning's starts reached one optimum."""
+        """Every chain is long enough and mixes, no predictive sample failed, and no
+        tuning start reached an optimum the chains did not sample (:func:`starts_check`)."""
         return not self.warnings
 
     @property
     def notes(self) -> tuple[str, ...]:
-        """Quantities the reconstruction could not estimate, and why."""
-        return self.reconstruction.notes
+        """Quantities the reconstruction could not estimate, and why, and what the tuning's
+        starts found where they stopped apart inside the sampled posterior."""
+        return self.reconstruction.notes + self.tuning_notes
 
     def to_json(self) -> dict[str, Any]:
         """The ``--json`` output: the intervals, the probability over the tolerance and the
@@ -684,18 +694,80 @@ def _covariance(cov: np.ndarray, k: int) -> np.ndarray:
     return (V * w) @ V.T
 
 
-def disagreeing_starts(fits: Mapping[str, BlockFit]) -> list[str]:
-    """One warning per block whose tuning's starts reached different optima
-    (:attr:`tuning.optimize.BlockFit.agree`): the chains start at the best optimum and
-    propose around it, so a second mode that another start found would not be sampled."""
-    return [
-        f"{name} block: the tuning's {len(f.starts)} starts reached different optima "
-        f"(log posteriors {', '.join(f'{st.log_posterior:.1f}' for st in f.starts)}), so "
-        "its posterior may have more than one mode and the chain samples around the best "
-        "one only"
-        for name, f in fits.items()
-        if not f.agree
-    ]
+#: a tuning start's optimum counts as a mode the chain missed where it lies farther than
+#: this from the chain's samples (Mahalanobis distance from their mean, their covariance)...
+UNSAMPLED_DISTANCE = 3.0
+#: ... and its log posterior is within this of the best one (a mode lower by more holds
+#: under e^-5, 0.7 %, of the best one's mass unless it is far wider)
+MODE_DROP = 5.0
+
+
+def _mahalanobis(L: np.ndarray, x: np.ndarray) -> float:
+    """``√(xᵀ C⁻¹ x)`` for ``C = L Lᵀ``, by a triangular solve."""
+    z = np.linalg.solve(L, x)
+    return float(np.sqrt(z @ z))
+
+
+def starts_check(
+    fits: Mapping[str, BlockFit],
+    blocks: Mapping[str, BlockPosterior],
+    kept: Mapping[str, Sequence[int]] | None = None,
+) -> tuple[list[str], list[str]]:
+    """Warnings and notes on the tuning's starts (the reference levels x1, x3, x1/3) that
+    stopped at different points (:attr:`tuning.optimize.BlockFit.agree` false).
+
+    The chains start at the best optimum, and their proposals (a Student-t fitted to the
+    walkers, or the ensemble's Gaussian and differential moves) reach wherever the sampled
+    posterior has its mass, but not a second mode well outside it.  So a start's optimum
+    farther than :data:`UNSAMPLED_DISTANCE` from the block's samples (in the coordinates
+    sampled, ``kept`` per block where levels are held), with a log posterior within
+    :data:`MODE_DROP` of the best, is a warning (the intervals may leave a mode out); starts
+    that stopped apart but inside the sampled posterior (a flat direction, where the
+    optimiser's gradient test stops on the shoulder) get a note.
+    """
+    warnings, notes = [], []
+    for name, fit in fits.items():
+        if fit is None or fit.agree or name not in blocks:
+            continue
+        samples = np.asarray(blocks[name].posterior.samples, dtype=float)
+        keep = list(kept[name]) if kept and name in kept else list(range(fit.u.size))
+        mean = samples.mean(axis=0)
+        cov = np.atleast_2d(np.cov(samples, rowvar=False))
+        cov = cov + 1e-12 * max(float(np.trace(cov)) / cov.shape[0], 1e-300) * np.eye(len(cov))
+        L = np.linalg.cholesky(cov)
+        lps = [st.log_posterior for st in fit.starts]
+        best = max(lps)
+        at = [np.asarray(st.u, dtype=float)[keep] for st in fit.starts]
+        top = at[lps.index(best)]
+        near, minor = [], []
+        for u, lp in zip(at, lps, strict=True):
+            d, drop = _mahalanobis(L, u - mean), best - lp
+            where = f"log posterior {lp:.1f} against the best {best:.1f}"
+            if d <= UNSAMPLED_DISTANCE:
+                # apart from the best one by more than the fit's own agreement tolerance
+                if _mahalanobis(L, u - top) > FitOptions.agree_tol:
+                    near.append(d)
+            elif drop < MODE_DROP:
+                warnings.append(
+                    f"{name} block: a tuning start reached another optimum ({where}) {d:.1f} "
+                    "standard deviations from the sampled posterior, which the chain did not "
+                    "reach: the posterior may have a second mode that the intervals leave out"
+                )
+            else:
+                minor.append(f"{where}, {d:.1f} standard deviations away")
+        if near:
+            notes.append(
+                f"{name} block: {len(near)} of the tuning's {len(fit.starts)} starts stopped "
+                f"away from the best one but within {max(near):.1f} standard deviations of "
+                "the sampled posterior: a flat direction of one mode, which the chain sampled"
+            )
+        notes.extend(
+            f"{name} block: a tuning start stopped at a minor optimum ({m}): a density "
+            f"below e^-{MODE_DROP:g} of the best one's, too little mass to move the intervals "
+            "unless that mode is far wider"
+            for m in minor
+        )
+    return warnings, notes
 
 
 def posterior_report(
@@ -748,7 +820,6 @@ def posterior_report(
         centers = {k: np.asarray(f.u) for k, f in fits.items()}
         covs = {k: _covariance(f.covariance, f.u.size) for k, f in fits.items()}
         source = "tuned"
-        tuning_warnings = disagreeing_starts(fits)
     else:
         tell("tuning", "setting up the likelihoods at the params file's levels")
         tune_settings = _settings_from_params(params, s.tune)
@@ -763,7 +834,7 @@ def posterior_report(
         covs = {k: _start_covariance(problems[k], params, k) for k in problems}
         s = dataclasses.replace(s, tune=tune_settings)
         source = params_source or "params file"
-        tuning_warnings = []
+        fits = {}
     held: dict[str, dict[str, float | list[float]]] = {}
     screened: dict[str, tuple[ParameterSet, np.ndarray, list[int]]] = {}
     if s.hold_insensitive:
@@ -836,9 +907,9 @@ def posterior_report(
     timing["predictive"] = time.perf_counter() - clock
 
     intervals: dict[str, Interval | None] = {}
-    warnings = tuning_warnings + [
-        f"{name} block: {w}" for name, b in blocks.items() for w in b.posterior.warnings
-    ]
+    kept = {name: screened[name][2] for name in screened}
+    warnings, tuning_notes = starts_check(fits, blocks, kept)
+    warnings += [f"{name} block: {w}" for name, b in blocks.items() for w in b.posterior.warnings]
     for j, key in enumerate(QUANTITIES):
         # what the reconstruction cannot estimate (no impact, ...) has a note already
         known = recon.values.get(key) is not None
@@ -866,4 +937,5 @@ def posterior_report(
         timing=timing,
         settings=s,
         held=held,
+        tuning_notes=tuple(tuning_notes),
     )
