@@ -393,14 +393,17 @@ def test_non_finite_predictive_samples_are_counted_not_hidden(launch, params_fil
 
     static = ("layouts", "smoothed", "subtract", "long_axis")
     monkeypatch.setattr(report, "_predict_batch", jax.jit(with_a_failure, static_argnames=static))
-    settings = report.ReportSettings(**{**SMALL, "predictive": 8})
+    m = 2 * report._PUSH_BATCH  # two batches
+    settings = report.ReportSettings(**{**SMALL, "predictive": m})
     r = report.posterior_report(record, settings, params=read_params_file(path))
-    assert r.predictive.left_out == [0, 0, 2]  # two batches of 4
-    assert any("2 of 8 posterior samples gave a non-finite penetration_m" in w for w in r.warnings)
+    assert r.predictive.left_out == [0, 0, 2]
+    assert any(
+        f"2 of {m} posterior samples gave a non-finite penetration_m" in w for w in r.warnings
+    )
     assert not r.trustworthy
     assert r.intervals["penetration_m"] is not None
-    assert r.predictive.pooled[2].shape == (6 * SMALL["draws_per_sample"],)
-    assert r.predictive.pooled[0].shape == (8 * SMALL["draws_per_sample"],)
+    assert r.predictive.pooled[2].shape == ((m - 2) * SMALL["draws_per_sample"],)
+    assert r.predictive.pooled[0].shape == (m * SMALL["draws_per_sample"],)
 
 
 def test_probabilities_the_monte_carlo_cannot_resolve_are_bounds():

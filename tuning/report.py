@@ -377,8 +377,11 @@ def _predict_batch(u_a, u_t, fixed, prep_params, inputs, summary_args, **static)
     return jax.vmap(one)(u_a, u_t)
 
 
-#: rows of posterior samples per call of :func:`_predict_batch` (a thread per core)
-_PUSH_BATCH = 4
+#: rows of posterior samples per call of :func:`_predict_batch` (a thread per core).  On the
+#: bundled launch one thread ran 193 ms per sample unbatched, 131 ms in batches of 4, 107 in
+#: batches of 8 and 16 (115 in 12), each compiled in 10 to 12 s of CPU; 8 splits the default
+#: 48 samples evenly over two threads
+_PUSH_BATCH = 8
 
 
 def _push_program(prep: rc.Prepared, parameters: Sequence[ParameterSet]):
