@@ -69,13 +69,14 @@ class DynamicsModel(Protocol):
     fraction of the interval elapsed (for inputs that vary within it), ``theta`` the model's
     constants from :attr:`EKFParams.dynamics`.
 
-    Two optional members let :func:`predict` skip arithmetic the model's structure makes
+    Three optional members let :func:`predict` skip arithmetic the model's structure makes
     zero (the prediction is most of a filter step's cost):
 
     * ``coupled_states: int`` (or a function of the state's dimension ``d`` giving it): only
       the first ``coupled_states`` components of ``f`` depend on ``x`` (the rest, e.g.
       random-walk biases, are rows of zeros in ``F``), so ``F P`` is formed for those rows
-      only;
+      only, and the rest's own block of ``P`` grows by the noise alone (RK4's stages carry
+      the coupled rows' blocks only);
     * ``coupled_columns: int`` (or a function of ``d``): those rows depend only on the
       first ``coupled_columns`` components of ``x`` (e.g. not on an accelerometer bias that
       only a measurement reads), so ``F`` is differentiated along them and ``F P`` summed
@@ -250,31 +251,48 @@ def predict(
     # the noise integral ∫ G Q Gᵀ over the step by the midpoint rule: u is held over the
     # step, so only the state moves G, and one evaluation at the state half a step on
     # differs from RK4's four by O(dt³) per step (XLA shares f(x) with the first stage)
-    half_noise = 0.5 * noise_covariance(x + half * model.f(x, u, 0.0, theta), 0.5)
+    N = noise_covariance(x + half * model.f(x, u, 0.0, theta), 0.5)
+    # P by blocks: A (the coupled rows' own), B (theirs with the rest), C (the rest's own).
+    # F's rows below `rows` are zero, so Ċ = N_C over the whole step, Ḃ = (F P)_B + N_B and
+    # Ȧ = (F P)_A + (F P)_Aᵀ + N_A: RK4 needs its stages for A and B only (written as
+    # blocks, not as zeros in full matrices: explicit zeros made XLA's loop about twice as
+    # slow)
+    c, k = rows, cols - rows
+    A, N_A = P[:c, :c], _symmetrize(N[:c, :c])
+    B, C, N_B, N_C = P[:c, c:], P[c:, c:], N[:c, c:], _symmetrize(N[c:, c:])
 
-    def derivative(x, P, s):
-        # Ṗ = M + Mᵀ with M = F P + ½ G Q Gᵀ, F's rows below `rows` being zero.  Written as
-        # separate blocks: adding explicit zeros made XLA's loop about twice as slow.
+    def derivative(x, A, B, C, s):
         # F's columns past `cols` are zero too: differentiated along the first `cols` only
-        F = jax.jacfwd(lambda head: model.f(jnp.concatenate([head, x[cols:]]), u, s, theta)[:rows])(
+        F = jax.jacfwd(lambda head: model.f(jnp.concatenate([head, x[cols:]]), u, s, theta)[:c])(
             x[:cols]
         )
-        M = matmul(F, P[:cols]) + half_noise[:rows]
-        if rows < d:
-            M = jnp.concatenate([M, half_noise[rows:]])
-        if transition:
-            if cols < d:
-                F = jnp.concatenate([F, jnp.zeros((rows, d - cols), F.dtype)], axis=1)
-            if rows < d:
-                F = jnp.concatenate([F, jnp.zeros((d - rows, d), F.dtype)])
-        return model.f(x, u, s, theta), M + M.T, F
+        # F P, one product over P's first `cols` rows ([A, B] and [Bᵀ, C]'s first k)
+        rows_P = jnp.concatenate([A, B], axis=1) if c < d else A
+        if k:
+            rows_P = jnp.concatenate([rows_P, jnp.concatenate([B[:, :k].T, C[:k]], axis=1)])
+        FP_A = matmul(F, rows_P[:, :c])
+        dA = FP_A + FP_A.T + N_A
+        dB = matmul(F, rows_P[:, c:]) + N_B if c < d else None
+        if transition and cols < d:
+            F = jnp.concatenate([F, jnp.zeros((c, d - cols), F.dtype)], axis=1)
+        if transition and c < d:
+            F = jnp.concatenate([F, jnp.zeros((d - c, d), F.dtype)])
+        return model.f(x, u, s, theta), dA, dB, F
 
-    k1x, k1P, F1 = derivative(x, P, 0.0)
-    k2x, k2P, F2 = derivative(x + half * k1x, P + half * k1P, 0.5)
-    k3x, k3P, F3 = derivative(x + half * k2x, P + half * k2P, 0.5)
-    k4x, k4P, F4 = derivative(x + dt * k3x, P + dt * k3P, 1.0)
+    def stage(h, kx, kA, kB):
+        return x + h * kx, A + h * kA, None if kB is None else B + h * kB, C + h * N_C
+
+    k1x, k1A, k1B, F1 = derivative(x, A, B, C, 0.0)
+    k2x, k2A, k2B, F2 = derivative(*stage(half, k1x, k1A, k1B), 0.5)
+    k3x, k3A, k3B, F3 = derivative(*stage(half, k2x, k2A, k2B), 0.5)
+    k4x, k4A, k4B, F4 = derivative(*stage(dt, k3x, k3A, k3B), 1.0)
     x_new = x + dt / 6.0 * (k1x + 2.0 * (k2x + k3x) + k4x)
-    P_new = P + dt / 6.0 * (k1P + 2.0 * (k2P + k3P) + k4P)
+    P_new = A + dt / 6.0 * (k1A + 2.0 * (k2A + k3A) + k4A)  # exactly symmetric
+    if c < d:
+        B_new = B + dt / 6.0 * (k1B + 2.0 * (k2B + k3B) + k4B)
+        upper = jnp.concatenate([P_new, B_new], axis=1)
+        lower = jnp.concatenate([B_new.T, C + dt * N_C], axis=1)
+        P_new = jnp.concatenate([upper, lower])
     Phi = None
     if transition:
         eye = jnp.eye(x.shape[0], dtype=x.dtype)
@@ -282,7 +300,7 @@ def predict(
         k3 = matmul(F3, eye + half * k2)
         k4 = matmul(F4, eye + dt * k3)
         Phi = eye + dt / 6.0 * (F1 + 2.0 * (k2 + k3) + k4)
-    return x_new, _symmetrize(P_new), Phi
+    return x_new, P_new, Phi
 
 
 def update(
