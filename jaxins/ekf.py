@@ -266,7 +266,8 @@ def predict(
         F = jax.jacfwd(lambda head: model.f(jnp.concatenate([head, x[cols:]]), u, s, theta)[:c])(
             x[:cols]
         )
-        # F P, one product over P's first `cols` rows ([A, B] and [Bᵀ, C]'s first k)
+        # F P over P's first `cols` rows ([A, B], then the first k rows of [Bᵀ, C]), its A
+        # and B columns as two products (faster than one in lanes, jaxins._lanes)
         rows_P = jnp.concatenate([A, B], axis=1) if c < d else A
         if k:
             rows_P = jnp.concatenate([rows_P, jnp.concatenate([B[:, :k].T, C[:k]], axis=1)])

@@ -706,7 +706,7 @@ MODE_DROP = 5.0
 
 
 def _mahalanobis(L: np.ndarray, x: np.ndarray) -> float:
-    """``√(xᵀ C⁻¹ x)`` for ``C = L Lᵀ``, by a triangular solve."""
+    """``√(xᵀ C⁻¹ x)`` for ``C = L Lᵀ`` (a solve with ``L``, no inverse)."""
     z = np.linalg.solve(L, x)
     return float(np.sqrt(z @ z))
 
