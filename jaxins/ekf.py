@@ -80,7 +80,7 @@ class DynamicsModel(Protocol):
     * ``coupled_columns: int`` (or a function of ``d``): those rows depend only on the
       first ``coupled_columns`` components of ``x`` (e.g. not on an accelerometer bias that
       only a measurement reads), so ``F`` is differentiated along them and ``F P`` summed
-      over them only;
+      over them only (at least along the coupled rows' own components);
     * ``noise_covariance(x, u, s, theta, Q)``: ``G Q Gᵀ`` written out for the model's ``G``
       (by default it is formed from :meth:`noise_input`).
 
@@ -239,7 +239,8 @@ def predict(
     rows = getattr(model, "coupled_states", d)
     rows = rows(d) if callable(rows) else rows
     cols = getattr(model, "coupled_columns", d)
-    cols = cols(d) if callable(cols) else cols
+    # at least the coupled rows' own columns (the blocks below assume it; more is exact)
+    cols = max(cols(d) if callable(cols) else cols, rows)
 
     def noise_covariance(x, s):
         if hasattr(model, "noise_covariance"):
