@@ -267,14 +267,12 @@ def predict(
         F = jax.jacfwd(lambda head: model.f(jnp.concatenate([head, x[cols:]]), u, s, theta)[:c])(
             x[:cols]
         )
-        # F P over P's first `cols` rows ([A, B], then the first k rows of [Bᵀ, C]), its A
-        # and B columns as two products (faster than one in lanes, jaxins._lanes)
-        rows_P = jnp.concatenate([A, B], axis=1) if c < d else A
-        if k:
-            rows_P = jnp.concatenate([rows_P, jnp.concatenate([B[:, :k].T, C[:k]], axis=1)])
-        FP_A = matmul(F, rows_P[:, :c])
+        # F P over P's first `cols` rows, its A and B columns as two products (faster than
+        # one in lanes, jaxins._lanes): [A; B's first k columns, transposed] and [B; C's
+        # first k rows]
+        FP_A = matmul(F, jnp.concatenate([A, B[:, :k].T]) if k else A)
         dA = FP_A + FP_A.T + N_A
-        dB = matmul(F, rows_P[:, c:]) + N_B if c < d else None
+        dB = matmul(F, jnp.concatenate([B, C[:k]]) if k else B) + N_B if c < d else None
         if transition and cols < d:
             F = jnp.concatenate([F, jnp.zeros((c, d - cols), F.dtype)], axis=1)
         if transition and c < d:
