@@ -94,6 +94,15 @@ __all__ = [
 MIN_AUTOCORR_TIMES = 50
 
 
+def _ridged_covariance(cov: np.ndarray) -> np.ndarray:
+    """``cov`` (``(k, k)``, or a scalar for ``k = 1``) plus a ridge of 1e-12 of its mean
+    variance, so that the covariance of a collapsed set (all points equal) stays
+    factorisable."""
+    cov = np.atleast_2d(cov)
+    k = cov.shape[0]
+    return cov + 1e-12 * max(float(np.trace(cov)) / k, 1e-300) * np.eye(k)
+
+
 class VectorizedLogProb:
     """``(walkers, k)`` NumPy array -> ``(walkers,)`` log-probabilities, jitted and batched.
 
@@ -254,9 +263,8 @@ class EnsembleGaussianMove(emcee.moves.RedBlueMove):
         c = np.concatenate(c, axis=0)
         k = c.shape[1]
         mean = c.mean(axis=0)
-        cov = np.atleast_2d(np.cov(c, rowvar=False)) * self.widen**2
-        # a tiny ridge keeps a collapsed complement (all walkers equal) factorisable
-        cov = cov + 1e-12 * max(float(np.trace(cov)) / k, 1e-300) * np.eye(k)
+        # the ridge keeps a collapsed complement (all walkers equal) factorisable
+        cov = _ridged_covariance(np.atleast_2d(np.cov(c, rowvar=False)) * self.widen**2)
         L = np.linalg.cholesky(cov)
         q = mean + random.standard_normal((s.shape[0], k)) @ L.T
 
@@ -335,9 +343,7 @@ class IndependenceMove(emcee.moves.MHMove):
         mixtures of 2 and 3 fitted components.
         """
         points = np.asarray(points, dtype=float)
-        k = points.shape[1]
-        cov = np.atleast_2d(np.cov(points, rowvar=False))
-        cov = cov + 1e-12 * max(float(np.trace(cov)) / k, 1e-300) * np.eye(k)
+        cov = _ridged_covariance(np.cov(points, rowvar=False))
         mean = points.mean(axis=0)
         return cls(
             [1.0 - defensive, defensive],

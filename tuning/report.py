@@ -68,6 +68,7 @@ from tuning.posterior import (
     Interval,
     PosteriorSamples,
     VectorizedLogProb,
+    _ridged_covariance,
     mixture_intervals,
     mixture_quantiles,
     sample_posterior,
@@ -735,9 +736,7 @@ def starts_check(
         samples = np.asarray(blocks[name].posterior.samples, dtype=float)
         keep = list(kept[name]) if kept and name in kept else list(range(fit.u.size))
         mean = samples.mean(axis=0)
-        cov = np.atleast_2d(np.cov(samples, rowvar=False))
-        cov = cov + 1e-12 * max(float(np.trace(cov)) / cov.shape[0], 1e-300) * np.eye(len(cov))
-        L = np.linalg.cholesky(cov)
+        L = np.linalg.cholesky(_ridged_covariance(np.cov(samples, rowvar=False)))
         lps = [st.log_posterior for st in fit.starts]
         best = max(lps)
         at = [np.asarray(st.u, dtype=float)[keep] for st in fit.starts]
