@@ -173,7 +173,10 @@ def test_vectorized_equals_walker_by_walker_and_is_timed(workers, lanes):
 
 
 def test_one_compilation_serves_every_batch_size():
-    evaluate = posterior.VectorizedLogProb(gaussian_log_prob, workers=2, lanes=8)
+    def own(theta):  # a function of this test's own: instances of one function share programs
+        return gaussian_log_prob(theta)
+
+    evaluate = posterior.VectorizedLogProb(own, workers=2, lanes=8)
     rng = np.random.default_rng(1)
     for n in (1, 5, 8, 13, 32):
         thetas = rng.normal(size=(n, 3))
@@ -183,6 +186,19 @@ def test_one_compilation_serves_every_batch_size():
     # one executable of the batched program (jaxins._aot keys them by function and shapes)
     assert sum(key[0] is evaluate._batched for key in _aot._PROGRAMS) == 1
     assert evaluate._batched._cache_size() == 0  # nothing compiled beside it by jax.jit
+    twin = posterior.VectorizedLogProb(own, workers=1, lanes=8)
+    assert twin._batched is evaluate._batched and twin._single is evaluate._single
+
+
+def test_a_subspace_holds_the_other_coordinates():
+    base = np.array([0.3, -1.2, 0.7])
+    evaluate = posterior.VectorizedLogProb(gaussian_log_prob, workers=1, subspace=(base, [0, 2]))
+    thetas = np.random.default_rng(2).normal(size=(5, 2))
+    full = np.repeat(base[None], 5, axis=0)
+    full[:, [0, 2]] = thetas
+    looped = np.array([float(gaussian_log_prob(jnp.asarray(th))) for th in full])
+    np.testing.assert_allclose(evaluate(thetas), looped, rtol=1e-12)
+    assert evaluate.one(thetas[3]) == pytest.approx(looped[3], rel=1e-12)
 
 
 @pytest.mark.parametrize("lanes", [0, -3, 2.5, True])

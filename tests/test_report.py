@@ -20,6 +20,7 @@ from jaxins import reconstruct as rc
 from jaxins import simulate as sim
 from jaxins.cli import main
 from jaxins.records import write_record
+import tuning
 from tuning import TuneSettings, likelihood, posterior, report, report_html, tune, tune_setup
 from tuning.params_file import read_params_file, write_params_file
 
@@ -337,6 +338,33 @@ def test_params_file_reproduces_the_tuned_problem(small_report, params_file):
         )
         for label, value in held.items():
             assert value == pytest.approx(fit.values[label], rel=1e-12)
+
+
+def test_the_chains_run_the_programs_compiled_beside_the_tuning(launch):
+    """The chains' programs depend only on the layouts and shapes: compiled ahead on the
+    reference levels, they serve the chains at other levels and with levels held (nothing
+    more is compiled), and a held level's subspace evaluates the free problem there."""
+    from jaxins import _aot
+
+    record, _ = launch
+    setup = tune_setup(record, TuneSettings())
+    settings = report.ReportSettings(**SMALL, workers=1)
+    report._compile_chains_ahead(setup, settings)
+    programs = len(_aot._PROGRAMS)
+    u_a = setup.attitude.parameters.reference + 0.1
+    problem_t, _ = tuning.translation_block(setup, u_a)
+    u_t = problem_t.parameters.reference - 0.2
+    for problem, u in ((setup.attitude, u_a), (problem_t, u_t)):
+        keep = list(range(1, u.size))
+        evaluate = report.chain_evaluator(problem, u, keep, settings)
+        theta = u[keep] + 0.01
+        full = u.copy()
+        full[keep] = theta
+        value = evaluate(theta[None])[0]
+        assert value == pytest.approx(float(likelihood.log_posterior(problem, full)), rel=1e-12)
+        assert evaluate.one(theta) == pytest.approx(value, rel=1e-12)
+        evaluate.close()
+    assert len(_aot._PROGRAMS) == programs
 
 
 def test_insensitive_levels_are_held_and_the_answers_do_not_move(launch, params_file):

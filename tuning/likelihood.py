@@ -34,8 +34,9 @@ loop (the paper's Figure 2), so the two blocks' likelihoods are fitted one after
 from __future__ import annotations
 
 import dataclasses
+from collections.abc import Callable
 from dataclasses import dataclass
-from functools import partial
+from functools import cache, partial
 from typing import Any, NamedTuple
 
 import jax
@@ -122,6 +123,13 @@ class BlockProblem:
         """The hashable static part (for ``jax.jit``'s static arguments)."""
         return (self.parameters.layout(), self.subtract_bias)
 
+    @property
+    def log_posterior_fn(self) -> Callable[[Array, BlockData], Array]:
+        """``(u, data) -> log posterior`` (:func:`log_posterior`) as one function per
+        :attr:`spec`: programs built on it (:class:`tuning.posterior.VectorizedLogProb`)
+        are shared by every problem of that spec, whatever its data."""
+        return _log_posterior_of(self.spec)
+
 
 def _open_gates(params: ekf.EKFParams) -> ekf.EKFParams:
     return params._replace(
@@ -153,6 +161,11 @@ def _loglik(u: Array, data: BlockData, spec: tuple) -> Array:
 def _log_posterior(u: Array, data: BlockData, spec: tuple) -> Array:
     prior = spec[0].log_prior(u, data.tuning["reference"], data.tuning["prior_sd"])
     return _loglik(u, data, spec) + prior
+
+
+@cache
+def _log_posterior_of(spec: tuple) -> Callable[[Array, BlockData], Array]:
+    return partial(_log_posterior, spec=spec)
 
 
 def log_likelihood(problem: BlockProblem, u: Float[Array, " k"]) -> Float[Array, ""]:

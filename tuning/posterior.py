@@ -56,6 +56,7 @@ to 10 % between rounds, or at ``steps``.  Burn-in is two τ, thinning half of on
 
 from __future__ import annotations
 
+import functools
 import logging
 import math
 import os
@@ -119,9 +120,16 @@ class VectorizedLogProb:
             dependent operations, which two independent vectors fill better), and 32 in
             about twice the time of 16.
 
+        subspace: ``(base, keep)``: the walkers move the coordinates ``keep`` of ``base``
+            only (``theta`` is ``base`` with ``base[keep]`` replaced), the others held, so
+            that a block sampled with some levels held at their optimum runs the same
+            program as the block with all of them free (compiled before it is known which
+            are held).
+
     Non-finite values (a filter that failed for extreme parameters) become ``-inf`` so that
     emcee rejects the proposal instead of stopping.  ``calls`` and ``seconds`` count the
-    evaluations of the ensemble and their wall time.
+    evaluations of the ensemble and their wall time.  Instances of one ``log_prob`` (the
+    same object) share their jitted functions, hence their compilations.
     """
 
     def __init__(
@@ -131,13 +139,17 @@ class VectorizedLogProb:
         *,
         workers: int | None = None,
         lanes: int = 16,
+        subspace: tuple[np.ndarray, Sequence[int]] | None = None,
     ):
         if isinstance(lanes, bool) or not isinstance(lanes, int) or lanes < 1:
             raise ValueError(f"lanes must be a positive whole number, got {lanes!r}")
         self.args = tuple(args)
         self.lanes = lanes
-        self._batched = jax.jit(vmap_innermost(log_prob, in_axes=(0,) + (None,) * len(self.args)))
-        self._single = jax.jit(log_prob)
+        self._batched, self._single = _jitted(log_prob, len(self.args))
+        self._base, self._keep = None, None
+        if subspace is not None:
+            self._base = np.array(subspace[0], dtype=float)
+            self._keep = np.asarray(subspace[1], dtype=int)
         devices = jax.devices()
         self._sharding = None
         if len(devices) > 1:
@@ -153,12 +165,24 @@ class VectorizedLogProb:
         if self._pool is not None:
             self._pool.shutdown(wait=True)
 
-    def compile(self, theta: Float[np.ndarray, " k"]) -> None:
+    def _full(self, thetas: np.ndarray) -> np.ndarray:
+        """``(n, m)`` walkers -> ``(n, k)`` vectors of ``log_prob`` (``subspace``)."""
+        if self._keep is None:
+            return thetas
+        full = np.repeat(self._base[None], thetas.shape[0], axis=0)
+        full[:, self._keep] = thetas
+        return full
+
+    def compile(self, theta: Float[np.ndarray, " m"], *, single: bool = False) -> None:
         """Compile the batched program for parameter vectors like ``theta`` now (the first
-        call would otherwise; on a single device, once per process: :mod:`jaxins._aot`)."""
+        call would otherwise; on a single device, once per process: :mod:`jaxins._aot`),
+        and with ``single`` the walker-by-walker one (:meth:`one`)."""
+        theta = self._full(np.atleast_2d(np.asarray(theta, dtype=float)))[0]
         if self._sharding is None:
-            chunk = jax.ShapeDtypeStruct((self.lanes, np.size(theta)), jnp.asarray(theta).dtype)
+            chunk = jax.ShapeDtypeStruct((self.lanes, theta.size), theta.dtype)
             compiled(self._batched, (chunk, *self.args))
+        if single:
+            compiled(self._single, (jax.ShapeDtypeStruct(theta.shape, theta.dtype), *self.args))
 
     def _batch(self, x: np.ndarray) -> np.ndarray:
         arr = jnp.asarray(x)
@@ -173,7 +197,7 @@ class VectorizedLogProb:
         """The log-probability of each row of ``thetas``; ``threaded=False`` evaluates the
         chunks one after the other on the calling thread."""
         began = time.perf_counter()
-        thetas = np.atleast_2d(np.asarray(thetas, dtype=float))
+        thetas = self._full(np.atleast_2d(np.asarray(thetas, dtype=float)))
         n = thetas.shape[0]
         if self._sharding is not None:  # one call, sharded over the devices
             values = self._batch(thetas)
@@ -192,8 +216,15 @@ class VectorizedLogProb:
 
     def one(self, theta: np.ndarray) -> float:
         """One walker's log-probability through the unbatched jitted function."""
-        theta = jnp.asarray(theta, dtype=float)
+        theta = jnp.asarray(self._full(np.atleast_2d(np.asarray(theta, dtype=float)))[0])
         return float(compiled(self._single, (theta, *self.args))(theta, *self.args))
+
+
+@functools.cache
+def _jitted(log_prob: Callable, args: int) -> tuple[Callable, Callable]:
+    """The batched (walkers innermost) and the single jitted ``log_prob`` of
+    :class:`VectorizedLogProb`, once per function."""
+    return jax.jit(vmap_innermost(log_prob, in_axes=(0,) + (None,) * args)), jax.jit(log_prob)
 
 
 def walker_speedup(

@@ -52,11 +52,12 @@ from jaxins import translation as tr
 from jaxins._aot import compiled
 from jaxins.noise_levels import NoiseLevels, apply_noise_levels
 from jaxins.record import ImuRecord
-from tuning.likelihood import BlockProblem, _log_posterior, with_parameters
+from tuning.likelihood import BlockProblem, with_parameters
 from tuning.optimize import (
     BlockFit,
     FitOptions,
     TuneSettings,
+    TuneSetup,
     translation_block,
     tune,
     tune_setup,
@@ -456,7 +457,8 @@ def optimum_reconstruction(
     # the optimum in every row of one batch: a few passes more than needed, a compilation less
     batch = [jnp.broadcast_to(jnp.asarray(r, dtype=float), (_PUSH_BATCH, len(r))) for r in rows]
     out = program(*batch, *args)
-    core, summary = jax.tree.map(lambda x: np.asarray(x[0]), (out[6], out[7]))
+    # the first row in NumPy: slicing the device arrays would compile a program per leaf
+    core, summary = jax.tree.map(lambda x: np.asarray(x)[0], (out[6], out[7]))
     timing["run"] = time.perf_counter() - clock
     return rc.reconstruction_from(prep, core, summary, timing)
 
@@ -591,6 +593,36 @@ def _predictive(
 # the report
 
 
+def chain_evaluator(
+    problem: BlockProblem,
+    base: np.ndarray | None,
+    keep: Sequence[int] | None,
+    settings: ReportSettings,
+) -> VectorizedLogProb:
+    """The chain's log posterior of ``problem`` (:attr:`BlockProblem.log_posterior_fn`), over
+    the coordinates ``keep`` of ``base`` (the others held) where given.  Its programs depend
+    only on the problem's layout and shapes, so :func:`posterior_report` compiles them
+    beside the tuning, before the screening decides which levels are held."""
+    subspace = None if keep is None else (base, keep)
+    return VectorizedLogProb(
+        problem.log_posterior_fn, (problem.data,), workers=settings.workers, subspace=subspace
+    )
+
+
+def _compile_chains_ahead(setup: TuneSetup, settings: ReportSettings) -> None:
+    """Compile both blocks' chain programs (batched and walker by walker) for the tuning's
+    layouts, the translation block's on the attitude's reference levels (its data's shapes
+    do not depend on them)."""
+    reference = setup.attitude.parameters.reference
+    problem_t, _ = translation_block(setup, reference)
+    for problem in (setup.attitude, problem_t):
+        evaluate = chain_evaluator(problem, None, None, settings)
+        try:
+            evaluate.compile(problem.parameters.reference, single=True)
+        finally:
+            evaluate.close()
+
+
 def sample_blocks(
     problems: Mapping[str, BlockProblem],
     centers: Mapping[str, np.ndarray],
@@ -598,6 +630,7 @@ def sample_blocks(
     settings: ReportSettings,
     progress: Callable[[str, float, str], None] | None = None,
     finished: Callable[[str, PosteriorSamples], None] | None = None,
+    subspaces: Mapping[str, tuple[BlockProblem, np.ndarray, Sequence[int]]] | None = None,
 ) -> dict[str, BlockPosterior]:
     """Sample each block's log posterior with emcee (:func:`tuning.posterior.sample_posterior`),
     the walkers drawn from ``N(center, covariance)``, all blocks at once on their own threads
@@ -607,11 +640,14 @@ def sample_blocks(
     log-probability is timed against walker-by-walker calls on a whole ensemble (the batch
     the frozen Student-t proposes).  ``progress`` gets the block's name, the fraction done by
     its stopping rule (:func:`chain_fraction`) and a detail; ``finished`` the block's name and
-    chain as each chain ends."""
+    chain as each chain ends.  ``subspaces``, per block whose ``problems`` entry holds some
+    levels: the problem with them free, its optimum and the coordinates sampled, whose
+    program then runs (:func:`chain_evaluator`)."""
+    subspaces = subspaces or {}
     evaluators = {
-        name: VectorizedLogProb(
-            partial(_log_posterior, spec=problem.spec), (problem.data,), workers=settings.workers
-        )
+        name: chain_evaluator(*subspaces[name], settings)
+        if name in subspaces
+        else chain_evaluator(problem, None, None, settings)
         for name, problem in problems.items()
     }
 
@@ -797,25 +833,36 @@ def posterior_report(
         log: called with one line as each block's chain ends (both blocks' chains run at
             once, in the stage ``chains``).
     """
+    # a side thread compiles what the later stages run while the earlier ones run
+    with ThreadPoolExecutor(1) as side:
+        return _posterior_report(
+            record, settings, params, params_source, say, progress, log, side=side
+        )
+
+
+def _posterior_report(
+    record, settings, params, params_source, say, progress, log, *, side: ThreadPoolExecutor
+) -> PosteriorReport:
     s = ReportSettings() if settings is None else settings
     tell = say or (lambda _stage, _m: None)
     advance = progress or (lambda _f, _d: None)
     log = log or (lambda _m: None)
     timing: dict[str, float] = {}
     clock = time.perf_counter()
+    ahead = chains_ahead = None
     if params is None:
         tell("tuning", "tuning the noise levels of both blocks (the posterior's starting point)")
         setup = tune_setup(record, s.tune)
-        with ThreadPoolExecutor(1) as side:
-            # the predictive's program (it also screens the levels below) depends only on
-            # the problem's shapes: it compiles beside the fits, which leave a core idle
-            ahead = None
-            if setup.translation is not None:
-                full = (setup.attitude.parameters, setup.translation)
-                ahead = side.submit(_push_program, setup.prepared, full)
-            tuned = tune(record, s.tune, setup=setup)
-            if ahead is not None:
-                ahead.result()
+        # the predictive's program (it also screens the levels below), then the chains'
+        # programs: they depend only on the problem's layouts and shapes, and compile
+        # beside the fits, which leave a core idle once their starts have converged but one
+        if setup.translation is not None:
+            full = (setup.attitude.parameters, setup.translation)
+            ahead = side.submit(_push_program, setup.prepared, full)
+            chains_ahead = side.submit(_compile_chains_ahead, setup, s)
+        tuned = tune(record, s.tune, setup=setup)
+        if ahead is not None:
+            ahead.result()
         fits = {"attitude": tuned.attitude, "translation": tuned.translation}
         problems = dict(tuned.problems)
         prep = tuned.prepared
@@ -839,6 +886,7 @@ def posterior_report(
         fits = {}
     held: dict[str, dict[str, float | list[float]]] = {}
     screened: dict[str, tuple[ParameterSet, np.ndarray, list[int]]] = {}
+    subspaces: dict[str, tuple[BlockProblem, np.ndarray, list[int]]] = {}
     if s.hold_insensitive:
         for name, labels in insensitive_levels(prep, problems, centers, covs, s).items():
             p = problems[name].parameters
@@ -848,6 +896,7 @@ def posterior_report(
             values = p.file_values(centers[name])
             held[name] = {label: values[label] for label in labels}
             screened[name] = (p, np.asarray(centers[name]), keep)
+            subspaces[name] = (problems[name], np.asarray(centers[name]), keep)
             problems[name] = with_parameters(problems[name], p.held(centers[name], labels))
             centers[name] = np.asarray(centers[name])[keep]
             covs[name] = np.asarray(covs[name])[np.ix_(keep, keep)]
@@ -893,8 +942,10 @@ def posterior_report(
     with ThreadPoolExecutor(1) as side:
         # the reconstruction needs only the optimum: it runs beside the chains
         reconstructed = side.submit(optimum_reconstruction, record, rs, sets, rows)
-        blocks = sample_blocks(problems, centers, covs, s, chain_progress, chain_done)
+        blocks = sample_blocks(problems, centers, covs, s, chain_progress, chain_done, subspaces)
         recon = reconstructed.result()
+    if chains_ahead is not None:
+        chains_ahead.result()
     timing["chains"] = time.perf_counter() - clock
     for name in names:
         timing[f"sample_{name}"] = blocks[name].posterior.seconds
