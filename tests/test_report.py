@@ -20,8 +20,16 @@ from jaxins import reconstruct as rc
 from jaxins import simulate as sim
 from jaxins.cli import main
 from jaxins.records import write_record
-import tuning
-from tuning import TuneSettings, likelihood, posterior, report, report_html, tune, tune_setup
+from tuning import (
+    TuneSettings,
+    likelihood,
+    posterior,
+    report,
+    report_html,
+    translation_block,
+    tune,
+    tune_setup,
+)
 from tuning.params_file import read_params_file, write_params_file
 
 SMALL = dict(walkers=8, steps=40, min_autocorr_times=5.0, predictive=6, draws_per_sample=50)
@@ -352,7 +360,7 @@ def test_the_chains_run_the_programs_compiled_beside_the_tuning(launch):
     report._compile_chains_ahead(setup, settings)
     programs = len(_aot._PROGRAMS)
     u_a = setup.attitude.parameters.reference + 0.1
-    problem_t, _ = tuning.translation_block(setup, u_a)
+    problem_t, _ = translation_block(setup, u_a)
     u_t = problem_t.parameters.reference - 0.2
     for problem, u in ((setup.attitude, u_a), (problem_t, u_t)):
         keep = list(range(1, u.size))
