@@ -519,11 +519,11 @@ def _predictive(
     blocks: Mapping[str, BlockPosterior],
     settings: ReportSettings,
     progress: Callable[[float, str], None],
-    screened: Mapping[str, tuple[ParameterSet, np.ndarray, list[int]]] | None = None,
+    screened: Mapping[str, tuple[BlockProblem, np.ndarray, list[int]]] | None = None,
 ) -> Predictive:
-    """The posterior predictive.  ``screened``: per block whose levels were held, the set
+    """The posterior predictive.  ``screened``: per block whose levels were held, the problem
     before holding, its optimum and the sampled coordinates' places in it: the samples are
-    pushed in that set (the held coordinates at the optimum), so that the screen's
+    pushed in its set (the held coordinates at the optimum), so that the screen's
     compilation of :func:`_predict_batch` serves here too."""
     rng = np.random.default_rng(settings.seed + 17)
     m = settings.predictive
@@ -534,10 +534,10 @@ def _predictive(
         pick = samples[rng.permutation(stratified_choice(samples, m, rng))]
         pushed.append(pick)
         if screened and name in screened:
-            full, center, keep = screened[name]
+            free, center, keep = screened[name]
             rows = np.repeat(np.asarray(center, dtype=float)[None], m, axis=0)
             rows[:, keep] = pick
-            sets.append(full)
+            sets.append(free.parameters)
             picks.append(rows)
         else:
             sets.append(blocks[name].parameters)
@@ -836,17 +836,27 @@ def posterior_report(
     # a side thread compiles what the later stages run while the earlier ones run
     with ThreadPoolExecutor(1) as side:
         return _posterior_report(
-            record, settings, params, params_source, say, progress, log, side=side
+            record,
+            ReportSettings() if settings is None else settings,
+            params,
+            params_source,
+            say or (lambda _stage, _m: None),
+            progress or (lambda _f, _d: None),
+            log or (lambda _m: None),
+            side,
         )
 
 
 def _posterior_report(
-    record, settings, params, params_source, say, progress, log, *, side: ThreadPoolExecutor
+    record: ImuRecord,
+    s: ReportSettings,
+    params: ParamsFile | None,
+    params_source: str | None,
+    tell: Callable[[str, str], None],
+    advance: Callable[[float, str], None],
+    log: Callable[[str], None],
+    side: ThreadPoolExecutor,
 ) -> PosteriorReport:
-    s = ReportSettings() if settings is None else settings
-    tell = say or (lambda _stage, _m: None)
-    advance = progress or (lambda _f, _d: None)
-    log = log or (lambda _m: None)
     timing: dict[str, float] = {}
     clock = time.perf_counter()
     ahead = chains_ahead = None
@@ -885,8 +895,8 @@ def _posterior_report(
         source = params_source or "params file"
         fits = {}
     held: dict[str, dict[str, float | list[float]]] = {}
-    screened: dict[str, tuple[ParameterSet, np.ndarray, list[int]]] = {}
-    subspaces: dict[str, tuple[BlockProblem, np.ndarray, list[int]]] = {}
+    # per block with levels held: the problem with them free, its optimum, the sampled places
+    screened: dict[str, tuple[BlockProblem, np.ndarray, list[int]]] = {}
     if s.hold_insensitive:
         for name, labels in insensitive_levels(prep, problems, centers, covs, s).items():
             p = problems[name].parameters
@@ -895,8 +905,7 @@ def _posterior_report(
                 continue
             values = p.file_values(centers[name])
             held[name] = {label: values[label] for label in labels}
-            screened[name] = (p, np.asarray(centers[name]), keep)
-            subspaces[name] = (problems[name], np.asarray(centers[name]), keep)
+            screened[name] = (problems[name], np.asarray(centers[name]), keep)
             problems[name] = with_parameters(problems[name], p.held(centers[name], labels))
             centers[name] = np.asarray(centers[name])[keep]
             covs[name] = np.asarray(covs[name])[np.ix_(keep, keep)]
@@ -937,12 +946,12 @@ def _posterior_report(
         )
 
     # the predictive's parameter sets (a held level's full set) and the optimum in them
-    sets = [screened[n][0] if n in screened else problems[n].parameters for n in names]
+    sets = [(screened[n][0] if n in screened else problems[n]).parameters for n in names]
     rows = [screened[n][1] if n in screened else np.asarray(centers[n]) for n in names]
     with ThreadPoolExecutor(1) as side:
         # the reconstruction needs only the optimum: it runs beside the chains
         reconstructed = side.submit(optimum_reconstruction, record, rs, sets, rows)
-        blocks = sample_blocks(problems, centers, covs, s, chain_progress, chain_done, subspaces)
+        blocks = sample_blocks(problems, centers, covs, s, chain_progress, chain_done, screened)
         recon = reconstructed.result()
     if chains_ahead is not None:
         chains_ahead.result()
