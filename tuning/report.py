@@ -613,13 +613,17 @@ def _compile_chains_ahead(setup: TuneSetup, settings: ReportSettings) -> None:
     """Compile both blocks' chain programs (batched and walker by walker) for the tuning's
     layouts, the translation block's on the attitude's reference levels (its data's shapes
     do not depend on them)."""
-    reference = setup.attitude.parameters.reference
-    problem_t, _ = translation_block(setup, reference)
-    for problem in (setup.attitude, problem_t):
-        evaluate = chain_evaluator(problem, None, None, settings)
-        try:
-            evaluate.compile(problem.parameters.reference, single=True)
-        finally:
+    problem_t, _ = translation_block(setup, setup.attitude.parameters.reference)
+    problems = (setup.attitude, problem_t)
+    evaluators = [chain_evaluator(problem, None, None, settings) for problem in problems]
+    try:
+        # the batched programs first: the chains need them from their first step, the
+        # walker-by-walker ones only at the end (the speed-up's timing)
+        for single in (False, True):
+            for problem, evaluate in zip(problems, evaluators, strict=True):
+                evaluate.compile(problem.parameters.reference, single=single)
+    finally:
+        for evaluate in evaluators:
             evaluate.close()
 
 
