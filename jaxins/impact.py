@@ -138,13 +138,14 @@ def _fit(y: np.ndarray, trend: np.ndarray, cols: np.ndarray, use: list[int], sig
     X = np.concatenate(
         [np.broadcast_to(trend, (n_tau, *trend.shape)), cols[..., use]], axis=-1
     )  # (n_tau, n, p)
-    xtx = np.einsum("kni,knj->kij", X, X)
-    xty = np.einsum("kni,n->ki", X, y)
-    scale = np.sqrt(np.maximum(np.einsum("kii->ki", xtx), 1e-300))
+    Xt = np.swapaxes(X, 1, 2)
+    xtx = Xt @ X  # batched products: several times faster than the equivalent einsums
+    xty = Xt @ y
+    scale = np.sqrt(np.maximum(np.diagonal(xtx, axis1=1, axis2=2), 1e-300))
     a = xtx / scale[:, :, None] / scale[:, None, :]
     a = a + 1e-12 * np.eye(a.shape[-1])
     beta = np.linalg.solve(a, (xty / scale)[..., None])[..., 0] / scale
-    resid = y[None, :] - np.einsum("kni,ki->kn", X, beta)
+    resid = y[None, :] - (X @ beta[..., None])[..., 0]
     rss = np.sum(resid * resid, axis=1)
     if signed:
         ok = np.all(beta[:, [2 + s for s in signed]] >= 0.0, axis=1)
