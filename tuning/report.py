@@ -952,9 +952,10 @@ def _posterior_report(
     # the predictive's parameter sets (a held level's full set) and the optimum in them
     sets = [(screened[n][0] if n in screened else problems[n]).parameters for n in names]
     rows = [screened[n][1] if n in screened else np.asarray(centers[n]) for n in names]
-    with ThreadPoolExecutor(1) as side:
-        # the reconstruction needs only the optimum: it runs beside the chains
-        reconstructed = side.submit(optimum_reconstruction, record, rs, sets, rows)
+    with ThreadPoolExecutor(1) as beside:
+        # the reconstruction needs only the optimum: it runs beside the chains (on a thread
+        # of its own: the side thread may still be compiling the walker-by-walker programs)
+        reconstructed = beside.submit(optimum_reconstruction, record, rs, sets, rows)
         blocks = sample_blocks(problems, centers, covs, s, chain_progress, chain_done, screened)
         recon = reconstructed.result()
     if chains_ahead is not None:
