@@ -182,6 +182,8 @@ def test_tuning_starts_apart_warn_only_where_the_chain_missed_their_optimum(para
 
     warnings, notes = report.starts_check(apart(1.5, 0.6), blocks)  # a flat shoulder
     assert warnings == [] and len(notes) == 1 and "flat direction" in notes[0]
+    # within the fit's own agreement tolerance the starts count as one point: nothing to say
+    assert report.starts_check(apart(1.5, 0.6), blocks, agree_tol=2.0) == ([], [])
     (warning,), notes = report.starts_check(apart(8.0, 1.0), blocks)  # a second mode
     assert warning.startswith("translation block: a tuning start reached another optimum")
     assert f"{best.log_posterior - 1.0:.1f}" in warning and "8.0 standard deviations" in warning
@@ -364,7 +366,7 @@ def test_the_chains_run_the_programs_compiled_beside_the_tuning(launch):
     u_t = problem_t.parameters.reference - 0.2
     for problem, u in ((setup.attitude, u_a), (problem_t, u_t)):
         keep = list(range(1, u.size))
-        evaluate = report.chain_evaluator(problem, u, keep, settings)
+        evaluate = report.chain_evaluator(problem, settings, subspace=(u, keep))
         theta = u[keep] + 0.01
         full = u.copy()
         full[keep] = theta

@@ -595,15 +595,15 @@ def _predictive(
 
 def chain_evaluator(
     problem: BlockProblem,
-    base: np.ndarray | None,
-    keep: Sequence[int] | None,
     settings: ReportSettings,
+    *,
+    subspace: tuple[np.ndarray, Sequence[int]] | None = None,
 ) -> VectorizedLogProb:
     """The chain's log posterior of ``problem`` (:attr:`BlockProblem.log_posterior_fn`), over
-    the coordinates ``keep`` of ``base`` (the others held) where given.  Its programs depend
-    only on the problem's layout and shapes, so :func:`posterior_report` compiles them
-    beside the tuning, before the screening decides which levels are held."""
-    subspace = None if keep is None else (base, keep)
+    the coordinates ``keep`` of ``base`` (the others held) where ``subspace = (base, keep)``
+    is given.  Its programs depend only on the problem's layout and shapes, so
+    :func:`posterior_report` compiles them beside the tuning, before the screening decides
+    which levels are held."""
     return VectorizedLogProb(
         problem.log_posterior_fn, (problem.data,), workers=settings.workers, subspace=subspace
     )
@@ -615,7 +615,7 @@ def _compile_chains_ahead(setup: TuneSetup, settings: ReportSettings) -> None:
     do not depend on them)."""
     problem_t, _ = translation_block(setup, setup.attitude.parameters.reference)
     problems = (setup.attitude, problem_t)
-    evaluators = [chain_evaluator(problem, None, None, settings) for problem in problems]
+    evaluators = [chain_evaluator(problem, settings) for problem in problems]
     try:
         # the batched programs first: the chains need them from their first step, the
         # walker-by-walker ones only at the end (the speed-up's timing)
@@ -647,13 +647,13 @@ def sample_blocks(
     chain as each chain ends.  ``subspaces``, per block whose ``problems`` entry holds some
     levels: the problem with them free, its optimum and the coordinates sampled, whose
     program then runs (:func:`chain_evaluator`)."""
-    subspaces = subspaces or {}
-    evaluators = {
-        name: chain_evaluator(*subspaces[name], settings)
-        if name in subspaces
-        else chain_evaluator(problem, None, None, settings)
-        for name, problem in problems.items()
-    }
+    evaluators = {}
+    for name, problem in problems.items():
+        if subspaces and name in subspaces:
+            free, base, keep = subspaces[name]
+            evaluators[name] = chain_evaluator(free, settings, subspace=(base, keep))
+        else:
+            evaluators[name] = chain_evaluator(problem, settings)
 
     singles = []
 
@@ -756,6 +756,8 @@ def starts_check(
     fits: Mapping[str, BlockFit],
     blocks: Mapping[str, BlockPosterior],
     kept: Mapping[str, Sequence[int]] | None = None,
+    *,
+    agree_tol: float = FitOptions.agree_tol,
 ) -> tuple[list[str], list[str]]:
     """Warnings and notes on the tuning's starts (the reference levels x1, x3, x1/3) that
     stopped at different points (:attr:`tuning.optimize.BlockFit.agree` false).
@@ -767,7 +769,8 @@ def starts_check(
     sampled, ``kept`` per block where levels are held), with a log posterior within
     :data:`MODE_DROP` of the best, is a warning (the intervals may leave a mode out); starts
     that stopped apart but inside the sampled posterior (a flat direction, where the
-    optimiser's gradient test stops on the shoulder) get a note.
+    optimiser's gradient test stops on the shoulder) get a note; ``agree_tol``: the fit's
+    own agreement tolerance (:attr:`tuning.optimize.FitOptions.agree_tol`).
     """
     warnings, notes = [], []
     for name, fit in fits.items():
@@ -787,7 +790,7 @@ def starts_check(
             where = f"log posterior {lp:.1f} against the best {best:.1f}"
             if d <= UNSAMPLED_DISTANCE:
                 # apart from the best one by more than the fit's own agreement tolerance
-                if _mahalanobis(L, u - top) > FitOptions.agree_tol:
+                if _mahalanobis(L, u - top) > agree_tol:
                     near.append(d)
             elif drop < MODE_DROP:
                 warnings.append(
@@ -975,7 +978,7 @@ def _posterior_report(
 
     intervals: dict[str, Interval | None] = {}
     kept = {name: screened[name][2] for name in screened}
-    warnings, tuning_notes = starts_check(fits, blocks, kept)
+    warnings, tuning_notes = starts_check(fits, blocks, kept, agree_tol=s.tune.fit.agree_tol)
     warnings += [f"{name} block: {w}" for name, b in blocks.items() for w in b.posterior.warnings]
     for j, key in enumerate(QUANTITIES):
         # what the reconstruction cannot estimate (no impact, ...) has a note already
