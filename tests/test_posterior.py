@@ -163,6 +163,8 @@ def test_vectorized_equals_walker_by_walker_and_is_timed(workers, lanes):
     looped = np.array([float(gaussian_log_prob(jnp.asarray(th))) for th in thetas])
     np.testing.assert_allclose(evaluate(thetas), looped, rtol=1e-12)
     timing = posterior.walker_speedup(evaluate, thetas, repeat=1)
+    # a loop over a few walkers, the median call's time scaled to the ensemble
+    part = posterior.walker_speedup(evaluate, thetas, repeat=1, looped=4)
     evaluate.close()
     assert timing["speedup"] == pytest.approx(timing["walker_by_walker_s"] / timing["vectorized_s"])
     assert timing["speedup_one_thread"] == pytest.approx(
@@ -170,6 +172,9 @@ def test_vectorized_equals_walker_by_walker_and_is_timed(workers, lanes):
     )
     assert timing["max_abs_difference"] < 1e-9
     assert timing["walkers"] == 13 and timing["workers"] == workers
+    assert timing["walkers_looped"] == 13
+    assert part["walkers_looped"] == 4 and part["max_abs_difference"] < 1e-9
+    assert part["walker_by_walker_s"] > 0
 
 
 def test_one_compilation_serves_every_batch_size():

@@ -228,20 +228,24 @@ def _jitted(log_prob: Callable, args: int) -> tuple[Callable, Callable]:
 
 
 def walker_speedup(
-    evaluate: VectorizedLogProb, thetas: np.ndarray, *, repeat: int = 3, loops: int | None = None
+    evaluate: VectorizedLogProb, thetas: np.ndarray, *, repeat: int = 3, looped: int | None = None
 ) -> dict[str, float]:
     """Time the vmapped, vectorised log-probability against calling it walker by walker.
 
     Both are compiled first (one walker each, untimed); the best of ``repeat`` runs of the
-    vectorised call and of ``loops`` (default ``repeat``) runs of the walker-by-walker loop
-    is kept (one loop already averages over the walkers), the first run of each also giving
-    the values compared.  The loop runs on one thread, as emcee calls a log-probability
-    that is not vectorised; the vectorised call spreads its chunks over
-    ``evaluate.workers`` threads, and is also timed on one thread (its chunks one after
-    the other), which is the gain of the batch axis alone.  Returns seconds per ensemble
+    vectorised call is kept, and the walker-by-walker loop runs once over the first
+    ``looped`` walkers (default all): the median of its calls times the ensemble's size (each
+    walker's call is the same program on data of the same shapes; the median, so that one
+    call slowed by the machine does not count for the ensemble).  The first run of each
+    also gives the values compared.  The loop runs on one thread, as emcee calls a
+    log-probability that is not vectorised; the vectorised call spreads its chunks over
+    ``evaluate.workers`` threads, and is also timed on one thread (its chunks one after the
+    other), which is the gain of the batch axis alone.  Returns seconds per ensemble
     evaluation for each, their ratios and the largest difference of the values.
     """
     thetas = np.asarray(thetas, dtype=float)
+    n = thetas.shape[0]
+    looped = n if looped is None else max(1, min(int(looped), n))
     evaluate(thetas[:1])
     evaluate.one(thetas[0])
 
@@ -250,24 +254,24 @@ def walker_speedup(
         out = fn()
         return time.perf_counter() - start, out
 
-    def loop() -> np.ndarray:
-        return np.array([evaluate.one(theta) for theta in thetas])
-
     first, batched = timed(lambda: evaluate(thetas))
     vectorised = min([first] + [timed(lambda: evaluate(thetas))[0] for _ in range(repeat - 1)])
     one_thread = min(timed(lambda: evaluate(thetas, threaded=False))[0] for _ in range(repeat))
-    first, looped = timed(loop)
-    one_by_one = min([first] + [timed(loop)[0] for _ in range((loops or repeat) - 1)])
-    finite = np.isfinite(batched) & np.isfinite(looped)
+    calls = [timed(lambda theta=theta: evaluate.one(theta)) for theta in thetas[:looped]]
+    values = np.array([value for _, value in calls])
+    one_by_one = float(np.median([seconds for seconds, _ in calls])) * n
+    batched = batched[:looped]
+    finite = np.isfinite(batched) & np.isfinite(values)
     return {
-        "walkers": int(thetas.shape[0]),
+        "walkers": int(n),
+        "walkers_looped": int(looped),
         "workers": evaluate.workers,
         "vectorized_s": vectorised,
         "vectorized_one_thread_s": one_thread,
         "walker_by_walker_s": one_by_one,
         "speedup": one_by_one / vectorised,
         "speedup_one_thread": one_by_one / one_thread,
-        "max_abs_difference": float(np.max(np.abs(batched[finite] - looped[finite])))
+        "max_abs_difference": float(np.max(np.abs(batched[finite] - values[finite])))
         if finite.any()
         else math.nan,
     }

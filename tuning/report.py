@@ -576,16 +576,11 @@ def _predictive(
             mixture_quantiles(jnp.asarray(v[rows]), jnp.asarray(e[rows] + 1e-12), probs)
         )
 
+    # the two bands at once (each is one core's work for a second)
+    with ThreadPoolExecutor(2) as pool:
+        bands = list(pool.map(band, (depth, incl), (depth_s, incl_s)))
     return Predictive(
-        tuple(pushed),
-        means,
-        sigmas,
-        intervals,
-        pooled,
-        left_out,
-        t[::stride],
-        band(depth, depth_s),
-        band(incl, incl_s),
+        tuple(pushed), means, sigmas, intervals, pooled, left_out, t[::stride], *bands
     )
 
 
@@ -641,12 +636,13 @@ def sample_blocks(
     (each block's walkers are cut into chunks over ``settings.workers`` threads of its own;
     a block's half-ensemble is one chunk, so two blocks keep two cores busy where one alone
     would leave one idle).  Once every chain has ended, each block's vectorised
-    log-probability is timed against walker-by-walker calls on a whole ensemble (the batch
-    the frozen Student-t proposes).  ``progress`` gets the block's name, the fraction done by
-    its stopping rule (:func:`chain_fraction`) and a detail; ``finished`` the block's name and
-    chain as each chain ends.  ``subspaces``, per block whose ``problems`` entry holds some
-    levels: the problem with them free, its optimum and the coordinates sampled, whose
-    program then runs (:func:`chain_evaluator`)."""
+    log-probability is timed on a whole ensemble (the batch the frozen Student-t proposes)
+    against walker-by-walker calls on a quarter of it, scaled to the whole.  ``progress``
+    gets the block's name, the fraction done by its stopping rule (:func:`chain_fraction`)
+    and a detail; ``finished`` the block's name and chain as each chain ends.
+    ``subspaces``, per block whose ``problems`` entry holds some levels: the problem with
+    them free, its optimum and the coordinates sampled, whose program then runs
+    (:func:`chain_evaluator`)."""
     evaluators = {}
     for name, problem in problems.items():
         if subspaces and name in subspaces:
@@ -694,7 +690,9 @@ def sample_blocks(
                 center=center,
                 covariance=np.asarray(covariances[name], dtype=float),
                 posterior=chains[name],
-                speedup=walker_speedup(evaluators[name], probe, repeat=2, loops=1),
+                speedup=walker_speedup(
+                    evaluators[name], probe, repeat=2, looped=max(1, settings.walkers // 4)
+                ),
                 info=problem.info,
             )
     finally:

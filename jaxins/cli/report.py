@@ -14,9 +14,11 @@ and the estimated remaining time (from the chain's length in autocorrelation tim
 from __future__ import annotations
 
 import argparse
+import importlib
 import json
 import math
 import os
+import threading
 import time
 
 from jaxins._json import json_ready
@@ -88,7 +90,6 @@ def run(args: argparse.Namespace) -> int:
     from jaxins.reconstruct import ReconstructSettings
     from tuning.optimize import TuneSettings
     from tuning.report import ReportSettings, posterior_report
-    from tuning.report_html import write_html
 
     stages = Stages("jaxins report", live=live_progress(args.no_progress))
     say = stages.say
@@ -120,15 +121,25 @@ def run(args: argparse.Namespace) -> int:
     )
     stages.start("reading", f"reading {args.record}")
     record = record_from_args(args)  # the launch problem screens it before any fit
+
+    def start(stage: str, message: str) -> None:
+        stages.start(stage, message)
+        if stage == "chains":
+            # the figures' imports (matplotlib: half a second of the interpreter) beside the
+            # chains, whose threads spend their time in compiled code, not at the end
+            threading.Thread(target=importlib.import_module, args=("tuning.report_html",)).start()
+
     report = posterior_report(
         record,
         settings,
         params=params,
         params_source=args.params,
-        say=stages.start,
+        say=start,
         progress=stages.update,
         log=stages.say,
     )
+    from tuning.report_html import write_html
+
     stages.finish()
     for warning in report.warnings:
         say(f"warning: {warning}")
@@ -154,7 +165,8 @@ def run(args: argparse.Namespace) -> int:
             f"{b.posterior.acceptance.mean():.2f}, {b.posterior.seconds:.0f} s; vectorised "
             f"log-probability {sp['vectorized_s'] * 1e3:.0f} ms per {sp['walkers']} walkers "
             f"on {sp['workers']} threads against {sp['walker_by_walker_s'] * 1e3:.0f} ms "
-            f"walker by walker on one ({sp['speedup']:.2f}x; the batch axis alone, both on "
+            f"walker by walker on one (timed on {sp['walkers_looped']}; {sp['speedup']:.2f}x; "
+            "the batch axis alone, both on "
             f"one thread: {sp['speedup_one_thread']:.2f}x)"
         )
     say(f"wrote {path} and report.json in {time.perf_counter() - stages.total:.0f} s")
