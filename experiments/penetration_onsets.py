@@ -12,7 +12,9 @@ over 50, 100, 200 and 250 Hz, accelerometer bias up to 5 mg per axis
 95th percentile of the penetration error and the fraction within the reported 2σ with its
 binomial standard error, the same for the impact speed, final inclination and final depth,
 and the RMS of the z-scores ``error / σ`` of the penetration and the impact speed (1 when
-the σ is honest).  ``--accel-vrw`` and ``--accel-bias-max`` choose the sensor family.
+the σ is honest).  ``--accel-vrw``, ``--accel-bias-max``, ``--scale-error-max`` and
+``--misalignment-max`` choose the sensor family (residual calibration errors: off by
+default); ``--accel-scale-noise`` the translation block's allowance for them.
 Writes ``penetration_onsets.json`` and ``launches.csv`` to ``--out``
 (default ``experiments/out/penetration_onsets``).
 """
@@ -34,6 +36,7 @@ import numpy as np  # noqa: E402
 
 import jaxins  # noqa: E402
 from jaxins import montecarlo as mc  # noqa: E402
+from jaxins import reconstruct as rc  # noqa: E402
 from jaxins import simulate as sim  # noqa: E402
 from jaxins._json import json_ready  # noqa: E402
 
@@ -64,17 +67,35 @@ def main(argv: list[str] | None = None) -> int:
         "--accel-vrw", default="0.0004,0.0008", metavar="LO,HI", help="accelerometer noise, g/√Hz"
     )
     parser.add_argument("--accel-bias-max", type=float, default=5.0, metavar="MG")
+    parser.add_argument(
+        "--scale-error-max", type=float, default=0.0, metavar="FRACTION",
+        help="scale-factor errors of both triads, uniform in ±this (default 0)",
+    )  # fmt: skip
+    parser.add_argument(
+        "--misalignment-max", type=float, default=0.0, metavar="MRAD",
+        help="axis misalignments of both triads, uniform in ±this (default 0)",
+    )  # fmt: skip
+    parser.add_argument(
+        "--accel-scale-noise", type=float, default=None, metavar="SQRT_S",
+        help="the translation block's allowance k (default: jaxins reconstruct's)",
+    )  # fmt: skip
     args = parser.parse_args(argv)
     vrw = tuple(float(v) for v in args.accel_vrw.split(","))
+    translation = (
+        {} if args.accel_scale_noise is None else {"accel_scale_noise": args.accel_scale_noise}
+    )
     clock = time.perf_counter()
     result = mc.run_montecarlo(
         args.n,
         seed=args.seed,
+        settings=rc.ReconstructSettings(translation=translation),
         launch_options={"soil_onsets": sim.SOIL_ONSETS},
         sensor_options={
             "imu_rates_hz": RATES,
             "accel_bias_max_mg": args.accel_bias_max,
             "accel_vrw_range_g_sqrt_hz": vrw,
+            "scale_error_max": args.scale_error_max,
+            "misalignment_max_rad": args.misalignment_max * 1e-3,
         },
         progress=lambda m: print(m, file=sys.stderr, flush=True),
     )
@@ -87,6 +108,9 @@ def main(argv: list[str] | None = None) -> int:
         "seconds": seconds,
         "accel_vrw_g_sqrt_hz": list(vrw),
         "accel_bias_max_mg": args.accel_bias_max,
+        "scale_error_max": args.scale_error_max,
+        "misalignment_max_mrad": args.misalignment_max,
+        "accel_scale_noise": args.accel_scale_noise,
         "statistics": result.statistics,
         "by_onset": result.grouped("onset"),
         "by_rate_hz": result.grouped("rate_hz"),

@@ -173,9 +173,14 @@ def _rise_start(f: np.ndarray, k_up: int, first: int, n_base: int, threshold: fl
 
     Scanning forward from ``first``, each sample ``j`` is compared with the straight line
     fitted to the ``n_base`` samples ending two before it; the rise starts at the first ``j``
-    from which three samples in a row exceed that line by more than ``threshold`` (a falling
-    pile's specific force changes slowly; the soil's resistance builds up within a few
-    samples).
+    from which every sample up to ``k_up`` exceeds that line by more than ``threshold``, the
+    line fitting its window to within half the threshold (a falling pile's specific force
+    changes slowly; the soil's resistance builds up within a few samples and keeps the force
+    above the fall's trend).  Three samples in a row above it are not enough: a pile still
+    accelerating after a long drop sways, its drag and its specific force waver by more than
+    the threshold, and a waver seconds before the impact had been taken for its start (a
+    penetration 69 m too long on a simulated launch); nor is a line fitted over a waver,
+    which extrapolates the fall's trend wrongly.
     """
     j_min = first + n_base + 2
     if k_up - j_min < 1:
@@ -185,19 +190,26 @@ def _rise_start(f: np.ndarray, k_up: int, first: int, n_base: int, threshold: fl
     x = np.arange(f.shape[0], dtype=float)
     c = {
         name: np.concatenate([[0.0], np.cumsum(v)])
-        for name, v in (("1", np.ones_like(x)), ("x", x), ("xx", x * x), ("f", f), ("xf", x * f))
-    }
+        for name, v in (
+            ("1", np.ones_like(x)), ("x", x), ("xx", x * x), ("f", f), ("xf", x * f), ("ff", f * f)
+        )
+    }  # fmt: skip
     hi, lo = js - 2, js - 2 - n_base
     s1, sx, sxx = (c[k][hi] - c[k][lo] for k in ("1", "x", "xx"))
-    sf, sxf = (c[k][hi] - c[k][lo] for k in ("f", "xf"))
+    sf, sxf, sff = (c[k][hi] - c[k][lo] for k in ("f", "xf", "ff"))
     slope = (s1 * sxf - sx * sf) / (s1 * sxx - sx * sx)
     intercept = (sf - slope * sx) / s1
+    # the line's RMS misfit: a window holding a waver gives no trend to extrapolate
+    misfit = np.sqrt(np.maximum(sff - intercept * sf - slope * sxf, 0.0) / s1)
     ahead = np.arange(3)
     pred = intercept[:, None] + slope[:, None] * (js[:, None] + ahead)
     idx = np.minimum(js[:, None] + ahead, f.shape[0] - 1)
-    sustained = np.all(f[idx] - pred > threshold, axis=1)
-    hits = np.flatnonzero(sustained)
-    return int(js[hits[0]]) if hits.size else k_up
+    sustained = np.all(f[idx] - pred > threshold, axis=1) & (misfit < 0.5 * threshold)
+    for h in np.flatnonzero(sustained):
+        ahead = np.arange(js[h], k_up + 1)
+        if np.all(f[ahead] - (intercept[h] + slope[h] * ahead) > threshold):
+            return int(js[h])
+    return k_up
 
 
 def _quiet(

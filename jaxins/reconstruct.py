@@ -152,8 +152,14 @@ TRANSLATION_OPTIONS: dict[str, float | None] = {
     # a depth sample more than 5σ from the prediction (χ²₁ > 25, a chance of 6e-7) is
     # rejected and counted: one corrupt gauge cell must not move the result
     "depth_gate": 25.0,
-    # a launch's tilt error is hundredths of a degree: the paper's white accelerometer noise
-    "accel_scale_noise": 0.0,
+    # a launch's tilt error is hundredths of a degree, but the accelerometer's scale factors
+    # and axes are known only to what its calibration leaves (0.1-0.3 % for a MEMS unit
+    # calibrated in the lab, as the paper's): an error δ held over a second of the fall or
+    # the penetration reads as k = δ √τ; 0.3 % over 1 s.  With 0 (the paper's white noise
+    # alone) residual scale errors of 0.3 % and misalignments of 1 mrad left the penetration
+    # with z RMS 1.6 and the final depth 1.6 (experiments/penetration_onsets.py
+    # --scale-error-max 0.003 --misalignment-max 1)
+    "accel_scale_noise": 0.003,
 }
 #: what a user may set per block: the noise levels (:mod:`jaxins.noise_levels`), then the
 #: model options

@@ -170,3 +170,37 @@ def test_a_lone_noise_excursion_in_the_rest_after_does_not_move_the_stop(launche
     blip = events.detect_events(record.t, record.gyro, accel, long_axis="z", g=G)
     assert abs(blip.stop_time - ev.stop_time) < 1e-3  # not at the excursion, 9 s later
     assert abs(blip.stop_time - truth.stop_time) < 0.05
+
+
+def test_a_waver_of_the_fall_seconds_before_the_impact_is_not_its_start():
+    # a pile still accelerating after a long drop: its drag, hence its specific force, rises
+    # through the fall and wavers by more than the rise test's threshold (three samples in a
+    # row above the trend), seconds before the soil's force rises to the impact threshold
+    dt, threshold = 0.02, 0.2
+    t = np.arange(0.0, 6.0, dt)
+    f = 2.0 + 1.3 * t  # the fall's trend, m/s²
+    waver = (t >= 1.60) & (t < 1.70)
+    f[waver] += 0.5
+    impact = 4.5
+    f += np.where(t > impact, 40.0 * (t - impact), 0.0)  # the soil's ramp
+    k_up = int(np.flatnonzero(f > 1.3 * G)[0])
+    j0 = events._rise_start(f, k_up, 1, 10, threshold)
+    assert t[j0] == pytest.approx(impact + dt, abs=2 * dt)
+
+
+def test_the_impact_of_a_long_drop_is_found_at_the_soil_not_in_the_fall():
+    # a simulated launch (80 m drop, ramp onset, 50 Hz) whose fall's specific force wavers
+    # 3.2 s before the impact: the impact was put there, the penetration 69 m too long
+    from jaxins import montecarlo as mc
+
+    draws = mc.draw_launches(
+        4,
+        seed=600,
+        launch_options={"soil_onsets": sim.SOIL_ONSETS},
+        sensor_options={"imu_rates_hz": (50.0, 100.0, 200.0, 250.0)},
+    )
+    _, record, truth = draws[3]
+    assert truth.impact_time - truth.release_time > 4.0  # a long fall
+    ev = events.detect_events(record.t, record.gyro, record.accel)
+    assert abs(ev.impact_time - truth.impact_time) < 3 * ev.impact_time_sigma
+    assert ev.impact_time_sigma < 0.02

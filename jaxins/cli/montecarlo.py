@@ -51,6 +51,21 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         "--gyro-bias-max", type=float, default=0.5, metavar="DEG_S", help="per axis, °/s"
     )
     draws.add_argument(
+        "--scale-error-max",
+        type=float,
+        default=0.0,
+        metavar="FRACTION",
+        help="gyro and accelerometer scale-factor errors uniform in ±this per axis, e.g. 0.003 "
+        "(default 0: scale factors as calibrated)",
+    )
+    draws.add_argument(
+        "--misalignment-max",
+        type=float,
+        default=0.0,
+        metavar="MRAD",
+        help="axis misalignments of both triads uniform in ±this, mrad (default 0)",
+    )
+    draws.add_argument(
         "--max-final-tilt", type=float, default=4.0, metavar="DEG", help="final tilt range"
     )
     draws.add_argument(
@@ -96,10 +111,16 @@ def run(args: argparse.Namespace) -> int:
         raise ValueError(f"N must be at least 1, got {args.n}")
     if args.batch_size < 1:
         raise ValueError(f"--batch-size must be at least 1, got {args.batch_size}")
-    for name in ("accel_bias_max", "gyro_bias_max", "max_final_tilt"):
+    for name in (
+        "accel_bias_max", "gyro_bias_max", "max_final_tilt", "scale_error_max", "misalignment_max"
+    ):  # fmt: skip
         value = getattr(args, name)
         if not (math.isfinite(value) and value >= 0):
             raise ValueError(f"--{name.replace('_', '-')} must be >= 0, got {value}")
+    if args.scale_error_max >= 0.1:
+        raise ValueError(
+            f"--scale-error-max is a fraction (0.003 is 0.3 %), got {args.scale_error_max}"
+        )
 
     onsets, rates = _onsets_and_rates(args)
 
@@ -125,6 +146,8 @@ def run(args: argparse.Namespace) -> int:
         sensor_options={
             "accel_bias_max_mg": args.accel_bias_max,
             "gyro_bias_max_deg_s": args.gyro_bias_max,
+            "scale_error_max": args.scale_error_max,
+            "misalignment_max_rad": args.misalignment_max * 1e-3,
             "imu_rates_hz": rates,
         },
         progress=say,
