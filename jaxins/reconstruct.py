@@ -156,10 +156,13 @@ TRANSLATION_OPTIONS: dict[str, float | None] = {
     # and axes are known only to what its calibration leaves (0.1-0.3 % for a MEMS unit
     # calibrated in the lab, as the paper's): an error δ held over a second of the fall or
     # the penetration reads as k = δ √τ; 0.3 % over 1 s.  With 0 (the paper's white noise
-    # alone) residual scale errors of 0.3 % and misalignments of 1 mrad left the penetration
-    # with z RMS 1.6 and the final depth 1.6 (experiments/penetration_onsets.py
-    # --scale-error-max 0.003 --misalignment-max 1)
+    # alone) residual scale errors of 0.3 % and misalignments of 1 mrad left the impact
+    # speed within its 2σ in 38 % of launches (experiments/penetration_onsets.py
+    # --scale-error-max 0.003 --misalignment-max 1).  At rest the error is δ g, constant,
+    # which the bias states absorb: the allowance grows with | |f| - accel_scale_rest |,
+    # None: g
     "accel_scale_noise": 0.003,
+    "accel_scale_rest": None,
 }
 #: what a user may set per block: the noise levels (:mod:`jaxins.noise_levels`), then the
 #: model options
@@ -1094,6 +1097,8 @@ def _model_options(
     t_kw = {k: s.translation.get(k, v) for k, v in TRANSLATION_OPTIONS.items()}
     if "nis_gate" in s.translation and "depth_gate" not in s.translation:
         t_kw["depth_gate"] = s.translation["nis_gate"]  # a gate on every update
+    if t_kw["accel_scale_rest"] is None:
+        t_kw["accel_scale_rest"] = s.g
     if a_kw["gravity_gate"] is None:
         a_kw["gravity_gate"] = max(GRAVITY_GATE_FLOOR, GRAVITY_GATE_SIGMAS * measured["accel"])
     return a_kw, t_kw

@@ -380,7 +380,9 @@ def _motion_levels(
         # a given σ is one reading's (as ``jaxins tune --track`` fits it): scaled the same way
         given = np.asarray(s.attitude["accel_sigma"], dtype=float) * math.sqrt(readings)
         attitude["accel_sigma"] = given.tolist() if given.ndim else float(given)
-    return attitude, {"accel_scale_noise": s.accel_scale_noise, **s.translation}
+    # a tilt error turns the whole specific force (jaxins.translation.TranslationTheta)
+    translation = {"accel_scale_noise": s.accel_scale_noise, "accel_scale_rest": 0.0}
+    return attitude, {**translation, **s.translation}
 
 
 def heading_aid(

@@ -84,10 +84,16 @@ class TranslationTheta(NamedTuple):
             motion, the attitude's tilt error, which turns ``f`` by ``δθ`` and which this
             open-loop block takes as known (a tilt error ``δθ`` held for ``τ`` seconds reads
             as ``k = δθ √τ``).  0: none, as in the paper.
+        accel_scale_rest: the size of the specific force at which that error vanishes,
+            m/s²: the density is ``k | |f| - accel_scale_rest |``.  0 for a tilt error, which
+            turns the whole specific force; ``g`` for a scale error alone, whose part at rest
+            (``δ g``, constant) the bias states absorb, so that only the specific force's
+            departure from its size at rest carries it.
     """
 
     g: Float[ArrayLike, ""]
     accel_scale_noise: Float[ArrayLike, ""] = 0.0
+    accel_scale_rest: Float[ArrayLike, ""] = 0.0
 
 
 @dataclass(frozen=True)
@@ -129,10 +135,14 @@ class TranslationDynamics:
     def noise_covariance(
         self, x: Array, u: TranslationInput, s: Array, theta: TranslationTheta, Q: Array
     ) -> Array:
-        """``Q`` (``G = I``), the velocity's block grown by ``(k |f|)² I`` with ``k`` =
-        ``theta.accel_scale_noise``."""
+        """``Q`` (``G = I``), the velocity's block grown by ``(k (|f| - f_0))² I`` with
+        ``k`` = ``theta.accel_scale_noise`` and ``f_0`` = ``theta.accel_scale_rest``."""
         force2 = jnp.sum(u.accel * u.accel)
-        grow = jnp.zeros(9, dtype=Q.dtype).at[3:6].set(theta.accel_scale_noise**2 * force2)
+        rest = theta.accel_scale_rest
+        # (|f| - f_0)² expanded, so that f_0 = 0 gives |f|² exactly (and a finite gradient)
+        force = jnp.sqrt(jnp.maximum(force2, jnp.finfo(Q.dtype).tiny))
+        excess2 = force2 - 2.0 * rest * force + rest * rest
+        grow = jnp.zeros(9, dtype=Q.dtype).at[3:6].set(theta.accel_scale_noise**2 * excess2)
         return Q + jnp.diag(grow)
 
     def null_space(self, x: Array) -> Array:
@@ -183,6 +193,7 @@ def translation_params(
     zupt_sigma: float = _LEVELS.zupt_sigma.default,
     g: float = STANDARD_GRAVITY,
     accel_scale_noise: float = 0.0,
+    accel_scale_rest: float = 0.0,
     nis_gate: float = math.inf,
     depth_gate: float | None = None,
     zupt: bool = False,
@@ -201,6 +212,7 @@ def translation_params(
         zupt_sigma: zero-velocity pseudo-measurement noise, m/s.
         g: gravity, m/s².
         accel_scale_noise: :attr:`TranslationTheta.accel_scale_noise`, √s.
+        accel_scale_rest: :attr:`TranslationTheta.accel_scale_rest`, m/s².
         nis_gate: innovation gate on every update.
         depth_gate: innovation gate on the depth updates alone (None: ``nis_gate``): a
             gauge sample whose normalised innovation squared exceeds it is not used.
@@ -223,5 +235,6 @@ def translation_params(
     theta = TranslationTheta(
         g=jnp.asarray(g, dtype=x0.dtype),
         accel_scale_noise=jnp.asarray(accel_scale_noise, dtype=x0.dtype),
+        accel_scale_rest=jnp.asarray(accel_scale_rest, dtype=x0.dtype),
     )
     return EKFParams(x0=x0, P0=P0, Q=Q, dynamics=theta, measurements=tuple(measurements))

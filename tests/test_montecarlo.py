@@ -122,6 +122,26 @@ def test_montecarlo_by_onset_and_rate(tmp_path, capsys):
     for group in by_onset.values():
         n = group["penetration_m"]["n"]
         assert group["penetration_m"]["within_2sigma_se"] == pytest.approx((0.95 * 0.05 / n) ** 0.5)
-    for bad in (["--onsets", "spike"], ["--rates", "fast"], ["--rates", "0"]):
+    for bad in (
+        ["--onsets", "spike"], ["--rates", "fast"], ["--rates", "0"],
+        ["--scale-error-max", "-0.001"], ["--scale-error-max", "3"],
+        ["--misalignment-max", "nan"],
+    ):  # fmt: skip
         assert main(["montecarlo", "2", *bad]) == 2
         assert "error:" in capsys.readouterr().err
+
+
+def test_montecarlo_draws_calibration_errors(monkeypatch):
+    """--scale-error-max and --misalignment-max reach the sensor sampler in its units."""
+    from jaxins import montecarlo as mc
+
+    seen = {}
+
+    def fake(n, **kwargs):
+        seen.update(kwargs["sensor_options"])
+        raise ValueError("stop here")
+
+    monkeypatch.setattr(mc, "run_montecarlo", fake)
+    code = main(["montecarlo", "2", "--scale-error-max", "0.003", "--misalignment-max", "1"])
+    assert code == 2
+    assert seen["scale_error_max"] == 0.003 and seen["misalignment_max_rad"] == pytest.approx(1e-3)

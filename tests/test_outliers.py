@@ -11,7 +11,7 @@ import pytest
 
 from jaxins import outliers as out
 from jaxins import simulate as sim
-from jaxins.reconstruct import reconstruct
+from jaxins.reconstruct import ReconstructSettings, reconstruct
 
 BASE = sim.LaunchConfig(duration_s=20.0, release_time_s=4.0)
 
@@ -111,8 +111,14 @@ def test_the_depth_gate_rejects_a_cell_the_screen_lets_through(record):
     depth[k] += 15 * gauge_sigma  # far outside the gate's 5σ, inside the screen's 50
     dirty = replace(record, depth=depth)
     assert out.screen(dirty).count == 0  # within the gauge's range of motion
-    clean, gated = reconstruct(record), reconstruct(dirty)
+    # the gate skips the cell: the result is the record's without that gauge sample (at the
+    # same gauge σ: the one measured from the rests counts the corrupt cell)
+    without = depth.copy()
+    without[k] = np.nan
+    fixed = ReconstructSettings(translation={"depth_sigma": 1.6})
+    removed = reconstruct(replace(record, depth=without), fixed)
+    gated = reconstruct(dirty, fixed)
     assert any("rejected by the depth update's innovation gate" in n for n in gated.notes)
     assert not gated.core.depth_accepted[k]
     for key in ("final_depth_m", "penetration_m"):
-        assert abs(gated.values[key] - clean.values[key]) < 0.2 * clean.sigma[key], key
+        assert abs(gated.values[key] - removed.values[key]) < 1e-3 * removed.sigma[key], key
