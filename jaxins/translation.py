@@ -141,7 +141,7 @@ class TranslationDynamics:
         rest = theta.accel_scale_rest
         # (|f| - f_0)² expanded, so that f_0 = 0 gives |f|² exactly (and a finite gradient)
         force = jnp.sqrt(jnp.maximum(force2, jnp.finfo(Q.dtype).tiny))
-        excess2 = force2 - 2.0 * rest * force + rest * rest
+        excess2 = jnp.maximum(force2 - 2.0 * rest * force + rest * rest, 0.0)
         grow = jnp.zeros(9, dtype=Q.dtype).at[3:6].set(theta.accel_scale_noise**2 * excess2)
         return Q + jnp.diag(grow)
 
