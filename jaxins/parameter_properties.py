@@ -75,6 +75,13 @@ PROPERTIES: dict[str, ParameterProperties] = {
     "accel_scale_noise": ParameterProperties(
         "√s", 1e-5, 0.1, zero=True, help="velocity noise density per m/s² of specific force"
     ),
+    "accel_scale_rest": ParameterProperties(
+        "m/s²",
+        1.0,
+        20.0,
+        zero=True,
+        help="size of the specific force where that noise vanishes (g: a launch; 0: a walk)",
+    ),
     "velocity_bound": ParameterProperties(
         "m/s",
         1e-3,
