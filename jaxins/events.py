@@ -206,8 +206,8 @@ def _rise_start(f: np.ndarray, k_up: int, first: int, n_base: int, threshold: fl
     idx = np.minimum(js[:, None] + ahead, f.shape[0] - 1)
     sustained = np.all(f[idx] - pred > threshold, axis=1) & (misfit < 0.5 * threshold)
     for h in np.flatnonzero(sustained):
-        ahead = np.arange(js[h], k_up + 1)
-        if np.all(f[ahead] - (intercept[h] + slope[h] * ahead) > threshold):
+        rise = np.arange(js[h], k_up + 1)
+        if np.all(f[rise] - (intercept[h] + slope[h] * rise) > threshold):
             return int(js[h])
     return k_up
 

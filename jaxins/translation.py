@@ -137,12 +137,10 @@ class TranslationDynamics:
     ) -> Array:
         """``Q`` (``G = I``), the velocity's block grown by ``(k (|f| - f_0))² I`` with
         ``k`` = ``theta.accel_scale_noise`` and ``f_0`` = ``theta.accel_scale_rest``."""
-        force2 = jnp.sum(u.accel * u.accel)
-        rest = theta.accel_scale_rest
-        # (|f| - f_0)² expanded, so that f_0 = 0 gives |f|² exactly (and a finite gradient)
-        force = jnp.sqrt(jnp.maximum(force2, jnp.finfo(Q.dtype).tiny))
-        excess2 = jnp.maximum(force2 - 2.0 * rest * force + rest * rest, 0.0)
-        grow = jnp.zeros(9, dtype=Q.dtype).at[3:6].set(theta.accel_scale_noise**2 * excess2)
+        # |f| kept off 0, where the square root's gradient is infinite
+        force = jnp.sqrt(jnp.maximum(jnp.sum(u.accel * u.accel), jnp.finfo(Q.dtype).tiny))
+        excess = force - theta.accel_scale_rest
+        grow = jnp.zeros(9, dtype=Q.dtype).at[3:6].set((theta.accel_scale_noise * excess) ** 2)
         return Q + jnp.diag(grow)
 
     def null_space(self, x: Array) -> Array:

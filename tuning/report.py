@@ -691,7 +691,7 @@ def sample_blocks(
                 covariance=np.asarray(covariances[name], dtype=float),
                 posterior=chains[name],
                 speedup=walker_speedup(
-                    evaluators[name], probe, repeat=2, looped=max(1, settings.walkers // 4)
+                    evaluators[name], probe, repeat=2, looped=settings.walkers // 4
                 ),
                 info=problem.info,
             )
