@@ -3,7 +3,7 @@
 Inside the filter's scan the matrices are tiny (at most a few rows), and LAPACK calls or
 ``dot`` operations each cost a separate kernel launch per step on CPU.  Written as scalar
 arithmetic over a static size, XLA fuses them into a handful of kernels.  Above
-``UNROLL_LIMIT`` rows the ``jax.numpy`` routines are used instead.
+``limit`` rows (default :data:`UNROLL_LIMIT`) the ``jax.numpy`` routines are used instead.
 """
 
 from __future__ import annotations
@@ -12,7 +12,12 @@ import jax
 import jax.numpy as jnp
 from jaxtyping import Array, Float
 
+#: the filter's innovation covariances (at most a few rows)
 UNROLL_LIMIT = 6
+#: the smoother's state covariances: its Cholesky solve of the prior covariance, 7 to 16
+#: rows, written out runs the attitude block's smoother 2.5x and the translation block's 3x
+#: faster than LAPACK's calls per step (bundled launch, one thread)
+STATE_UNROLL_LIMIT = 16
 
 
 def matmul(A: Float[Array, "... i j"], B: Float[Array, "... j k"]) -> Float[Array, "... i k"]:
@@ -25,13 +30,13 @@ def matvec(A: Float[Array, "... i j"], v: Float[Array, "... j"]) -> Float[Array,
     return jnp.sum(A * v[..., None, :], axis=-1)
 
 
-def cholesky(S: Float[Array, "m m"]) -> Float[Array, "m m"]:
+def cholesky(S: Float[Array, "m m"], *, limit: int = UNROLL_LIMIT) -> Float[Array, "m m"]:
     """Lower Cholesky factor ``L`` of a symmetric positive definite ``S = L Lᵀ``.
 
     Not positive definite gives NaN, as ``jnp.linalg.cholesky`` does.
     """
     m = S.shape[-1]
-    if m > UNROLL_LIMIT:
+    if m > limit:
         return jnp.linalg.cholesky(S)
     L = [[None] * m for _ in range(m)]
     for j in range(m):
@@ -46,10 +51,12 @@ def cholesky(S: Float[Array, "m m"]) -> Float[Array, "m m"]:
     return jnp.stack([jnp.stack([L[i][j] if j <= i else zero for j in range(m)]) for i in range(m)])
 
 
-def solve_lower(L: Float[Array, "m m"], B: Float[Array, "m ..."]) -> Float[Array, "m ..."]:
+def solve_lower(
+    L: Float[Array, "m m"], B: Float[Array, "m ..."], *, limit: int = UNROLL_LIMIT
+) -> Float[Array, "m ..."]:
     """``L⁻¹ B`` for lower-triangular ``L``, by forward substitution."""
     m = L.shape[-1]
-    if m > UNROLL_LIMIT:
+    if m > limit:
         return jax.scipy.linalg.solve_triangular(L, B, lower=True)
     rows = []
     for i in range(m):
@@ -60,10 +67,12 @@ def solve_lower(L: Float[Array, "m m"], B: Float[Array, "m ..."]) -> Float[Array
     return jnp.stack(rows)
 
 
-def solve_upper(U: Float[Array, "m m"], B: Float[Array, "m ..."]) -> Float[Array, "m ..."]:
+def solve_upper(
+    U: Float[Array, "m m"], B: Float[Array, "m ..."], *, limit: int = UNROLL_LIMIT
+) -> Float[Array, "m ..."]:
     """``U⁻¹ B`` for upper-triangular ``U``, by back substitution."""
     m = U.shape[-1]
-    if m > UNROLL_LIMIT:
+    if m > limit:
         return jax.scipy.linalg.solve_triangular(U, B, lower=False)
     rows: list = [None] * m
     for i in reversed(range(m)):
@@ -74,6 +83,8 @@ def solve_upper(U: Float[Array, "m m"], B: Float[Array, "m ..."]) -> Float[Array
     return jnp.stack(rows)
 
 
-def cho_solve(L: Float[Array, "m m"], B: Float[Array, "m ..."]) -> Float[Array, "m ..."]:
+def cho_solve(
+    L: Float[Array, "m m"], B: Float[Array, "m ..."], *, limit: int = UNROLL_LIMIT
+) -> Float[Array, "m ..."]:
     """``S⁻¹ B`` with ``S = L Lᵀ``: two triangular solves, no inverse."""
-    return solve_upper(L.T, solve_lower(L, B))
+    return solve_upper(L.T, solve_lower(L, B, limit=limit), limit=limit)

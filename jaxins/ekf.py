@@ -42,7 +42,14 @@ import jax.numpy as jnp
 from jax import lax
 from jaxtyping import Array, Bool, Float, PyTree
 
-from jaxins._linalg import cho_solve, cholesky, matmul, matvec, solve_lower
+from jaxins._linalg import (
+    STATE_UNROLL_LIMIT,
+    cho_solve,
+    cholesky,
+    matmul,
+    matvec,
+    solve_lower,
+)
 
 __all__ = [
     "DynamicsModel",
@@ -505,12 +512,13 @@ def _rts(
     # singular in the same directions and their gain is 0 either way
     d = P_prior_next.shape[-1]
     jitter = 16 * d * jnp.finfo(P_prior_next.dtype).eps * jnp.max(jnp.diag(P_prior_next))
-    L = jnp.linalg.cholesky(P_prior_next + N @ N.T + jitter * jnp.eye(d, dtype=N.dtype))
+    S = P_prior_next + matmul(N, N.T) + jitter * jnp.eye(d, dtype=N.dtype)
+    L = cholesky(S, limit=STATE_UNROLL_LIMIT)
     # C = P⁺ Φᵀ (P⁻)⁻¹, i.e. Cᵀ = (P⁻)⁻¹ Φ P⁺
-    C = jax.scipy.linalg.cho_solve((L, True), Phi_next @ P_post).T
-    x = x_post + C @ (x_next - x_prior_next)
+    C = cho_solve(L, matmul(Phi_next, P_post), limit=STATE_UNROLL_LIMIT).T
+    x = x_post + matvec(C, x_next - x_prior_next)
     x, _ = dynamics.constrain(x, x)
-    P = _symmetrize(P_post + C @ (P_next - P_prior_next) @ C.T)
+    P = _symmetrize(P_post + matmul(matmul(C, P_next - P_prior_next), C.T))
     return x, P, C
 
 
@@ -766,7 +774,7 @@ def filter_smooth(
             )
             last = k == n - 1  # smoothed = filtered at the last sample
             x, P = _where(last, (x_post, P_post), (x, P))
-            M = jnp.where(last, P_post, C @ M_next) if cross else None
+            M = jnp.where(last, P_post, matmul(C, M_next)) if cross else None
             return (x, P, M, x_prior, P_prior, Phi), keep(x, P, M, u)
 
         return lax.scan(one, carry, (index, *steps), reverse=True)

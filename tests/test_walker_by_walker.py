@@ -87,6 +87,30 @@ def test_speedup_falls_back_to_this_process_when_the_worker_fails():
     assert timing["max_abs_difference"] < 1e-12 and timing["walker_by_walker_s"] > 0
 
 
+def test_a_worker_that_died_before_prepare_is_timed_here():
+    # a spawned worker can die at its start (its main module does not import); prepare must
+    # not raise, and the timing falls back to this process with the reason
+    worker = WalkerByWalker()
+    evaluate = posterior.VectorizedLogProb(jnp.sum, workers=1)
+    thetas = np.random.default_rng(6).normal(size=(4, 3))
+    try:
+        assert worker.options is not None  # the worker is up
+        for process in worker._pool._processes.values():
+            process.kill()
+            process.join()
+        worker.prepare("sum", evaluate, thetas[0])
+        timing = posterior.walker_speedup(
+            evaluate, thetas, repeat=1, walker_by_walker=lambda th: worker.calls("sum", th)
+        )
+    finally:
+        worker.close()
+        evaluate.close()
+    assert timing["walker_by_walker_process"].startswith(
+        "this (the worker process failed: BrokenProcessPool"
+    )
+    assert timing["max_abs_difference"] < 1e-12
+
+
 def test_worker_refuses_a_name_it_was_not_given():
     worker = WalkerByWalker()
     try:

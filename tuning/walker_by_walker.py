@@ -126,7 +126,11 @@ class WalkerByWalker:
         """Compile ``evaluate``'s log-probability walker by walker in the worker, for
         parameter vectors like ``theta`` (``evaluate``'s coordinates)."""
         full = evaluate.full(np.atleast_2d(np.asarray(theta, dtype=float)))[0]
-        job = self._pool.submit(_prepare, name, evaluate.log_prob, _host(evaluate.args), full)
+        try:
+            job = self._pool.submit(_prepare, name, evaluate.log_prob, _host(evaluate.args), full)
+        except RuntimeError as error:  # the worker is gone (BrokenProcessPool): see calls
+            job = Future()
+            job.set_exception(error)
         self._prepared[name] = (job, evaluate)
 
     def calls(self, name: str, thetas: np.ndarray) -> list[tuple[float, float]]:
