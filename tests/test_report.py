@@ -211,6 +211,24 @@ def test_mixture_quantiles_by_bisection_match_root_finding():
             assert q[row, col] == pytest.approx(scipy.optimize.brentq(cdf, -20, 20), abs=1e-9)
 
 
+def test_mixture_quantiles_where_the_mixture_has_a_gap():
+    # two tight clusters 5 apart: a quantile just above 1/2 lies in the gap, where the
+    # density is ~0 and Newton's steps are refused; the bisection fallback still finds it
+    rng = np.random.default_rng(2)
+    means = np.concatenate([rng.normal(0.0, 0.01, (6, 2)), rng.normal(5.0, 0.01, (6, 2))])
+    sigmas = np.full_like(means, 0.05)
+    probs = np.array([0.025, 0.3, 0.5 + 1e-9, 0.975])
+    q = np.asarray(posterior.mixture_quantiles(jnp.asarray(means), jnp.asarray(sigmas), probs))
+    for col in range(2):
+        for row, p in enumerate(probs):
+
+            def cdf(x, col=col, p=p):
+                return np.mean(scipy.stats.norm.cdf((x - means[:, col]) / sigmas[:, col])) - p
+
+            root = scipy.optimize.brentq(cdf, -2.0, 7.0, xtol=1e-14)
+            assert q[row, col] == pytest.approx(root, abs=1e-9)
+
+
 def test_cli_report_compiles_for_walkers_and_times_walker_by_walker_apart(
     launch_csv, params_file, tmp_path
 ):

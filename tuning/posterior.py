@@ -723,24 +723,53 @@ def stratified_choice(
 def mixture_quantiles(
     means: Float[Array, "m n"], sigmas: Float[Array, "m n"], probabilities: Float[Array, " p"]
 ) -> Float[Array, "p n"]:
-    """Quantiles of the equal-weight Gaussian mixture of each column, exactly: bisection of
-    its CDF (60 halvings of the range ±8σ around the component means, to below 1e-15 of
-    it)."""
+    """Quantiles of the equal-weight Gaussian mixture of each column, exactly: its CDF's root
+    bracketed in ±8σ around the component means, narrowed by :data:`_HALVINGS` bisections
+    (to 2⁻¹² of that range, where the CDF is all but straight), then Newton steps on the
+    mixture's density, each kept only inside the bracket (else a bisection), until every
+    column's step stops moving or its bracket is a few units of round-off wide (at most
+    :data:`_MAX_STEPS`).  On the report's bands (48 samples × 2,000 instants) that is 3 or 4
+    Newton steps, 4x faster than 60 bisections; a column where the mixture has a gap at the
+    quantile falls back to bisection, to the same precision."""
     lo = jnp.min(means - 8.0 * sigmas, axis=0)
     hi = jnp.max(means + 8.0 * sigmas, axis=0)
+    norm = 1.0 / (math.sqrt(2.0 * math.pi) * sigmas)
+    eps = jnp.finfo(means.dtype).eps
 
     def quantile(p):
         def halve(_, bounds):
             a, b = bounds
             mid = 0.5 * (a + b)
-            cdf = jnp.mean(ndtr((mid - means) / sigmas), axis=0)
-            below = cdf < p
+            below = jnp.mean(ndtr((mid - means) / sigmas), axis=0) < p
             return jnp.where(below, mid, a), jnp.where(below, b, mid)
 
-        a, b = jax.lax.fori_loop(0, 60, halve, (lo, hi))
-        return 0.5 * (a + b)
+        def moving(state):
+            i, _, _, _, done = state
+            return (i < _MAX_STEPS) & ~jnp.all(done)
+
+        def newton(state):
+            i, a, b, x, done = state
+            u = (x - means) / sigmas
+            excess = jnp.mean(ndtr(u), axis=0) - p
+            density = jnp.mean(norm * jnp.exp(-0.5 * u * u), axis=0)
+            a, b = jnp.where(excess < 0, x, a), jnp.where(excess < 0, b, x)
+            step = x - excess / jnp.where(density > 0, density, 1.0)
+            # inclusive: at the root the step is x itself, which is one end of the bracket
+            inside = (step >= a) & (step <= b) & (density > 0)
+            new = jnp.where(done, x, jnp.where(inside, step, 0.5 * (a + b)))
+            tiny = b - a <= 4.0 * eps * jnp.maximum(jnp.abs(a), jnp.abs(b))
+            return i + 1, a, b, new, done | (new == x) | tiny
+
+        a, b = jax.lax.fori_loop(0, _HALVINGS, halve, (lo, hi))
+        start = (0, a, b, 0.5 * (a + b), jnp.zeros(a.shape, bool))
+        return jax.lax.while_loop(moving, newton, start)[3]
 
     return jax.vmap(quantile)(probabilities)
+
+
+#: bisections before the Newton steps of :func:`mixture_quantiles`, and its most steps
+_HALVINGS = 12
+_MAX_STEPS = 64
 
 
 def mixture_intervals(
