@@ -158,10 +158,12 @@ def _run(args: argparse.Namespace, walker_by_walker, walker_axis: bool) -> int:
 
     def start(stage: str, message: str) -> None:
         stages.start(stage, message)
-        if stage == "chains":
-            # the figures' imports (matplotlib: half a second of the interpreter) beside the
-            # chains, whose threads spend their time in compiled code, not at the end
-            threading.Thread(target=importlib.import_module, args=("tuning.report_html",)).start()
+        # imports beside stages whose threads spend their time in compiled code, rather
+        # than on the way: the sampler's (emcee and the SciPy it loads, 1.3 s) beside the
+        # tuning, the figures' (matplotlib: half a second) beside the chains
+        later = {"tuning": "tuning.moves", "chains": "tuning.report_html"}.get(stage)
+        if later is not None:
+            threading.Thread(target=importlib.import_module, args=(later,)).start()
 
     report = posterior_report(
         record,
