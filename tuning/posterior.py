@@ -87,6 +87,16 @@ __all__ = [
     "walker_speedup",
 ]
 
+
+def _ridged_covariance(cov: np.ndarray) -> np.ndarray:
+    """``cov`` (``(k, k)``, or a scalar for ``k = 1``) plus a ridge of 1e-12 of its mean
+    variance, so that the covariance of a collapsed set (all points equal) stays
+    factorisable."""
+    cov = np.atleast_2d(cov)
+    k = cov.shape[0]
+    return cov + 1e-12 * max(float(np.trace(cov)) / k, 1e-300) * np.eye(k)
+
+
 _MOVES = ("EnsembleGaussianMove", "IndependenceMove", "default_moves")
 
 
