@@ -9,8 +9,8 @@ For each of the two option sets (``XLA_FLAGS`` of :mod:`jaxins._xla` alone, and 
 ``os.sched_setaffinity`` allows, builds the launch problem of the record and times, after
 compiling each (compile CPU time reported apart): both blocks' batched log-probabilities
 (a chunk of 16 walkers), their walker-by-walker programs, the tuning's value and
-gradient (forward mode), and the predictive's batch of 8 rows of levels.  Prints a table
-of milliseconds per walker (per evaluation for the gradient, per row for the predictive)
+gradient (forward mode), and the predictive's program (one sample of levels).  Prints a table
+of milliseconds per walker (per evaluation for the gradient, per sample for the predictive)
 and writes ``experiments/out/walker_axis.json``.  Each time is the best of ``--repeat``
 calls; the machine is shared, so compare the two columns of one run.
 """
@@ -89,17 +89,14 @@ def measure(record: str, repeat: int, walker_axis: bool) -> dict:
             "gradient_compile_cpu_s": gradient_compile,
         }
         evaluate.close()
-    # the predictive's batch (jax.vmap over 8 rows of levels: filters, smoothers, summary)
+    # the predictive's program (one sample of levels: filters, smoothers, summary)
     sets = (setup.attitude.parameters, setup.translation)
     start = time.process_time()
     args, program = report._push_program(setup.prepared, sets)
     compile_s = time.process_time() - start
-    rows = [np.broadcast_to(p.reference, (report._PUSH_BATCH, p.size)) for p in sets]
-    seconds = best(lambda: jax.block_until_ready(program(*rows, *args)[:6]))
-    out["predictive"] = {
-        "batch_ms_per_row": 1e3 * seconds / report._PUSH_BATCH,
-        "batch_compile_cpu_s": compile_s,
-    }
+    row = [np.asarray(p.reference) for p in sets]
+    seconds = best(lambda: jax.block_until_ready(program(*row, *args)[:6]))
+    out["predictive"] = {"ms_per_sample": 1e3 * seconds, "compile_cpu_s": compile_s}
     return out
 
 
@@ -146,10 +143,10 @@ def main() -> None:
             for o in ("default", "walker axis")
         ]
         print(f"| {label} | " + " | ".join(cells) + " |")
-    for key, label in (("batch_ms_per_row", "ms a row"), ("batch_compile_cpu_s", "compile, CPU s")):
+    for key, label in (("ms_per_sample", "ms a sample"), ("compile_cpu_s", "compile, CPU s")):
         both = ("default", "walker axis")
         cells = " | ".join(f"{results[o]['predictive'][key]:.2f}" for o in both)
-        print(f"| predictive's batch of 8, {label} (default, walker axis) | {cells} | | |")
+        print(f"| predictive, {label} (default, walker axis) | {cells} | | |")
     out = ROOT / "experiments" / "out"
     out.mkdir(parents=True, exist_ok=True)
     (out / "walker_axis.json").write_text(json.dumps(results, indent=2) + "\n")

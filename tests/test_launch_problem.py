@@ -20,7 +20,7 @@ from jaxins.parameter_properties import PROPERTIES, ParameterProperties
 from jaxins.records import read_record
 from tuning import TuneSettings, attitude_parameters, translation_parameters, tune_setup
 from tuning.parameters import block_terms
-from tuning.report import _center_from_params, _predict_batch, _settings_from_params
+from tuning.report import _center_from_params, _predict_one, _settings_from_params
 
 LAUNCH = Path(__file__).resolve().parents[1] / "data" / "launch.csv"
 
@@ -69,9 +69,9 @@ def test_report_predictive_at_the_optimum_is_reconstruct_params(tuned):
     sets = {"attitude": setup.attitude.parameters, "translation": setup.translation}
     u = {b: _center_from_params(sets[b], params, b) for b in sets}
     fixed = tuple({k: jnp.asarray(v) for k, v in sets[b].fixed_values().items()} for b in sets)
-    out = _predict_batch(
-        jnp.asarray(u["attitude"][None]),
-        jnp.asarray(u["translation"][None]),
+    out = _predict_one(
+        jnp.asarray(u["attitude"]),
+        jnp.asarray(u["translation"]),
         fixed,
         (prep.attitude, prep.translation),
         prep.inputs,
@@ -84,8 +84,8 @@ def test_report_predictive_at_the_optimum_is_reconstruct_params(tuned):
     from tuning.report import QUANTITIES
 
     for j, key in enumerate(QUANTITIES):
-        assert float(out[0][0, j]) == pytest.approx(details["values"][key], rel=1e-9, abs=1e-9)
-        assert float(out[1][0, j]) == pytest.approx(details["sigma"][key], rel=1e-9)
+        assert float(out[0][j]) == pytest.approx(details["values"][key], rel=1e-9, abs=1e-9)
+        assert float(out[1][j]) == pytest.approx(details["sigma"][key], rel=1e-9)
 
 
 # ------------------------------------------------------------------------------------------

@@ -9,7 +9,6 @@ import json
 import math
 from types import SimpleNamespace
 
-import jax
 import jax.numpy as jnp
 import numpy as np
 import pytest
@@ -81,9 +80,9 @@ def _predict_at(blocks, prep, u_a, u_t):
         "subtract": True,
         "long_axis": "z",
     }
-    return report._predict_batch(
-        jnp.asarray(u_a[None]),
-        jnp.asarray(u_t[None]),
+    return report._predict_one(
+        jnp.asarray(u_a),
+        jnp.asarray(u_t),
         fixed,
         (prep.attitude, prep.translation),
         prep.inputs,
@@ -100,7 +99,7 @@ def test_predictive_at_the_optimum_equals_the_reconstruction(small_report, launc
     tuned = tune_setup(launch[0], r.settings.tune).prepared
     for prep in (recon.prepared, tuned):
         out = _predict_at(blocks, prep, blocks["attitude"].center, blocks["translation"].center)
-        means, sigmas = np.asarray(out[0][0]), np.asarray(out[1][0])
+        means, sigmas = np.asarray(out[0]), np.asarray(out[1])
         for j, key in enumerate(report.QUANTITIES):
             assert means[j] == pytest.approx(recon.values[key], abs=1e-9)
             assert sigmas[j] == pytest.approx(recon.sigma[key], rel=1e-9)
@@ -463,16 +462,16 @@ def test_non_finite_predictive_samples_are_counted_not_hidden(launch, params_fil
     said so; the other quantities keep all their samples."""
     record, _ = launch
     path, _ = params_file
-    original = report._predict_batch
+    original = report._push
 
-    def with_a_failure(*args, **kwargs):
-        out = list(original(*args, **kwargs))
-        out[0] = out[0].at[0, 2].set(jnp.nan)  # the penetration of each batch's first sample
-        return tuple(out)
+    def with_failures(prep, parameters, rows, settings, progress=None):
+        out = original(prep, parameters, rows, settings, progress)
+        if progress is not None:  # the predictive's push (the screen's has no progress)
+            out[0][[0, 8], 2] = np.nan  # two samples' penetration
+        return out
 
-    static = ("layouts", "smoothed", "subtract", "long_axis")
-    monkeypatch.setattr(report, "_predict_batch", jax.jit(with_a_failure, static_argnames=static))
-    m = 2 * report._PUSH_BATCH  # two batches
+    monkeypatch.setattr(report, "_push", with_failures)
+    m = 16
     settings = report.ReportSettings(**{**SMALL, "predictive": m})
     r = report.posterior_report(record, settings, params=read_params_file(path))
     assert r.predictive.left_out == [0, 0, 2]

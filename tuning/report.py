@@ -358,42 +358,39 @@ def _start_covariance(problem: BlockProblem, params: ParamsFile, block: str) -> 
 
 
 @partial(jax.jit, static_argnames=("layouts", "smoothed", "subtract", "long_axis"))
-def _predict_batch(u_a, u_t, fixed, prep_params, inputs, summary_args, **static):
+def _predict_one(u_a, u_t, fixed, prep_params, inputs, summary_args, **static):
+    """The reconstruction at one posterior sample (the blocks' coordinates ``u_a``, ``u_t``):
+    its answers and their σ, the depth and inclination series with theirs (deg), and the
+    :class:`~jaxins.reconstruct.CoreResult` and summary."""
     layout_a, layout_t = static["layouts"]
     attitude, translation = prep_params
-
-    def one(ua, ut):
-        levels = NoiseLevels(layout_a.levels(ua, fixed[0]), layout_t.levels(ut, fixed[1]))
-        pa, pt = apply_noise_levels(attitude, translation, levels)
-        core = rc.reconstruct_core(
-            pa, pt, inputs, smoothed=static["smoothed"], subtract_bias=static["subtract"]
-        )
-        summary = rc.summarize_core(core, inputs, *summary_args, long_axis=static["long_axis"])
-        q = att.ATTITUDE_STATE.quaternion
-        _, incl, incl_s, _ = rc.attitude_track(
-            core.attitude_x[:, q], core.attitude_rotation_P, long_axis=static["long_axis"]
-        )
-        scalars = jnp.stack([summary[k] for k in QUANTITIES])
-        sigmas = jnp.stack([summary[k + "_sigma"] for k in QUANTITIES])
-        z = tr.TRANSLATION_STATE.depth
-        depth = -core.translation_x[:, z]
-        depth_s = jnp.sqrt(core.translation_variance[:, z])
-        deg = 180.0 / math.pi
-        return scalars, sigmas, depth, depth_s, incl * deg, incl_s * deg, core, summary
-
-    return jax.vmap(one)(u_a, u_t)
-
-
-#: rows of posterior samples per call of :func:`_predict_batch` (a thread per core).  On the
-#: bundled launch one thread ran 193 ms per sample unbatched, 131 ms in batches of 4, 107 in
-#: batches of 8 and 16 (115 in 12), each compiled in 10 to 12 s of CPU; 8 splits the default
-#: 48 samples evenly over two threads
-_PUSH_BATCH = 8
+    levels = NoiseLevels(layout_a.levels(u_a, fixed[0]), layout_t.levels(u_t, fixed[1]))
+    pa, pt = apply_noise_levels(attitude, translation, levels)
+    core = rc.reconstruct_core(
+        pa, pt, inputs, smoothed=static["smoothed"], subtract_bias=static["subtract"]
+    )
+    summary = rc.summarize_core(core, inputs, *summary_args, long_axis=static["long_axis"])
+    q = att.ATTITUDE_STATE.quaternion
+    _, incl, incl_s, _ = rc.attitude_track(
+        core.attitude_x[:, q], core.attitude_rotation_P, long_axis=static["long_axis"]
+    )
+    scalars = jnp.stack([summary[k] for k in QUANTITIES])
+    sigmas = jnp.stack([summary[k + "_sigma"] for k in QUANTITIES])
+    z = tr.TRANSLATION_STATE.depth
+    depth = -core.translation_x[:, z]
+    depth_s = jnp.sqrt(core.translation_variance[:, z])
+    deg = 180.0 / math.pi
+    return scalars, sigmas, depth, depth_s, incl * deg, incl_s * deg, core, summary
 
 
 def _push_program(prep: rc.Prepared, parameters: Sequence[ParameterSet]):
-    """:func:`_predict_batch` compiled for ``parameters`` and the problem ``prep`` (its
-    arguments other than the rows, and the executable), once per process."""
+    """:func:`_predict_one` compiled for ``parameters`` and the problem ``prep`` (its
+    arguments other than the sample, and the executable), once per process.
+
+    One sample a call, rows spread over a thread per core: under ``jax.vmap`` a batch of 8
+    ran at the same CPU time per sample (157 against 159 ms on the bundled launch, compiled
+    for the walker axis), but its trace took 2 to 3 s more (the batching of every scan) and
+    a batch padded the screen's 11 samples to 16 and the optimum's one to 8."""
     s = prep.settings
     fixed = tuple({k: jnp.asarray(v) for k, v in p.fixed_values().items()} for p in parameters)
     static = {
@@ -403,8 +400,8 @@ def _push_program(prep: rc.Prepared, parameters: Sequence[ParameterSet]):
         "long_axis": s.long_axis,
     }
     args = (fixed, (prep.attitude, prep.translation), prep.inputs, prep.summary_args())
-    rows = tuple(jnp.zeros((_PUSH_BATCH, p.size)) for p in parameters)
-    return args, compiled(_predict_batch, rows + args, static)
+    row = tuple(jnp.zeros(p.size) for p in parameters)
+    return args, compiled(_predict_one, row + args, static)
 
 
 def _push(
@@ -415,31 +412,24 @@ def _push(
     progress: Callable[[int], None] | None = None,
 ) -> list[np.ndarray]:
     """The reconstruction's answers at each row of ``rows`` (the two blocks' coordinates
-    ``u``, ``(m, k)`` each, over ``parameters``): the :func:`_predict_batch` outputs,
-    concatenated; batches of :data:`_PUSH_BATCH` on a thread per core, one compilation.
+    ``u``, ``(m, k)`` each, over ``parameters``): the :func:`_predict_one` outputs stacked
+    (not the cores), one sample a call on a thread per core, one compilation.
     ``progress`` gets the samples done."""
     args, program = _push_program(prep, parameters)
     m = rows[0].shape[0]
     workers = max(1, settings.workers or os.cpu_count() or 1)
-    batch = _PUSH_BATCH
-    starts = list(range(0, m, batch))
 
     def run(i):
-        ua, ut = rows[0][i : i + batch], rows[1][i : i + batch]
-        short = batch - ua.shape[0]
-        if short:  # pad to one shape so that a single compilation serves every batch
-            ua = np.concatenate([ua, np.repeat(ua[-1:], short, 0)])
-            ut = np.concatenate([ut, np.repeat(ut[-1:], short, 0)])
-        out = program(jnp.asarray(ua), jnp.asarray(ut), *args)[:6]  # not the cores
-        return [np.asarray(o)[: batch - short] for o in out]
+        out = program(jnp.asarray(rows[0][i]), jnp.asarray(rows[1][i]), *args)[:6]
+        return [np.asarray(o) for o in out]
 
     parts = []
     with ThreadPoolExecutor(workers) as pool:
-        for part in pool.map(run, starts):
+        for part in pool.map(run, range(m)):
             parts.append(part)
             if progress is not None:
-                progress(min(batch * len(parts), m))
-    return [np.concatenate([p[j] for p in parts]) for j in range(len(parts[0]))]
+                progress(len(parts))
+    return [np.stack([p[j] for p in parts]) for j in range(len(parts[0]))]
 
 
 def optimum_reconstruction(
@@ -459,11 +449,8 @@ def optimum_reconstruction(
     timing = {"events": time.perf_counter() - clock}
     clock = time.perf_counter()
     args, program = _push_program(prep, parameters)
-    # the optimum in every row of one batch: a few passes more than needed, a compilation less
-    batch = [jnp.broadcast_to(jnp.asarray(r, dtype=float), (_PUSH_BATCH, len(r))) for r in rows]
-    out = program(*batch, *args)
-    # the first row in NumPy: slicing the device arrays would compile a program per leaf
-    core, summary = jax.tree.map(lambda x: np.asarray(x)[0], (out[6], out[7]))
+    out = program(*(jnp.asarray(r, dtype=float) for r in rows), *args)
+    core, summary = jax.tree.map(np.asarray, (out[6], out[7]))
     timing["run"] = time.perf_counter() - clock
     return rc.reconstruction_from(prep, core, summary, timing)
 
@@ -529,7 +516,7 @@ def _predictive(
     """The posterior predictive.  ``screened``: per block whose levels were held, the problem
     before holding, its optimum and the sampled coordinates' places in it: the samples are
     pushed in its set (the held coordinates at the optimum), so that the screen's
-    compilation of :func:`_predict_batch` serves here too."""
+    compilation of :func:`_predict_one` serves here too."""
     rng = np.random.default_rng(settings.seed + 17)
     m = settings.predictive
     sets, picks, pushed = [], [], []
