@@ -16,8 +16,18 @@ from jaxtyping import Array, Float
 UNROLL_LIMIT = 6
 #: the smoother's state covariances: its Cholesky solve of the prior covariance, 7 to 16
 #: rows, written out runs the attitude block's smoother 2.5x and the translation block's 3x
-#: faster than LAPACK's calls per step (bundled launch, one thread)
+#: faster than LAPACK's calls per step (bundled launch, one thread); float64 only, see
+#: :func:`state_unroll_limit`
 STATE_UNROLL_LIMIT = 16
+
+
+def state_unroll_limit(dtype) -> int:
+    """The ``limit`` for a state covariance of ``dtype``: :data:`STATE_UNROLL_LIMIT` in
+    float64, :data:`UNROLL_LIMIT` otherwise.  In float32, with a filter loop compiled as one
+    kernel and 512-bit vectors (:mod:`jaxins._xla`), LLVM's vectoriser took over 24 GB to
+    compile the written-out 10-row solve of the reconstruction (16 lanes a vector; 0.6 GB
+    with LAPACK's calls, 0.5 GB in float64)."""
+    return STATE_UNROLL_LIMIT if jnp.dtype(dtype) == jnp.float64 else UNROLL_LIMIT
 
 
 def matmul(A: Float[Array, "... i j"], B: Float[Array, "... j k"]) -> Float[Array, "... i k"]:

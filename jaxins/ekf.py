@@ -43,12 +43,12 @@ from jax import lax
 from jaxtyping import Array, Bool, Float, PyTree
 
 from jaxins._linalg import (
-    STATE_UNROLL_LIMIT,
     cho_solve,
     cholesky,
     matmul,
     matvec,
     solve_lower,
+    state_unroll_limit,
 )
 
 __all__ = [
@@ -513,9 +513,10 @@ def _rts(
     d = P_prior_next.shape[-1]
     jitter = 16 * d * jnp.finfo(P_prior_next.dtype).eps * jnp.max(jnp.diag(P_prior_next))
     S = P_prior_next + matmul(N, N.T) + jitter * jnp.eye(d, dtype=N.dtype)
-    L = cholesky(S, limit=STATE_UNROLL_LIMIT)
+    limit = state_unroll_limit(S.dtype)
+    L = cholesky(S, limit=limit)
     # C = P⁺ Φᵀ (P⁻)⁻¹, i.e. Cᵀ = (P⁻)⁻¹ Φ P⁺
-    C = cho_solve(L, matmul(Phi_next, P_post), limit=STATE_UNROLL_LIMIT).T
+    C = cho_solve(L, matmul(Phi_next, P_post), limit=limit).T
     x = x_post + matvec(C, x_next - x_prior_next)
     x, _ = dynamics.constrain(x, x)
     P = _symmetrize(P_post + matmul(matmul(C, P_next - P_prior_next), C.T))
