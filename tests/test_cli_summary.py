@@ -13,7 +13,7 @@ import numpy as np
 import pytest
 from conftest import XIO_WALK
 
-from jaxins.cli import build_parser, main
+from jaxins.cli import build_parser, main, parse_args
 from jaxins.cli._options import parse_columns
 from jaxins.record import ImuRecord
 from jaxins.records import write_record
@@ -49,6 +49,36 @@ def test_json_summary_of_a_good_record(tmp_path, make_record, capsys):
     # another long axis: body y is 86° from vertical here
     code, out, _ = run_summary(capsys, path, "--json", "--long-axis", "y")
     assert json.loads(out)["rest"]["inclination_deg"] == pytest.approx(86.0, abs=0.05)
+
+
+@pytest.mark.parametrize("spelling", [("--long-axis", "-y"), ("--long-axis=-y",)])
+def test_a_long_axis_written_with_a_minus_as_its_own_word(tmp_path, make_record, capsys, spelling):
+    """argparse reads ``--long-axis -y`` as the option ``-y`` without a value unless the pair
+    is joined; both spellings give body -y, 94° from vertical when body z is 4°."""
+    rec = make_record(n=300, rate=100.0, depth_every=3, tilt_deg=4.0)
+    path = tmp_path / "rec.csv"
+    write_record(path, rec)
+    code, out, err = run_summary(capsys, path, "--json", *spelling)
+    assert code == 0, err
+    assert json.loads(out)["rest"]["inclination_deg"] == pytest.approx(94.0, abs=0.05)
+
+
+@pytest.mark.parametrize(
+    "command",
+    [
+        ["reconstruct", "rec.csv"],
+        ["report", "rec.csv"],
+        ["track", "rec.csv"],
+        ["tune", "rec.csv"],
+        ["simulate", "launch", "--out", "x"],
+    ],
+)
+def test_every_long_axis_option_takes_a_minus_as_its_own_word(command):
+    for axis in ("-x", "-z", "y"):
+        assert parse_args([*command, "--long-axis", axis]).long_axis == axis
+    with pytest.raises(SystemExit) as exit_:  # not an axis: argparse's message, exit 2
+        parse_args([*command, "--long-axis", "-w"])
+    assert exit_.value.code == 2
 
 
 def test_human_summary(tmp_path, make_record, capsys):

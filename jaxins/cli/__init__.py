@@ -15,7 +15,9 @@ import os
 import sys
 from collections.abc import Sequence
 
-__all__ = ["main"]
+from jaxins.record import LONG_AXES
+
+__all__ = ["main", "parse_args"]
 
 # module names under jaxins.cli, in the order shown by --help
 COMMANDS = (
@@ -100,9 +102,38 @@ def _one_sentence(error: BaseException) -> str:
     return text if text.endswith((".", "?", "!")) else text + "."
 
 
+#: options whose values may start with a dash: argparse takes ``--long-axis -x`` for an
+#: option ``-x`` with no value, so such a pair is joined (``--long-axis=-x``) first
+_DASHED_VALUES = {"--long-axis": frozenset(a for a in LONG_AXES if a.startswith("-"))}
+
+
+def _join_dashed_values(argv: Sequence[str]) -> list[str]:
+    out: list[str] = []
+    tokens = iter(argv)
+    for token in tokens:
+        dashed = _DASHED_VALUES.get(token)
+        if dashed is not None:
+            value = next(tokens, None)
+            if value in dashed:
+                out.append(f"{token}={value}")
+                continue
+            out.append(token)
+            if value is not None:
+                out.append(value)
+            continue
+        out.append(token)
+    return out
+
+
+def parse_args(argv: Sequence[str] | None = None) -> argparse.Namespace:
+    """The command line ``argv`` (default ``sys.argv[1:]``) parsed, a long axis written
+    ``--long-axis -x`` included; a bad one exits 2 with argparse's one-line message."""
+    argv = sys.argv[1:] if argv is None else argv
+    return build_parser().parse_args(_join_dashed_values(argv))
+
+
 def main(argv: Sequence[str] | None = None) -> int:
-    parser = build_parser()
-    args = parser.parse_args(argv)
+    args = parse_args(argv)
     if os.environ.get("JAXINS_X64", "1") != "0":
         from jaxins.precision import enable_float64
 
