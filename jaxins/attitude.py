@@ -58,6 +58,7 @@ __all__ = [
     "MagnetometerTheta",
     "VelocityBoundMeasurement",
     "attitude_params",
+    "level_heading",
     "level_quaternion",
 ]
 
@@ -344,6 +345,24 @@ def level_quaternion(accel: Float[ArrayLike, " 3"], *, heading: float = 0.0) -> 
     """
     # one compiled program, not a dozen operations compiled one by one (0.3 s cold)
     return _level_quaternion(jnp.asarray(accel, dtype=float), jnp.asarray(heading, dtype=float))
+
+
+def level_heading(accel: Float[ArrayLike, " 3"], long_axis: str = "z") -> float:
+    """The ``heading`` (rad) to give :func:`level_quaternion` so that the pile's x axis
+    (:func:`jaxins.quaternion.long_axis_matrix`: body x for long axis ±z, body y for ±x, body
+    z for ±y), projected on the horizontal, points along navigation +x: the reference of the
+    tilt azimuth and the horizontal position, the same for every long axis and every tilt.
+
+    The smallest rotation alone (``heading=0``) turns the pile's x axis out of that plane by
+    an amount that grows with the tilt at the start, and for long axes ±x and ±y it is
+    another body axis altogether (a launch simulated with long axis y had its azimuth 90°
+    off the pile frame's).  Where the pile's x axis is within 0.1° of vertical (a record
+    that starts lying on its side) its direction gives no heading and 0 is returned."""
+    q = np.asarray(level_quaternion(accel), dtype=float)
+    x_pile = np.asarray(quat.rotate(q, quat.long_axis_matrix(long_axis)[:, 0]), dtype=float)
+    if math.hypot(x_pile[0], x_pile[1]) < math.sin(math.radians(0.1)):
+        return 0.0
+    return -math.atan2(x_pile[1], x_pile[0])
 
 
 @jax.jit

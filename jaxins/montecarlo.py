@@ -228,7 +228,7 @@ class MonteCarloResult:
         draws: the draw seed of each launch.
         truth, estimate, sigma: quantity -> array over launches (NaN where not estimated).
             The truth's tilt azimuth is expressed in the estimate's navigation frame (whose
-            x axis is the IMU's heading at the start).
+            x axis is the pile's x axis at the start, :func:`jaxins.attitude.level_heading`).
         statistics: quantity -> :func:`error_statistics`.
         settings: the reconstruction settings.
         notes: per launch, the sentences of what could not be estimated.

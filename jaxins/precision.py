@@ -17,7 +17,7 @@ from __future__ import annotations
 
 import numpy as np
 
-__all__ = ["covariance_health", "enable_float64", "float64_enabled"]
+__all__ = ["covariance_health", "enable_float64", "float64_enabled", "health_rtol"]
 
 
 def enable_float64(enable: bool = True) -> None:
@@ -37,19 +37,35 @@ def float64_enabled() -> bool:
     return bool(jax.config.read("jax_enable_x64"))
 
 
+def health_rtol(dtype) -> float:
+    """The health checks' tolerance for arrays of ``dtype``, relative to the largest
+    variance: 1e3 machine epsilons, and no less than 1e-10 (1.2e-4 in float32, 1e-10 in
+    float64).
+
+    A smoothed covariance has directions known exactly by construction (the heading at the
+    first sample, zero by the navigation frame's definition; the quaternion's norm): their
+    eigenvalue is zero up to the round-off of the backward pass, which reached -3.1e-13 of
+    the largest variance on a simulated launch with long axis y (refused with 1e3 epsilons,
+    2.2e-13).  An eigenvalue of -1e-10 of the largest variance is a σ of 1e-5 of the
+    largest σ, below every printed digit; the float32 breakdowns the checks are for reach
+    ±1e28."""
+    dtype = np.dtype(dtype) if np.dtype(dtype).kind == "f" else np.dtype(np.float64)
+    return max(1e3 * float(np.finfo(dtype).eps), 1e-10)
+
+
 def covariance_health(P: np.ndarray, *, rtol: float | None = None) -> tuple[int, str] | None:
     """The first covariance of a stack ``P`` (``(..., d, d)``, flattened over ``...``) that
     is not fit to use, as ``(index, why)``; None when all are healthy.
 
     Healthy means: every entry finite, symmetric to ``rtol`` of the largest diagonal entry,
-    and no eigenvalue below ``-rtol`` times that entry.  ``rtol`` defaults to 1e3 machine
-    epsilons of ``P``'s dtype (1.2e-4 in float32, 2.2e-13 in float64).
+    and no eigenvalue below ``-rtol`` times that entry.  ``rtol`` defaults to
+    :func:`health_rtol` of ``P``'s dtype.
     """
     P = np.asarray(P)
     if P.size == 0:
         return None
     if rtol is None:
-        rtol = 1e3 * float(np.finfo(P.dtype if P.dtype.kind == "f" else np.float64).eps)
+        rtol = health_rtol(P.dtype)
     P = P.reshape((-1, *P.shape[-2:])).astype(np.float64)
     finite = np.all(np.isfinite(P), axis=(1, 2))
     if not finite.all():

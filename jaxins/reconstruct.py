@@ -34,8 +34,9 @@ cascade instead.  The numerical core (:func:`reconstruct_core`, :func:`summarize
 pure JAX, jit-compiled and vmap-able over records of one length (Monte Carlo,
 :mod:`jaxins.montecarlo`).
 
-Frames and units: navigation x, y horizontal, z up (m), depth = -z; x is defined by the
-IMU's heading at the start (no heading aid), so ``tilt_azimuth`` and the horizontal end
+Frames and units: navigation x, y horizontal, z up (m), depth = -z; x is the horizontal
+direction of the pile's x axis at the start (no heading aid; :func:`jaxins.attitude.level_heading`:
+body x for long axis ±z, y for ±x, z for ±y), so ``tilt_azimuth`` and the horizontal end
 point are relative to it.  Positions are of the IMU.  Angles in the results are degrees,
 event times s from the record's first stamp.
 """
@@ -65,7 +66,7 @@ from jaxins import translation as tr
 from jaxins._aot import compiled
 from jaxins.noise_levels import AttitudeNoise, NoiseLevels, TranslationNoise
 from jaxins.parameter_properties import check_parameter
-from jaxins.precision import covariance_health
+from jaxins.precision import covariance_health, health_rtol
 from jaxins.record import ImuRecord, aligned
 
 __all__ = [
@@ -979,6 +980,7 @@ class HeadingAid(NamedTuple):
 @partial(jax.jit, static_argnames=("accel_bias", "velocity"))
 def _build_params(
     level_accel: Float[Array, " 3"],
+    heading0: Float[Array, ""],
     gyro_bias0: Float[Array, " 3"],
     bias_block: Float[Array, "3 3"],
     a_kw: dict[str, Float[Array, ""]],
@@ -995,11 +997,12 @@ def _build_params(
 ) -> tuple[ekf.EKFParams, ekf.EKFParams]:
     """Both blocks' parameters, under one jit (built eagerly they cost a compilation per
     small operation): the priors and model options from the builders, ``Q`` and ``R`` from
-    ``levels`` (:func:`jaxins.noise_levels.apply_noise_levels`).  ``bias_block``: the
+    ``levels`` (:func:`jaxins.noise_levels.apply_noise_levels`).  ``heading0``: the start's
+    heading (rad, :func:`jaxins.attitude.level_heading`).  ``bias_block``: the
     gyro-bias prior covariance, (rad/s)².  ``heading``: the mean magnetometer reading over
     the levelling rows (body axes), and the :class:`HeadingAid`'s σ, norm gate and NIS
     gate; or None."""
-    q0 = att.level_quaternion(level_accel)
+    q0 = att.level_quaternion(level_accel, heading=heading0)
     if heading is not None:
         mag_level, sigma, deviation, gate = heading
         a_kw = {
@@ -1217,8 +1220,10 @@ def build_problem(
             heading.max_deviation,
             heading.nis_gate,
         )
+    level_accel = accel[level_rows].mean(axis=0)
     pa, pt = _build_params(
-        accel[level_rows].mean(axis=0),
+        level_accel,
+        att.level_heading(level_accel, s.long_axis),
         gyro_bias0,
         bias_block,
         a_kw,
@@ -1458,8 +1463,7 @@ def check_health(core: CoreResult, t: np.ndarray) -> None:
         k = int(np.argmax(bad))
         problem = "the filters' states became non-finite"
     else:
-        dtype = np.asarray(core.attitude_x).dtype
-        rtol = 1e3 * float(np.finfo(dtype).eps)
+        rtol = health_rtol(np.asarray(core.attitude_x).dtype)
         for field_ in ("attitude_bias_variance", "translation_variance"):
             var = np.asarray(getattr(core, field_))
             lowest = var.min(axis=1).astype(np.float64)

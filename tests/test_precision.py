@@ -84,6 +84,10 @@ def test_covariance_health_accepts_spd_and_names_each_fault():
     v = np.ones(4) / 2.0
     singular = np.eye(4) - np.outer(v, v)
     assert precision.covariance_health(singular[None]) is None
+    # ... also where round-off takes its zero eigenvalue a little below 0 (-3.1e-13 of the
+    # largest variance: the smoothed heading at the first sample of a simulated launch)
+    rounded = np.diag([2.2e-7, 2.2e-7, -3.1e-13 * 2.2e-7])
+    assert precision.covariance_health(rounded[None]) is None
 
     bad = P.copy()
     bad[3, 0, 0] = np.nan

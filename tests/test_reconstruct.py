@@ -79,6 +79,34 @@ def test_results_match_the_truth_within_their_sigma(runs):
         assert r.verdict == "within"
 
 
+@pytest.mark.parametrize("long_axis", ["y", "-x", "-z"])
+def test_every_long_axis_gives_the_launch_in_the_pile_frame(long_axis):
+    """A launch with the IMU mounted another way round: not refused (long axis y was, on
+    a round-off negative eigenvalue), the answers within 4σ of the truth, and the tilt
+    azimuth and the end point measured from the pile's x axis at the start, as documented,
+    whatever the mounting (long axes y and -x had them 90° off)."""
+    rng = np.random.default_rng(11)
+    base = sim.LaunchConfig(duration_s=20.0, release_time_s=4.0, long_axis=long_axis)
+    config = sim.sample_launch_config(rng, base=base)
+    record, truth = sim.simulate_launch(11, config, sim.sample_sensor_config(rng))
+    r = rc.reconstruct(record, rc.ReconstructSettings(long_axis=long_axis))
+    v, s = r.values, r.sigma
+    for key in ("final_inclination_deg", "final_depth_m", "penetration_m", "impact_speed_m_s"):
+        error = v[key] - getattr(truth, key)
+        assert abs(error) < 4 * s[key], (key, error, s[key])
+    # the truth's pile x axis at the start, in the simulator's world frame
+    x_pile = np.asarray(quat.rotate(truth.q[0], quat.long_axis_matrix(long_axis)[:, 0]))
+    psi = math.atan2(x_pile[1], x_pile[0])
+    az_error = (v["tilt_azimuth_deg"] - (truth.tilt_azimuth_deg - math.degrees(psi))) % 360
+    az_error = min(az_error, 360 - az_error)
+    assert az_error < 4 * s["tilt_azimuth_deg"] + 0.5, az_error
+    d = truth.position_n[-1] - truth.position_n[0]
+    c, s_ = math.cos(-psi), math.sin(-psi)
+    d = np.array([c * d[0] - s_ * d[1], s_ * d[0] + c * d[1], d[2]])
+    error = np.asarray(v["final_position_m"]) - d
+    assert np.all(np.abs(error) < 4 * np.asarray(s["final_position_m"]) + 0.02), error
+
+
 def test_json_has_exactly_the_listed_keys(runs):
     _, _, r = runs[5]
     out = json.loads(json.dumps(r.to_json(), allow_nan=False))
