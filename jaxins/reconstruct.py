@@ -1944,6 +1944,11 @@ def _glance(recon: Reconstruction) -> list[str]:
     return out
 
 
+def _heading_axis(long_axis: str) -> str:
+    """The body axis whose direction at the start is navigation x (the pile's x axis)."""
+    return "xyz"[int(np.argmax(np.abs(quat.long_axis_matrix(long_axis)[:, 0])))]
+
+
 def summary_markdown(recon: Reconstruction) -> str:
     """A short markdown summary of a reconstruction (values ± 1σ, events, notes)."""
     v, e, s = recon.values, recon.sigma, recon.prepared.settings
@@ -1962,7 +1967,7 @@ def summary_markdown(recon: Reconstruction) -> str:
             format_value(v["final_inclination_deg"], e["final_inclination_deg"], "°"),
         ),
         (
-            "tilt azimuth (from nav x)",
+            f"tilt azimuth (from body {_heading_axis(s.long_axis)} at the start)",
             format_value(v["tilt_azimuth_deg"], e["tilt_azimuth_deg"], "°", 1),
         ),
         ("final depth", format_value(v["final_depth_m"], e["final_depth_m"], "m", 2)),

@@ -105,6 +105,8 @@ def test_every_long_axis_gives_the_launch_in_the_pile_frame(long_axis):
     d = np.array([c * d[0] - s_ * d[1], s_ * d[0] + c * d[1], d[2]])
     error = np.asarray(v["final_position_m"]) - d
     assert np.all(np.abs(error) < 4 * np.asarray(s["final_position_m"]) + 0.02), error
+    axis = {"y": "z", "-x": "y", "-z": "x"}[long_axis]  # the summary names the reference
+    assert f"tilt azimuth (from body {axis} at the start)" in rc.summary_markdown(r)
 
 
 def test_json_has_exactly_the_listed_keys(runs):
