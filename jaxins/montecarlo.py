@@ -13,6 +13,7 @@ the fraction of launches whose error lies within the reported 1σ and 2σ.
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
@@ -156,13 +157,13 @@ def reconstruct_batch(
 ) -> list[dict[str, np.ndarray]]:
     """:func:`jaxins.reconstruct.summarize_core` of each prepared record, computed batched.
 
-    Records are grouped by length and run ``batch_size`` at a time through one jit-compiled
-    ``vmap`` of the core (the last batch of a group is padded with copies of its last record,
-    whose results are dropped).  With several JAX devices each batch is sharded over them
-    along the batch axis (``batch_size`` is rounded up to a multiple of the device count).
-    All records must share the settings of the first one.  Runs in float64 only: the batch
-    keeps no covariances to check, so float32 is refused with one sentence rather than
-    summarised unseen.
+    Records are grouped by length and long axis and run ``batch_size`` at a time through
+    one jit-compiled ``vmap`` of the core (the last batch of a group is padded with copies
+    of its last record, whose results are dropped).  With several JAX devices each batch is
+    sharded over them along the batch axis (``batch_size`` is rounded up to a multiple of
+    the device count).  All records must share the settings of the first one but for the
+    long axis.  Runs in float64 only: the batch keeps no covariances to check, so float32
+    is refused with one sentence rather than summarised unseen.
     """
     from jaxins.precision import float64_enabled
 
@@ -185,11 +186,11 @@ def reconstruct_batch(
         sharding = jax.sharding.NamedSharding(mesh, jax.sharding.PartitionSpec("batch"))
     say = progress or (lambda _m: None)
     results: list[dict[str, np.ndarray] | None] = [None] * len(prepared)
-    by_length: dict[int, list[int]] = {}
+    groups: dict[tuple[int, str], list[int]] = {}
     for i, p in enumerate(prepared):
-        by_length.setdefault(p.record.n, []).append(i)
+        groups.setdefault((p.record.n, p.settings.long_axis), []).append(i)
     done = 0
-    for _length, members in sorted(by_length.items()):
+    for (_length, long_axis), members in sorted(groups.items()):
         for start in range(0, len(members), size):
             chunk = members[start : start + size]
             padded = chunk + [chunk[-1]] * (size - len(chunk))
@@ -202,9 +203,7 @@ def reconstruct_batch(
             )
             if sharding is not None:
                 args = jax.device_put(args, sharding)
-            out = _batched(
-                *args, smoothed=s.smoothed, subtract_bias=subtract, long_axis=s.long_axis
-            )
+            out = _batched(*args, smoothed=s.smoothed, subtract_bias=subtract, long_axis=long_axis)
             out = {k: np.asarray(v) for k, v in out.items()}
             for j, i in enumerate(chunk):
                 results[i] = {k: v[j] for k, v in out.items()}
@@ -235,6 +234,7 @@ class MonteCarloResult:
         timing: seconds spent simulating, preparing and reconstructing.
         onset: per launch, the simulated soil-force onset (:data:`jaxins.simulate.SOIL_ONSETS`).
         rate_hz: per launch, the IMU rate.
+        long_axis: per launch, the IMU's mounting (the body axis along the pile).
     """
 
     draws: np.ndarray
@@ -247,12 +247,13 @@ class MonteCarloResult:
     timing: dict[str, float] = field(default_factory=dict)
     onset: np.ndarray = field(default_factory=lambda: np.array([], dtype=object))
     rate_hz: np.ndarray = field(default_factory=lambda: np.array([]))
+    long_axis: np.ndarray = field(default_factory=lambda: np.array([], dtype=object))
 
     def grouped(self, by: str, keys: Sequence[str] = GROUPED) -> dict[str, dict[str, Any]]:
-        """:func:`error_statistics` of ``keys`` per value of ``by`` (``"onset"`` or
-        ``"rate_hz"``), each with ``within_2sigma_se``: the binomial standard error of a
-        95 % rate over that group's launches."""
-        labels = self.onset if by == "onset" else self.rate_hz
+        """:func:`error_statistics` of ``keys`` per value of ``by`` (``"onset"``,
+        ``"rate_hz"`` or ``"long_axis"``), each with ``within_2sigma_se``: the binomial
+        standard error of a 95 % rate over that group's launches."""
+        labels = {"onset": self.onset, "rate_hz": self.rate_hz, "long_axis": self.long_axis}[by]
         out: dict[str, dict[str, Any]] = {}
         for label in sorted(set(labels.tolist()), key=str):
             mask = labels == label
@@ -317,6 +318,7 @@ def summarise(
         timing=dict(timing or {}),
         onset=np.array([tr.config.get("soil_onset", "ramp") for _, _, tr in draws], dtype=object),
         rate_hz=np.array([tr.imu_rate_hz for _, _, tr in draws], dtype=float),
+        long_axis=np.array([tr.long_axis for _, _, tr in draws], dtype=object),
     )
 
 
@@ -335,7 +337,9 @@ def run_montecarlo(
     Args:
         n: number of launches.
         seed: seed of the draws.
-        settings: reconstruction settings (default :class:`jaxins.reconstruct.ReconstructSettings`).
+        settings: reconstruction settings (default :class:`jaxins.reconstruct.ReconstructSettings`);
+            each launch is reconstructed with its own simulated long axis instead of theirs
+            (``launch_options={"long_axes": ...}`` draws the mounting).
         batch_size: launches per vmapped batch.
         launch_options, sensor_options: ranges/overrides for the samplers (see
             :func:`draw_launches`).
@@ -357,7 +361,11 @@ def run_montecarlo(
     )
     timing = {"simulate": time.perf_counter() - clock}
     clock = time.perf_counter()
-    prepared = [rc.prepare(record, s) for _, record, _ in draws]
+    # each launch reconstructed with its own mounting (the simulator's long axis)
+    prepared = [
+        rc.prepare(record, dataclasses.replace(s, long_axis=truth.long_axis))
+        for _, record, truth in draws
+    ]
     timing["prepare"] = time.perf_counter() - clock
     clock = time.perf_counter()
     summaries = reconstruct_batch(prepared, batch_size=batch_size, progress=progress)
@@ -403,6 +411,7 @@ def report(result: MonteCarloResult) -> dict[str, Any]:
         },
         "by_onset": result.grouped("onset"),
         "by_rate_hz": result.grouped("rate_hz"),
+        "by_long_axis": result.grouped("long_axis"),
         "not_estimated": sum(1 for notes in result.notes if notes),
         "timing_s": result.timing,
     }
@@ -459,10 +468,12 @@ def _group_lines(result: MonteCarloResult) -> list[str]:
     """Penetration and impact speed per onset shape and per IMU rate (2σ coverage ± its
     binomial standard error)."""
     lines = []
-    by_group = {by: result.grouped(by) for by in ("onset", "rate_hz")}
+    by_group = {by: result.grouped(by) for by in ("onset", "rate_hz", "long_axis")}
+    if len(by_group["long_axis"]) < 2:
+        del by_group["long_axis"]  # one mounting: its line would repeat the whole
     if all(len(groups) < 2 for groups in by_group.values()):
         del by_group["rate_hz"]  # one onset at one rate: the rate's line would repeat it
-    titles = {"onset": "soil-force onset", "rate_hz": "IMU rate (Hz)"}
+    titles = {"onset": "soil-force onset", "rate_hz": "IMU rate (Hz)", "long_axis": "long axis"}
     for by, groups in by_group.items():
         title = titles[by]
         lines.append(

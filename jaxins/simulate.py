@@ -1187,6 +1187,7 @@ def sample_launch_config(
     base: LaunchConfig | None = None,
     max_final_tilt_deg: float = 4.0,
     soil_onsets: tuple[str, ...] | None = None,
+    long_axes: tuple[str, ...] | None = None,
     **overrides: Any,
 ) -> LaunchConfig:
     """Draw a plausible launch for Monte Carlo over the literature's ranges.
@@ -1203,6 +1204,8 @@ def sample_launch_config(
     the tip's bearing factor reaches its deep value, Skempton 1951), the jump of a
     ``step_ramp`` 0.2 to 0.8 of it, a cone 1 to 2.5 diameters long; without it the onset is
     ``base``'s.
+    With ``long_axes`` the IMU's mounting (the body axis along the pile, tip to head) is
+    drawn uniformly from those names; without it it is ``base``'s.
     Timing (duration, release time, substeps) comes from ``base``; ``overrides`` are applied
     last.
     """
@@ -1248,6 +1251,10 @@ def sample_launch_config(
             soil_onset_length_m=diameter * r.uniform(*span),
             soil_onset_jump=r.uniform(0.2, 0.8),
         )
+    if long_axes is not None:  # drawn after the onset: the draws above do not depend on it
+        unknown = [name for name in long_axes if name not in quat.LONG_AXES]
+        _check(bool(long_axes) and not unknown, f"long_axes must be among {quat.LONG_AXES}")
+        values["long_axis"] = str(r.choice(list(long_axes)))
     values.update(overrides)
     return dataclasses.replace(base, **values)
 

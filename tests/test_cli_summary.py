@@ -81,6 +81,11 @@ def test_every_long_axis_option_takes_a_minus_as_its_own_word(command):
     assert exit_.value.code == 2
 
 
+def test_a_list_of_long_axes_may_start_with_a_minus():
+    for axes in ("-x,y", "-z", "z,-y"):
+        assert parse_args(["montecarlo", "4", "--long-axes", axes]).long_axes == axes
+
+
 def test_human_summary(tmp_path, make_record, capsys):
     rec = make_record(n=200, depth_every=None)
     t = rec.t.copy()

@@ -131,6 +131,33 @@ def test_montecarlo_by_onset_and_rate(tmp_path, capsys):
         assert "error:" in capsys.readouterr().err
 
 
+def test_montecarlo_over_mountings(capsys):
+    """Launches drawn over IMU mountings: each reconstructed with its own long axis (with the
+    settings' one, a launch mounted along -x would read about 90° of inclination), grouped
+    by it, within the accuracy of a z-mounted launch; a bad --long-axes exits 2."""
+    code = main(
+        [
+            "montecarlo", "4", "--seed", "5", "--batch-size", "2", "--duration", "20",
+            "--release", "4", "--json", "--no-figures", "--long-axes", "-x,y",
+        ]
+    )  # fmt: skip
+    out, _ = capsys.readouterr()
+    assert code == 0
+    report = json.loads(out)
+    groups = report["by_long_axis"]
+    assert set(groups) <= {"-x", "y"}
+    assert sum(g["penetration_m"]["n"] for g in groups.values()) == 4
+    st = report["statistics"]
+    # the bounds of test_reconstruct's launches mounted along z
+    assert st["final_inclination_deg"]["p95_abs"] < 0.25
+    assert st["final_depth_m"]["p95_abs"] < 0.3
+    assert st["penetration_m"]["p95_abs"] < 0.2
+    assert st["tilt_azimuth_deg"]["n"] == 4
+    for bad in ("w", "x,,q", ""):
+        assert main(["montecarlo", "2", "--long-axes", bad]) == 2
+        assert "--long-axes must name" in capsys.readouterr().err
+
+
 def test_montecarlo_draws_calibration_errors(monkeypatch):
     """--scale-error-max and --misalignment-max reach the sensor sampler in its units."""
     from jaxins import montecarlo as mc

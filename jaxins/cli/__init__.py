@@ -103,18 +103,22 @@ def _one_sentence(error: BaseException) -> str:
 
 
 #: options whose values may start with a dash: argparse takes ``--long-axis -x`` for an
-#: option ``-x`` with no value, so such a pair is joined (``--long-axis=-x``) first
-_DASHED_VALUES = {"--long-axis": frozenset(a for a in LONG_AXES if a.startswith("-"))}
+#: option ``-x`` with no value, so such a pair is joined (``--long-axis=-x``) first; the
+#: value is an axis, or a comma-separated list of them
+_DASHED_VALUES = ("--long-axis", "--long-axes")
+
+
+def _is_axis_list(value: str | None) -> bool:
+    return value is not None and all(part in LONG_AXES for part in value.split(","))
 
 
 def _join_dashed_values(argv: Sequence[str]) -> list[str]:
     out: list[str] = []
     tokens = iter(argv)
     for token in tokens:
-        dashed = _DASHED_VALUES.get(token)
-        if dashed is not None:
+        if token in _DASHED_VALUES:
             value = next(tokens, None)
-            if value in dashed:
+            if _is_axis_list(value) and value.startswith("-"):
                 out.append(f"{token}={value}")
                 continue
             out.append(token)

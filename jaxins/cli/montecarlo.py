@@ -81,6 +81,13 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         metavar="HZ[,HZ...]",
         help="IMU rates to draw from, Hz, comma-separated (default 100)",
     )
+    draws.add_argument(
+        "--long-axes",
+        default="z",
+        metavar="LIST",
+        help="IMU mountings to draw from, comma-separated body axes along the pile, tip to "
+        "head, of x, y, z, -x, -y, -z (default z)",
+    )
     parser.set_defaults(func=run)
 
 
@@ -100,6 +107,15 @@ def _onsets_and_rates(args: argparse.Namespace) -> tuple[tuple[str, ...], tuple[
     if not all(math.isfinite(r) and 10 <= r <= 10_000 for r in rates):
         raise ValueError(f"--rates must be rates from 10 to 10000 Hz, got {args.rates!r}")
     return onsets, rates
+
+
+def _long_axes(text: str) -> tuple[str, ...]:
+    from jaxins.record import LONG_AXES
+
+    axes = tuple(name.strip() for name in text.split(",") if name.strip())
+    if not axes or any(axis not in LONG_AXES for axis in axes):
+        raise ValueError(f"--long-axes must name some of {', '.join(LONG_AXES)}, got {text!r}")
+    return axes
 
 
 def run(args: argparse.Namespace) -> int:
@@ -123,6 +139,7 @@ def run(args: argparse.Namespace) -> int:
         )
 
     onsets, rates = _onsets_and_rates(args)
+    long_axes = _long_axes(args.long_axes)
 
     def say(message: str) -> None:
         print(f"jaxins montecarlo: {message}", file=sys.stderr, flush=True)
@@ -142,6 +159,7 @@ def run(args: argparse.Namespace) -> int:
             "base": base,
             "max_final_tilt_deg": args.max_final_tilt,
             "soil_onsets": onsets,
+            "long_axes": long_axes,
         },
         sensor_options={
             "accel_bias_max_mg": args.accel_bias_max,
