@@ -13,10 +13,9 @@ the fraction of launches whose error lies within the reported 1σ and 2σ.
 
 from __future__ import annotations
 
-import dataclasses
 import math
 from collections.abc import Callable, Mapping, Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from functools import partial
 from typing import Any
 
@@ -363,8 +362,7 @@ def run_montecarlo(
     clock = time.perf_counter()
     # each launch reconstructed with its own mounting (the simulator's long axis)
     prepared = [
-        rc.prepare(record, dataclasses.replace(s, long_axis=truth.long_axis))
-        for _, record, truth in draws
+        rc.prepare(record, replace(s, long_axis=truth.long_axis)) for _, record, truth in draws
     ]
     timing["prepare"] = time.perf_counter() - clock
     clock = time.perf_counter()
