@@ -114,18 +114,11 @@ def _is_axis_list(value: str | None) -> bool:
 
 def _join_dashed_values(argv: Sequence[str]) -> list[str]:
     out: list[str] = []
-    tokens = iter(argv)
-    for token in tokens:
-        if token in _DASHED_VALUES:
-            value = next(tokens, None)
-            if _is_axis_list(value) and value.startswith("-"):
-                out.append(f"{token}={value}")
-                continue
+    for token in argv:
+        if out and out[-1] in _DASHED_VALUES and token.startswith("-") and _is_axis_list(token):
+            out[-1] += "=" + token
+        else:
             out.append(token)
-            if value is not None:
-                out.append(value)
-            continue
-        out.append(token)
     return out
 
 
