@@ -61,6 +61,9 @@ class LaunchEvents:
         stop_time: the start of the final rest.
         rest_before: ``(start, end)`` of the rest before release, or None.
         rest_after: ``(start, end)`` of the rest after the stop, or None.
+        moving_hang: ``(start, end)`` of the hang before release where the pile was quiet
+            sample by sample but its mean ``|f|`` wandered (:func:`jaxins.rest.wandering`:
+            heaving on the wire), up to the rest before release or the release; or None.
         static: the whole record is at rest (a bench record): no launch in it.
         saturated: number of samples with an accelerometer axis clipped at its range.
         saturated_span: ``(first, last)`` time of those samples, or None.
@@ -78,6 +81,7 @@ class LaunchEvents:
     stop_time: float
     rest_before: tuple[float, float] | None
     rest_after: tuple[float, float] | None
+    moving_hang: tuple[float, float] | None
     static: bool
     saturated: int
     saturated_span: tuple[float, float] | None
@@ -225,6 +229,55 @@ def _quiet(
     )
 
 
+#: the smallest wander of the mean ``|f|`` at rest that :func:`detect_events` takes for motion,
+#: in g: above a MEMS accelerometer's bias instability (0.22 mg on the ADIS16405 of
+#: ``../shared/data/real/static``) and its drift over a minute's hang
+WANDER_FLOOR_G = 1e-3
+
+
+def _still_span(
+    rel: np.ndarray, f_size: np.ndarray, lo: int, hi: int, *, keep: str, floor: float
+) -> tuple[int, rest_mod.Wander | None]:
+    """The longest part of the rest ``[lo, hi)`` whose mean ``|f|`` holds still
+    (:func:`jaxins.rest.wandering`) and that keeps its ``"end"`` (before a release: its
+    first sample is returned) or its ``"start"`` (after a stop: its end); and the wander of
+    the whole span, or None where it held still.
+
+    The part is found by bisection on its length: a span that holds a moving part wanders
+    about its own mean, one within the still part does not.  The part kept must last twice
+    the window that saw the whole span wander most, or the test could not have seen that
+    motion in it (the last second of a heave passes a test of half-second windows): else
+    nothing is kept.
+    """
+
+    def still(a: int, b: int) -> bool:
+        return not rest_mod.wandering(rel[a:b], f_size[a:b], floor=floor).flags.any()
+
+    whole = rest_mod.wandering(rel[lo:hi], f_size[lo:hi], floor=floor)
+    if not whole.flags.any():
+        return (lo if keep == "end" else hi), None
+    inner, outer = (hi, lo) if keep == "end" else (lo, hi)  # still part: [edge, hi) or [lo, edge)
+    moving, kept = outer, inner
+    while abs(kept - moving) > 1:
+        edge = (kept + moving) // 2
+        if still(edge, hi) if keep == "end" else still(lo, edge):
+            kept = edge
+        else:
+            moving = edge
+    a, b = (kept, hi) if keep == "end" else (lo, kept)
+    if b - a < 2 or rel[b - 1] - rel[a] < 2.0 * whole.window:
+        kept = inner  # nothing kept
+    return kept, whole
+
+
+def _wander_note(wander: rest_mod.Wander, where: str) -> str:
+    return (
+        f"The size of the specific force {where}, averaged over {wander.window:g} s, moved "
+        f"by {wander.deviation:.3f} m/s² from its mean, where the noise allows "
+        f"{wander.threshold:.3f} m/s² at rest: the pile was moving (heaving on the wire?), so "
+    )
+
+
 def detect_events(
     t: Float[ArrayLike, " n"],
     gyro: Float[ArrayLike, "n 3"],
@@ -266,6 +319,8 @@ def detect_events(
     steps = np.diff(t)
     dt = float(np.median(steps[steps > 0])) if np.any(steps > 0) else 1.0
     f = axial_specific_force(accel, long_axis)
+    f_size = np.linalg.norm(accel, axis=1)
+    floor = WANDER_FLOOR_G * g
     sigma_f = max(robust_noise(f), 1e-6 * g)
     sigma_w = max(robust_noise(gyro), 1e-9)
     f_thr = max(6.0 * sigma_f, 0.01 * g)
@@ -286,39 +341,64 @@ def detect_events(
 
     # ---- rest before release, release
     release = math.nan
-    rest_before = None
+    rest_before = moving_hang = None
     k_release = 0  # first sample of the fall (or 0 without a release)
     start_quiet, f_hang, w_hang = window_at_rest(slice(0, min(w_rest, n)))
-    if not start_quiet:
+    # a pile heaving on its wire (or still being lowered) starts hanging but not quiet: the
+    # release is found all the same, and its rest, if any, is taken from before the release
+    hanging = start_quiet or abs(float(np.median(f_size[:w_rest])) - g) < 0.25 * g
+    dropped = np.flatnonzero(f_hang - f > release_drop * g) if hanging else np.zeros(0, int)
+    if not hanging or (not start_quiet and (dropped.size == 0 or dropped[0] < 2)):
         notes.append(
             "The record does not start with the pile at rest, so there is no rest before "
             "release and the release (the end of that rest) cannot be found."
         )
+    elif dropped.size == 0 or dropped[0] < 2 or dropped[0] + 3 >= n:
+        notes.append(
+            f"The specific force along the long axis never drops {release_drop:g} g below "
+            "its level at rest, so no release was found."
+        )
     else:
-        dropped = np.flatnonzero(f_hang - f > release_drop * g)
-        if dropped.size == 0 or dropped[0] < 2 or dropped[0] + 3 >= n:
-            notes.append(
-                f"The specific force along the long axis never drops {release_drop:g} g below "
-                "its level at rest, so no release was found."
-            )
+        k = int(dropped[0])
+        if not start_quiet:  # the hang's level and rate just before the release
+            before = slice(max(k - 1 - w_rest, 0), k - 1)
+            f_hang, w_hang = float(np.median(f[before])), np.median(gyro[before], axis=0)
+            level = float(np.mean(f[max(k - 6, 0) : k - 1]))
         else:
-            k = int(dropped[0])
-            # the falling level, extrapolated back from the two samples after the step
-            slope = f[k + 2] - f[k + 1]
-            after = f[k + 1] + slope * np.array([-2.0, -1.0])
-            release = _step_location(rel, f, k - 1, np.full(2, f_hang), after)
-            k_release = int(np.searchsorted(rel, release))
-            # the rest before: the quiet samples up to the release, back to the last disturbance
-            quiet = _quiet(f[: k - 1], gyro[: k - 1], f_hang, w_hang, f_thr, w_thr)
-            loud = np.flatnonzero(~quiet)
-            first = int(loud[-1]) + 1 if loud.size else 0
-            if release - rel[first] >= min_rest:
-                rest_before = (float(rel[first]), release)
-            else:
-                notes.append(
-                    f"The pile was not at rest for {min_rest:g} s before the release, so there "
-                    "is no rest before release to align on."
+            level = f_hang
+        # the falling level, extrapolated back from the two samples after the step
+        slope = f[k + 2] - f[k + 1]
+        after = f[k + 1] + slope * np.array([-2.0, -1.0])
+        release = _step_location(rel, f, k - 1, np.full(2, level), after)
+        k_release = int(np.searchsorted(rel, release))
+        # the rest before: the quiet samples up to the release, back to the last disturbance
+        quiet = _quiet(f[: k - 1], gyro[: k - 1], f_hang, w_hang, f_thr, w_thr)
+        loud = np.flatnonzero(~quiet)
+        quiet_from = int(loud[-1]) + 1 if loud.size else 0
+        # the whole hang, loud samples and all, for a heave the per-sample test cut short
+        still_from, wander = _still_span(rel, f_size, 0, k - 1, keep="end", floor=floor)
+        first = max(quiet_from, still_from)
+        if first < k - 1 and release - rel[first] >= min_rest:
+            rest_before = (float(rel[first]), release)
+        if wander is not None:
+            moving_hang = (0.0, rest_before[0] if rest_before else release)
+            notes.append(
+                _wander_note(wander, "before the release")
+                + (
+                    f"the rest before release is taken from t = {rel[first]:.2f} s, where "
+                    "the pile holds still."
+                    if rest_before is not None
+                    else "there is no rest before release to align on and no "
+                    "zero-velocity update before it."
                 )
+                + " Gravity is read there by its direction only (the heave's acceleration "
+                "is along it)."
+            )
+        elif rest_before is None:
+            notes.append(
+                f"The pile was not at rest for {min_rest:g} s before the release, so there "
+                "is no rest before release to align on."
+            )
 
     # ---- impact
     impact = impact_sigma = math.nan
@@ -358,6 +438,7 @@ def detect_events(
             stop_time=math.nan,
             rest_before=None,
             rest_after=(0.0, float(rel[-1])),
+            moving_hang=None,
             static=True,
             saturated=n_sat,
             saturated_span=sat_span,
@@ -397,9 +478,21 @@ def detect_events(
                 stop = _step_location(rel, f, m, before, np.full(2, f_end))
             else:
                 stop = float(rel[m])
-            if rel[-1] - stop >= min_rest:
-                rest_after = (stop, float(rel[-1]))
-            else:
+            first_still = int(np.searchsorted(rel, stop, side="left")) + 1
+            end, wander = _still_span(rel, f_size, first_still, n, keep="start", floor=floor)
+            last = float(rel[end - 1]) if end > first_still else stop
+            if last - stop >= min_rest:
+                rest_after = (stop, last)
+            if wander is not None:
+                notes.append(
+                    _wander_note(wander, "after the stop")
+                    + (
+                        f"the rest after the stop is taken up to t = {last:.2f} s."
+                        if rest_after is not None
+                        else "there is no rest after the stop."
+                    )
+                )
+            elif rest_after is None:
                 notes.append(f"The rest after the stop is shorter than {min_rest:g} s.")
         if math.isfinite(impact):
             last = n if not math.isfinite(stop) else int(np.searchsorted(rel, stop)) + 1
@@ -413,6 +506,7 @@ def detect_events(
         stop_time=stop,
         rest_before=rest_before,
         rest_after=rest_after,
+        moving_hang=moving_hang,
         static=False,
         saturated=n_sat,
         saturated_span=sat_span,

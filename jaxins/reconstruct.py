@@ -54,7 +54,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 from jax import lax
-from jaxtyping import Array, Bool, Float
+from jaxtyping import Array, Bool, Float, Int
 
 from jaxins import attitude as att
 from jaxins import cascade, consistency, ekf, noise_levels
@@ -299,6 +299,10 @@ class CoreInputs(NamedTuple):
         rest: zero-velocity samples.
         bias_floor: smallest prior σ of the translation block's residual accelerometer
             bias, m/s² (scalar).
+        gravity_scale: the factor the specific force is multiplied by where it is read as
+            gravity (1, but where a hanging pile heaves: its size at rest over its size
+            averaged over 0.5 s, so that the heave's acceleration, along gravity, is taken
+            out and the reading keeps its direction).
         mag: the magnetometer rows the attitude block reads its heading from (body axes,
             NaN elsewhere), or None: no heading aid.
     """
@@ -310,12 +314,18 @@ class CoreInputs(NamedTuple):
     depth: Float[Array, " n"]
     rest: Bool[Array, " n"]
     bias_floor: Float[Array, ""]
+    gravity_scale: Float[Array, " n"]
     mag: Float[Array, "n 3"] | None = None
 
+    def gravity_at(self, k: Int[Array, ""] | slice) -> Float[Array, "... 3"]:
+        """The attitude block's gravity observation(s) at ``k``: the specific force, times
+        :attr:`gravity_scale`, at :attr:`gravity_rows`; NaN (no update) elsewhere."""
+        f = self.accel[k] * self.gravity_scale[k, None]
+        return jnp.where(self.gravity_rows[k, None], f, jnp.nan)
+
     def gravity_observations(self) -> Float[Array, "n 3"]:
-        """The attitude block's gravity observations: the specific force at
-        :attr:`gravity_rows`, NaN (no update) elsewhere."""
-        return jnp.where(self.gravity_rows[:, None], self.accel, jnp.nan)
+        """:meth:`gravity_at` every sample."""
+        return self.gravity_at(slice(None))
 
 
 class CoreResult(NamedTuple):
@@ -445,14 +455,7 @@ def _attitude_problem(attitude: ekf.EKFParams, inputs: CoreInputs, *, lazy: bool
         magnetometer=mag, heading_only=True, velocity=velocity
     )
     dtype = inputs.accel.dtype
-    if lazy:
-        nan = jnp.full(3, jnp.nan, dtype)
-
-        def gravity(k):
-            return jnp.where(inputs.gravity_rows[k], inputs.accel[k], nan)
-
-    else:
-        gravity = inputs.gravity_observations()
+    gravity = inputs.gravity_at if lazy else inputs.gravity_observations()
     observations = (gravity, inputs.mag) if mag else (gravity,)
     u = inputs.gyro
     if velocity:  # the 13-state block integrates the specific force; its bound reads 0
@@ -1173,6 +1176,7 @@ def build_problem(
     at_rest_start: bool,
     zupt_rows: Bool[np.ndarray, " n"] | None = None,
     heading: HeadingAid | None = None,
+    gravity_scale: Float[np.ndarray, " n"] | None = None,
 ) -> Problem:
     """The one builder of the cascade for any record, given where it is at rest.
 
@@ -1182,7 +1186,8 @@ def build_problem(
     ``level_rows``: the samples to level the initial attitude on, or None for the first 10
     with a wide (20°) tilt prior; ``at_rest_start``: the record starts at rest (velocity
     prior 0.01 m/s, else 30 m/s); ``zupt_rows``: the zero-velocity updates (default
-    ``rest``); ``heading``: the magnetometer's heading aid (:class:`HeadingAid`), or None.
+    ``rest``); ``heading``: the magnetometer's heading aid (:class:`HeadingAid`), or None;
+    ``gravity_scale``: :attr:`CoreInputs.gravity_scale` (default 1).
     :func:`prepare` (launches) and :func:`jaxins.track.track` (any record) call it.
     """
     s = settings
@@ -1246,9 +1251,44 @@ def build_problem(
         depth=jax.device_put(aligned(depth)),
         rest=jnp.asarray(rest if zupt_rows is None else zupt_rows),
         bias_floor=jnp.asarray(s.residual_bias_floor),
+        gravity_scale=jax.device_put(
+            aligned(np.ones(n) if gravity_scale is None else np.asarray(gravity_scale, float))
+        ),
         mag=None if mag_rows is None else jnp.asarray(np.where(mag_rows[:, None], mag, np.nan)),
     )
     return Problem(pa, pt, levels, level_sources, inputs, noise)
+
+
+def heave_removed(
+    t: Float[np.ndarray, " n"], accel: Float[np.ndarray, "n 3"], ev: events_mod.LaunchEvents
+) -> Float[np.ndarray, " n"] | None:
+    """:attr:`CoreInputs.gravity_scale` of a launch whose pile moved while hanging
+    (:attr:`jaxins.events.LaunchEvents.moving_hang`; None where it did not).
+
+    A pile heaving on its wire is accelerated along gravity, so its specific force keeps
+    gravity's direction while its size swings with the heave.  Over the moving hang each
+    reading is scaled to the size of the specific force at rest (the still rest after the
+    stop, else the hang's own mean), divided by its size averaged over a centred 0.5 s: the
+    attitude block reads the direction, and its accelerometer bias is not dragged by the
+    heave.  The specific force the translation block integrates is not changed.
+    """
+    if ev.moving_hang is None:
+        return None
+    rel = t - t[0]
+    size = np.linalg.norm(accel, axis=1)
+    finite = np.isfinite(size)
+    hang = (rel >= ev.moving_hang[0]) & (rel <= ev.moving_hang[1])
+    after = ev.rest_mask(t) & (rel >= ev.rest_after[0]) if ev.rest_after else hang
+    level = float(np.mean(size[after & finite]))
+    steps = np.diff(rel)
+    half = max(round(0.25 / float(np.median(steps[steps > 0]))), 1)
+    kernel = np.ones(2 * half + 1)
+    sums = np.convolve(np.where(finite & hang, size, 0.0), kernel, mode="same")
+    counts = np.convolve((finite & hang).astype(float), kernel, mode="same")
+    scale = np.ones(t.shape[0])
+    rows = hang & finite
+    scale[rows] = level * counts[rows] / sums[rows]
+    return scale
 
 
 def prepare(record: ImuRecord, settings: ReconstructSettings | None = None) -> Prepared:
@@ -1289,6 +1329,7 @@ def prepare(record: ImuRecord, settings: ReconstructSettings | None = None) -> P
         gravity_rows=gravity_rows & ~outliers.imu_samples,
         level_rows=level_rows,
         at_rest_start=ev.rest_before is not None or ev.static,
+        gravity_scale=heave_removed(t, record.accel, ev),
     )
     return Prepared(
         record=record,

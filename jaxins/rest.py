@@ -13,6 +13,11 @@ Two detectors, for two uses:
   of padding); it counts a foot's strides where the body-frame test, tuned for a still IMU,
   splits a stance in which the foot rolls or pivots.
 
+A third test, :func:`wandering`, asks of a span that passed the per-sample tests whether its
+*mean* stayed put: a pile heaving on its wire with the vessel (0.1 to 1 m at 5 to 15 s) keeps
+every sample of ``|f|`` within the noise of one sample while its velocity swings by
+``A 2π / T``, up to 0.8 m/s, which a zero-velocity update would take for zero.
+
 Used for zero-velocity updates (a pile hanging before release or resting after penetration,
 a foot in stance).  Time windows are in seconds of time stamps, so jittered and repeated
 stamps (``dt = 0``) are handled exactly.
@@ -22,6 +27,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import NamedTuple
 
 import numpy as np
 from jaxtyping import Bool, Float, Int
@@ -38,6 +44,7 @@ __all__ = [
     "navigation_acceleration",
     "noise_scaled_rest",
     "robust_noise",
+    "wandering",
 ]
 
 STANDARD_GRAVITY = 9.80665
@@ -55,6 +62,102 @@ def robust_noise(x: Float[ArrayLike, "n ..."]) -> float:
     if d.size == 0:
         return 0.0
     return float(1.4826 * np.median(np.abs(d - np.median(d))) / math.sqrt(2.0))
+
+
+#: window lengths (s) over which :func:`wandering` compares the mean with the span's
+WANDER_SCALES = (0.5, 1.0, 2.0, 4.0, 8.0)
+
+
+class Wander(NamedTuple):
+    """What :func:`wandering` found over a span.
+
+    Attributes:
+        flags: the samples inside a window whose mean departed (n,).
+        deviation: the largest departure of a window's mean from the span's, in the units of
+            ``x`` (0 where none was tested).
+        window: the length of that window, s.
+        threshold: the departure allowed for that window, in the units of ``x``.
+    """
+
+    flags: Bool[np.ndarray, " n"]
+    deviation: float
+    window: float
+    threshold: float
+
+
+def wandering(
+    t: Float[ArrayLike, " n"],
+    x: Float[ArrayLike, " n"],
+    *,
+    scales: tuple[float, ...] = WANDER_SCALES,
+    k: float = 10.0,
+    floor: float = 0.0,
+    tau0: float = 0.1,
+) -> Wander:
+    """The samples of a span at rest per sample whose means over windows of ``scales``
+    seconds depart from the span's mean by more than white noise allows.
+
+    A body at rest has a constant signal; one moving slowly (a heave, a sway) keeps every
+    sample within the noise while the means over seconds follow the motion.  For each window
+    length ``W`` (up to half the span's length ``L``) the moving mean is compared
+    with the span's mean; their difference has σ ``σ_W √(1 - W/L)`` for white noise, with
+    ``σ_W = σ_0 √(τ0 / W)`` and ``σ_0`` the robust σ of the means over ``tau0`` (s, from the
+    differences of such means ``tau0`` apart, at every offset), so that a sensor whose
+    internal filter correlates neighbouring samples is not taken for moving.
+    A window departing by more than ``max(k σ_W √(1 - W/L), floor)`` flags all its samples.
+
+    Args:
+        t: time stamps of the span, s (non-decreasing).
+        x: the signal (for a rest, ``|f|`` in m/s², which no rotation changes).
+        scales: window lengths, s.
+        k: the departure allowed, in σ of white noise.  The largest departure of a still
+            span's many overlapping windows is itself large: 3.1 to 5.6σ (median 3.3σ) over
+            432 simulated rests of 20 to 40 s at 50-250 Hz, and up to 12σ on a real
+            ADIS16405 at rest (its noise is above the white extrapolation: 1.35 times at
+            1 s, 1.5 times at 8 s, and it wanders by 2-3 mg over a second now and then).
+            With 10σ and a 1 mg floor one of its 500 spans of 20 s is flagged, and a heave
+            of 0.07 m at 8 s or 0.16 m at 15 s is (a velocity of 0.05-0.07 m/s).
+        floor: the smallest departure flagged, in ``x``'s units (a bias's drift).
+        tau0: the averaging time of the noise estimate, s.
+    """
+    x = np.asarray(x, dtype=float)
+    n = x.shape[0]
+    t = _stamps(t, n)
+    flags = np.zeros(n, dtype=bool)
+    worst = Wander(flags, 0.0, 0.0, 0.0)
+    if n < 4:
+        return worst
+    steps = np.diff(t)
+    positive = steps[steps > 0]
+    dt = float(np.median(positive)) if positive.size else 1.0
+    m0 = max(round(tau0 / dt), 1)
+    if n < 4 * m0:
+        return worst
+    level = x.mean()
+    sums = np.concatenate([[0.0], np.cumsum(x - level)])
+    # the σ of one tau0 mean: from the differences of means tau0 apart, at every offset
+    means0 = (sums[m0:] - sums[:-m0]) / m0
+    d = means0[m0:] - means0[:-m0]
+    sigma0 = float(1.4826 * np.median(np.abs(d - np.median(d))) / math.sqrt(2.0))
+    ratio = 0.0
+    for w in scales:
+        m = round(w / dt)
+        if m < 2 or 2 * m > n:
+            continue
+        means = (sums[m:] - sums[:-m]) / m  # window [i, i + m)
+        sigma = sigma0 * math.sqrt(m0 / m) * math.sqrt(max(1.0 - m / n, 0.0))
+        allowed = max(k * sigma, floor)
+        # every sample of a departing window [i, i + m)
+        starts = np.zeros(n + 1, dtype=np.int64)
+        over = np.flatnonzero(np.abs(means) > allowed)
+        np.add.at(starts, over, 1)
+        np.add.at(starts, over + m, -1)
+        flags |= np.cumsum(starts[:-1]) > 0
+        j = int(np.argmax(np.abs(means)))
+        if abs(means[j]) / allowed > ratio:
+            ratio = abs(means[j]) / allowed
+            worst = Wander(flags, float(abs(means[j])), m * dt, allowed)
+    return Wander(flags, worst.deviation, worst.window, worst.threshold)
 
 
 @dataclass(frozen=True)

@@ -9,7 +9,10 @@ interval that ends at its stamp.
 **The launch.** The IMU sits on the pile's long axis at the head (where the mooring line is
 attached); every position, velocity and depth in the truth is that of the IMU.  Phases:
 
-1. hanging at rest (``release_time_s``);
+1. hanging on the wire until ``release_time_s``: at rest, or heaving with the vessel's motion
+   (``hang_heave_m``, ``hang_heave_period_s``: the heave of an uncompensated vessel carried down
+   the wire, a sinusoid of that amplitude and period along the pile's axis; the pile is
+   released with the heave's velocity at that instant, up or down);
 2. free fall in water along the pile axis, ``(m + m_a) ds/dt = (m - ρ_w V) g cosθ -
    ½ ρ_w C_D A s|s|`` (s: speed along the axis, tip first), which approaches the terminal
    velocity ``sqrt(2 (m - ρ_w V) g / (ρ_w C_D A))``;
@@ -178,6 +181,10 @@ class LaunchConfig:
     wobble_phase_deg: float = 0.0
     wobble_growth_m: float = 10.0
     hang_tilt_decay_m: float = 20.0
+    # the vessel's heave carried down the wire while the pile hangs (0: hanging at rest)
+    hang_heave_m: float = 0.0  # amplitude, m
+    hang_heave_period_s: float = 8.0
+    hang_heave_phase_deg: float = 0.0  # phase of the displacement's sine at t = 0
     g: float = G0
 
     def __post_init__(self) -> None:
@@ -185,7 +192,7 @@ class LaunchConfig:
             "duration_s", "mass_kg", "length_m", "diameter_m", "volume_m3", "drag_area_m2",
             "water_density", "water_depth_m", "drop_height_m", "bearing_factor", "soil_density",
             "reference_strain_rate", "soil_tilt_length_m", "wobble_wavelength_m",
-            "wobble_growth_m", "hang_tilt_decay_m", "g",
+            "wobble_growth_m", "hang_tilt_decay_m", "hang_heave_period_s", "g",
         )  # fmt: skip
         for name in positive:
             value = getattr(self, name)
@@ -193,7 +200,7 @@ class LaunchConfig:
         for name in (
             "release_time_s", "added_mass_kg", "su_mudline_kpa", "su_gradient_kpa_per_m",
             "friction_factor", "soil_drag_coefficient", "strain_rate_factor", "hang_tilt_deg",
-            "final_tilt_deg", "wobble_amplitude_deg",
+            "final_tilt_deg", "wobble_amplitude_deg", "hang_heave_m",
         ):  # fmt: skip
             value = getattr(self, name)
             _check(math.isfinite(value) and value >= 0, f"{name} must be >= 0, got {value}")
@@ -593,6 +600,9 @@ def _launch_params(launch: LaunchConfig) -> dict[str, float]:
         "wob_phase": c.wobble_phase_deg * _DEG,
         "wob_growth": c.wobble_growth_m,
         "hang_decay": c.hang_tilt_decay_m,
+        "heave_amp": c.hang_heave_m,
+        "heave_w": 2.0 * math.pi / c.hang_heave_period_s,
+        "heave_phase": c.hang_heave_phase_deg * _DEG,
         "head_depth0": head_depth0,
         "g": c.g,
     }
@@ -680,7 +690,9 @@ def _launch_truth(prm: dict[str, Array], *, n: int, substeps: int, rate: float, 
         su_tip = prm["su0"] + prm["su_k"] * z
         top = z - embedded
         su_integral = prm["su0"] * embedded + 0.5 * prm["su_k"] * (z * z - top * top)
-        rate_factor = 1.0 + prm["beta"] * jnp.log10(1.0 + s / (prm["diameter"] * prm["rate_ref"]))
+        rate_factor = 1.0 + prm["beta"] * jnp.log10(
+            1.0 + jnp.abs(s) / (prm["diameter"] * prm["rate_ref"])
+        )
         bearing = prm["n_c"] * su_tip * prm["tip_area"] * nose
         friction = prm["alpha"] * prm["perimeter"] * su_integral
         drag_soil = 0.5 * prm["rho_s"] * prm["cd_soil"] * prm["tip_area"] * nose * s * s
@@ -690,7 +702,12 @@ def _launch_truth(prm: dict[str, Array], *, n: int, substeps: int, rate: float, 
             + (prm["rho_s"] - prm["rho_w"]) * prm["volume"] * embedded / length
         )
         weight = (prm["mass"] - buoyancy) * g * u_z
-        return weight - prm["k_water"] * s * s - resistance
+        return weight - prm["k_water"] * s * jnp.abs(s) - resistance
+
+    def heave_speed(tau):
+        """Speed along the axis, tip first, of the heave ``A sin(w tau + phase)`` (up)."""
+        w = prm["heave_w"]
+        return -prm["heave_amp"] * w * jnp.cos(w * tau + prm["heave_phase"])
 
     def step(carry, j):
         s, sigma, zeta, p, v, q = carry
@@ -699,8 +716,11 @@ def _launch_truth(prm: dict[str, Array], *, n: int, substeps: int, rate: float, 
         u = quat.rotate(q, e_long)
         z_tip = -p[2] + length * u[2] - prm["water_depth"]
         sdot = soil_and_weight(s, z_tip, u[2]) / prm["m_eff"]
-        s_new = jnp.where(released, jnp.maximum(s + h * sdot, 0.0), 0.0)
-        sigma_new = sigma + 0.5 * h * (s + s_new)
+        # released with the heave's speed, which may be upward (s < 0) for a moment
+        s_fall = s + h * sdot
+        s_fall = jnp.where(z_tip > 0, jnp.maximum(s_fall, 0.0), s_fall)
+        s_new = jnp.where(released, s_fall, heave_speed(tau + h))
+        sigma_new = sigma + jnp.where(released, 0.5 * h * (s + s_new), 0.0)
         zeta_new = zeta + jnp.where(z_tip > 0, sigma_new - sigma, 0.0)
         q_new = _attitude(prm, sigma_new, zeta_new, q_mount)
         v_new = -s_new * quat.rotate(q_new, e_long)
@@ -723,8 +743,12 @@ def _launch_truth(prm: dict[str, Array], *, n: int, substeps: int, rate: float, 
 
     zero = jnp.zeros((), dtype=jnp.float64)
     q0 = _attitude(prm, zero, zero, q_mount)
-    p0 = jnp.stack([zero, zero, -prm["head_depth0"]])
-    init = (zero, zero, zero, p0, jnp.zeros(3), q0)
+    u0 = quat.rotate(q0, e_long)
+    tau0 = -substeps * h
+    heave0 = prm["heave_amp"] * jnp.sin(prm["heave_w"] * tau0 + prm["heave_phase"])
+    s0 = heave_speed(tau0)
+    p0 = jnp.stack([zero, zero, -prm["head_depth0"]]) + heave0 * u0
+    init = (s0, zero, zero, p0, -s0 * u0, q0)
     _, out = jax.lax.scan(step, init, jnp.arange(n * substeps))
 
     def per_sample(x):
@@ -738,7 +762,7 @@ def _launch_truth(prm: dict[str, Array], *, n: int, substeps: int, rate: float, 
     z_tip = jnp.concatenate(
         [(-p0[2] + length * quat.rotate(q0, e_long)[2] - prm["water_depth"])[None], out["z_tip"]]
     )
-    s_all = jnp.concatenate([zero[None], out["s"]])
+    s_all = jnp.concatenate([s0[None], out["s"]])
     depth_all = jnp.concatenate([-p0[2][None], -out["p"][:, 2]])
     t_all = jnp.concatenate([(-substeps * h) * jnp.ones(1), node_t])
     hit = z_tip > 0
@@ -758,7 +782,7 @@ def _launch_truth(prm: dict[str, Array], *, n: int, substeps: int, rate: float, 
     events = {
         "has_impact": has_impact,
         "has_stop": has_stop,
-        "release_time": t_all[jnp.argmax(s_all > 0) - 1],
+        "release_time": t_all[jnp.argmax(t_all >= prm["release"] - 0.5 * h)],
         "impact_time": interp(t_all),
         "impact_depth": interp(depth_all),
         "impact_speed": interp(s_all),
@@ -1188,6 +1212,7 @@ def sample_launch_config(
     max_final_tilt_deg: float = 4.0,
     soil_onsets: tuple[str, ...] | None = None,
     long_axes: tuple[str, ...] | None = None,
+    heave_max_m: float = 0.0,
     **overrides: Any,
 ) -> LaunchConfig:
     """Draw a plausible launch for Monte Carlo over the literature's ranges.
@@ -1206,6 +1231,9 @@ def sample_launch_config(
     ``base``'s.
     With ``long_axes`` the IMU's mounting (the body axis along the pile, tip to head) is
     drawn uniformly from those names; without it it is ``base``'s.
+    With ``heave_max_m`` > 0 the pile heaves while it hangs (the vessel's motion carried down
+    the wire, uncompensated): amplitude uniform in ``[0, heave_max_m]``, period in 5 to 15 s
+    (wind sea to swell), any phase, so that the release comes at any point of the heave.
     Timing (duration, release time, substeps) comes from ``base``; ``overrides`` are applied
     last.
     """
@@ -1255,6 +1283,13 @@ def sample_launch_config(
         unknown = [name for name in long_axes if name not in quat.LONG_AXES]
         _check(bool(long_axes) and not unknown, f"long_axes must be among {quat.LONG_AXES}")
         values["long_axis"] = str(r.choice(list(long_axes)))
+    _check(math.isfinite(heave_max_m) and heave_max_m >= 0, "heave_max_m must be >= 0")
+    if heave_max_m > 0:  # drawn last: the draws above do not depend on it
+        values.update(
+            hang_heave_m=r.uniform(0.0, heave_max_m),
+            hang_heave_period_s=r.uniform(5.0, 15.0),
+            hang_heave_phase_deg=r.uniform(0.0, 360.0),
+        )
     values.update(overrides)
     return dataclasses.replace(base, **values)
 

@@ -9,6 +9,7 @@ import pytest
 
 import jaxins  # noqa: F401
 from jaxins import events
+from jaxins import quaternion as quat
 from jaxins import rest as rest_mod
 from jaxins import simulate as sim
 from jaxins.record import ImuRecord
@@ -204,3 +205,27 @@ def test_the_impact_of_a_long_drop_is_found_at_the_soil_not_in_the_fall():
     ev = events.detect_events(record.t, record.gyro, record.accel)
     assert abs(ev.impact_time - truth.impact_time) < 3 * ev.impact_time_sigma
     assert ev.impact_time_sigma < 0.02
+
+
+def test_a_heave_that_dies_out_leaves_the_still_end_of_the_hang_as_its_rest():
+    """A pile that heaves on its wire for its first 8 s, then hangs still for 12 s before the
+    release: the rest before release is the still part (not the whole hang, nor nothing),
+    the moving part is reported, and a note says so."""
+    base = sim.LaunchConfig(duration_s=40.0, release_time_s=20.0)
+    record, truth = sim.simulate_launch(3, base, sim.SensorConfig())
+    t = record.t
+    w = 2 * math.pi / 8.0
+    taper = np.clip((8.0 - t) / 2.0, 0.0, 1.0) ** 2  # fades out over 6-8 s
+    heave = 0.3 * w**2 * np.sin(w * t) * taper  # m/s² up, of a 0.3 m heave
+    up = np.stack(
+        [quat.rotate_inverse(truth.q[i], np.array([0.0, 0.0, 1.0])) for i in range(t.size)]
+    )
+    accel = record.accel + heave[:, None] * up
+    ev = events.detect_events(t, record.gyro, accel)
+    assert ev.rest_before is not None and 6.0 < ev.rest_before[0] < 12.0, ev.rest_before
+    assert ev.rest_before[1] == pytest.approx(truth.release_time, abs=0.002)
+    assert ev.moving_hang == (0.0, ev.rest_before[0])
+    assert any("taken from t =" in note for note in ev.notes)
+    # untouched, the same launch has its whole hang as the rest and no note
+    still = events.detect_events(t, record.gyro, record.accel)
+    assert still.rest_before == (0.0, still.release_time) and still.moving_hang is None

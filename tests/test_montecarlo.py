@@ -3,6 +3,7 @@ equal a direct computation, and the command runs."""
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import math
 
@@ -172,3 +173,25 @@ def test_montecarlo_draws_calibration_errors(monkeypatch):
     code = main(["montecarlo", "2", "--scale-error-max", "0.003", "--misalignment-max", "1"])
     assert code == 2
     assert seen["scale_error_max"] == 0.003 and seen["misalignment_max_rad"] == pytest.approx(1e-3)
+
+
+def test_montecarlo_draws_a_heaving_hang(monkeypatch, capsys):
+    """--heave-max reaches the launch sampler in metres, which draws the heave last (the
+    other draws are those without it); a negative value exits 2."""
+    seen = {}
+
+    def fake(n, **kwargs):
+        seen.update(kwargs["launch_options"])
+        raise ValueError("stop here")
+
+    monkeypatch.setattr(mc, "run_montecarlo", fake)
+    assert main(["montecarlo", "2", "--heave-max", "0.8"]) == 2
+    assert seen["heave_max_m"] == 0.8
+    assert main(["montecarlo", "2", "--heave-max", "-1"]) == 2
+    assert "--heave-max must be >= 0" in capsys.readouterr().err
+    still = sim.sample_launch_config(9)
+    heaving = sim.sample_launch_config(9, heave_max_m=0.8)
+    assert still.hang_heave_m == 0.0 and 0.0 < heaving.hang_heave_m <= 0.8
+    assert 5.0 <= heaving.hang_heave_period_s <= 15.0
+    heave = ("hang_heave_m", "hang_heave_period_s", "hang_heave_phase_deg")
+    assert dataclasses.replace(heaving, **{k: getattr(still, k) for k in heave}) == still

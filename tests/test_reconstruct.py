@@ -5,7 +5,7 @@ from __future__ import annotations
 
 import json
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import jax
 import jax.numpy as jnp
@@ -107,6 +107,37 @@ def test_every_long_axis_gives_the_launch_in_the_pile_frame(long_axis):
     assert np.all(np.abs(error) < 4 * np.asarray(s["final_position_m"]) + 0.02), error
     axis = {"y": "z", "-x": "y", "-z": "x"}[long_axis]  # the summary names the reference
     assert f"tilt azimuth (from body {axis} at the start)" in rc.summary_markdown(r)
+
+
+@pytest.mark.parametrize(
+    ("seed", "amplitude", "period", "phase"),
+    [(0, 0.6, 10.0, 90.0), (0, 0.3, 8.0, 0.0), (2, 0.3, 8.0, 180.0)],
+)
+def test_a_pile_heaving_on_its_wire_before_release(seed, amplitude, period, phase):
+    """The vessel's heave carried down the wire: every sample of the hang is within the
+    noise, but its velocity swings by 0.2 to 0.4 m/s.  Read as a rest, the zero-velocity
+    updates of the hang put these launches' final depth 4.0 to 7.4σ off and their impact
+    speed 2.8 to 4.6σ, with no note.  Now the hang is not taken for a rest (a note says why),
+    gravity is read there by its direction only, and every answer is within 3σ of the truth
+    with its σ no more than doubled."""
+    base = sim.LaunchConfig(
+        duration_s=20.0,
+        release_time_s=8.0,
+        hang_heave_m=amplitude,
+        hang_heave_period_s=period,
+        hang_heave_phase_deg=phase,
+    )
+    record, truth = sim.simulate_launch(seed, base, sim.SensorConfig())
+    still = rc.reconstruct(sim.simulate_launch(seed, replace(base, hang_heave_m=0.0))[0])
+    r = rc.reconstruct(record)
+    assert r.events.moving_hang is not None
+    assert any("heaving on the wire" in note for note in r.notes)
+    rest = r.events.rest_mask(record.t)
+    assert np.all(np.abs(truth.velocity_n[rest, 2]) < 0.02)  # no zero-velocity update moves
+    for key in ("final_inclination_deg", "final_depth_m", "penetration_m", "impact_speed_m_s"):
+        error = r.values[key] - getattr(truth, key)
+        assert abs(error) < 3 * r.sigma[key], (key, error, r.sigma[key])
+        assert r.sigma[key] < 2 * still.sigma[key], (key, r.sigma[key], still.sigma[key])
 
 
 def test_json_has_exactly_the_listed_keys(runs):

@@ -160,3 +160,72 @@ def test_detect_rest_on_a_still_then_rotating_imu():
     assert not np.any(still[490:511]) and np.all(still[420:490])
     short = rest.detect_rest(t, gyro, accel, gyro_threshold=0.2, window=0.2, min_duration=1.0)
     assert len(rest.intervals(short)) == 1 and short[0]
+
+
+# --------------------------------------------------------------------------------------------
+# the mean's wander: a heave that every sample hides
+
+
+def _size_at_rest(rng, n, rate, density=0.0006 * G):
+    """|f| of a still IMU: gravity plus white noise of that density (m/s²/√Hz)."""
+    return G + density * np.sqrt(rate) * rng.standard_normal(n)
+
+
+def test_wandering_does_not_flag_white_or_filtered_noise_at_rest():
+    # 200 rests of 20 s: white noise at 50-400 Hz, and half of them through a 4-sample boxcar
+    # as an IMU's decimation filter correlates neighbours (their first differences understate
+    # the noise of their means four-fold)
+    rng = np.random.default_rng(0)
+    flagged = 0
+    for i in range(200):
+        rate = (50.0, 100.0, 200.0, 400.0)[i % 4]
+        n = int(20 * rate)
+        x = _size_at_rest(rng, n + 3, rate)
+        if i % 2:
+            x = G + np.convolve(x - G, np.ones(4) / 2.0, mode="valid")
+        t = np.arange(x.size) / rate
+        flagged += rest.wandering(t, x[: t.size]).flags.any()
+    assert flagged == 0
+
+
+@pytest.mark.parametrize(("amplitude", "period"), [(0.1, 8.0), (0.3, 15.0), (0.5, 5.0)])
+def test_wandering_flags_a_heave_hidden_in_the_per_sample_noise(amplitude, period):
+    rate = 100.0
+    rng = np.random.default_rng(1)
+    t = np.arange(int(20 * rate)) / rate
+    w = 2 * np.pi / period
+    heave = amplitude * w**2 * np.sin(w * t)
+    x = _size_at_rest(rng, t.size, rate) + heave
+    sigma = 0.0006 * G * np.sqrt(rate)
+    assert np.max(np.abs(heave)) < 6 * sigma or amplitude == 0.5  # hidden sample by sample
+    found = rest.wandering(t, x)
+    assert found.flags.mean() > 0.5
+    assert found.deviation > found.threshold > 0
+    # the same record still: nothing
+    assert not rest.wandering(t, x - heave).flags.any()
+
+
+def test_wandering_keeps_a_bias_drift_below_its_floor():
+    # a quiet accelerometer (50 µg/√Hz) whose bias drifts by 0.8 mg over the 20 s
+    rate = 100.0
+    t = np.arange(int(20 * rate)) / rate
+    x = _size_at_rest(np.random.default_rng(2), t.size, rate, 5e-5 * G) + 0.008 * t / t[-1]
+    assert rest.wandering(t, x, floor=1e-3 * G).flags.sum() == 0
+    assert rest.wandering(t, x).flags.any()  # seen without the floor
+
+
+def test_wandering_leaves_a_real_mems_accelerometer_at_rest_alone(shared_dir):
+    """The ADIS16405's 10,000 s at rest (``../shared``; skipped where absent), cut into 500
+    spans of 20 s: its noise is not white (its Allan deviation at 1 s is 1.35 times the
+    white extrapolation from 0.1 s) and wanders by 2-3 mg over a second now and then; at
+    the launch's settings (1 mg floor) at most 1 % of the spans are taken for motion."""
+    path = shared_dir / "data" / "real" / "static" / "adis16405_imu1" / "adis_16405_imu1.npz"
+    if not path.exists():
+        pytest.skip(f"{path} is absent")
+    data = np.load(path)
+    size = np.linalg.norm(data["accel_g"], axis=1) * G
+    n = 2000
+    t = np.arange(n) / float(data["fs_hz"])
+    spans = range(0, size.size - n + 1, n)
+    flagged = sum(rest.wandering(t, size[i : i + n], floor=1e-3 * G).flags.any() for i in spans)
+    assert len(spans) == 500 and flagged <= 5

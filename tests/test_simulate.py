@@ -207,6 +207,41 @@ def test_events_and_scalars_match_the_trajectory(ideal_launch):
     assert tip_depth[0] == pytest.approx(launch.water_depth_m - launch.drop_height_m, abs=1e-9)
 
 
+@pytest.mark.parametrize("phase_deg", [0.0, 180.0])
+def test_a_heaving_hang_integrates_and_is_released_with_its_velocity(phase_deg):
+    """The vessel's heave carried down the wire: the hang moves as the configured sinusoid,
+    the noiseless IMU integrates to it, and the fall starts with the heave's velocity (up or
+    down at the release), continuing smoothly into the fall."""
+    amp, period = 0.8, 8.0
+    launch = sim.LaunchConfig(
+        hang_heave_m=amp, hang_heave_period_s=period, hang_heave_phase_deg=phase_deg
+    )
+    record, truth = sim.simulate_launch(0, launch, sim.SensorConfig.ideal(imu_rate_hz=RATE))
+    t, w = truth.t, 2.0 * math.pi / period
+    hang = t <= launch.release_time_s
+    u0 = np.asarray(quat.rotate(truth.q[0], np.array([0.0, 0.0, 1.0])))
+    heave = amp * np.sin(w * t[hang] + math.radians(phase_deg))
+    mean_depth = launch.water_depth_m - launch.drop_height_m - launch.length_m * u0[2]
+    # trapezoid on the sinusoid, 1 ms steps: the drift is (w h)^2 / 12 of the path, < 1 µm
+    np.testing.assert_allclose(truth.depth[hang], mean_depth - heave * u0[2], atol=1e-5)
+    release_speed = -amp * w * math.cos(w * launch.release_time_s + math.radians(phase_deg))
+    k = np.searchsorted(t, launch.release_time_s)
+    assert truth.velocity_n[k, 2] == pytest.approx(-release_speed * u0[2], abs=1e-9)
+    assert truth.release_time == pytest.approx(launch.release_time_s, abs=1e-12)
+    # the fall continues from it: gravity less buoyancy acts from the release on
+    assert truth.velocity_n[k + 1, 2] < truth.velocity_n[k, 2]
+    result = strapdown(
+        record.t, record.gyro, record.accel,
+        q0=truth.q[0], p0=truth.position_n[0], v0=truth.velocity_n[0], g=truth.g,
+    )  # fmt: skip
+    assert np.max(np.abs(-np.asarray(result.position[:, 2]) - truth.depth)) < 0.01
+    assert np.max(np.abs(np.asarray(result.velocity_n) - truth.velocity_n)) < 1e-3
+    # the rest of the launch is the still hang's launch moved by the heave at the release
+    still = sim.simulate_launch(0, sim.LaunchConfig(), sim.SensorConfig.ideal(imu_rate_hz=RATE))[1]
+    assert truth.impact_speed_m_s == pytest.approx(still.impact_speed_m_s, abs=0.05)
+    assert truth.penetration_m == pytest.approx(still.penetration_m, rel=0.01)
+
+
 def test_other_long_axis_gives_the_same_motion(ideal_launch):
     _, truth_z = ideal_launch
     record, truth = sim.simulate_launch(
@@ -390,6 +425,11 @@ def test_cli_writes_record_and_truth(tmp_path, capsys):
     assert truth.final_inclination_deg == pytest.approx(2.5, abs=1e-3)
     out = capsys.readouterr().out
     assert "impact" in out and "inclination" in out
+    args = parser.parse_args(["simulate", "launch", "--out", str(tmp_path / "h"),
+                              "--heave", "0.5", "--heave-period", "10"])  # fmt: skip
+    assert args.func(args) == 0
+    config = sim.read_truth(tmp_path / "h").config
+    assert config["hang_heave_m"] == 0.5 and config["hang_heave_period_s"] == 10.0
     args = parser.parse_args(["simulate", "launch", "--out", str(tmp_path / "x"),
                               "--duration", "22"])  # fmt: skip
     with pytest.raises(ValueError, match=r"still moving|seabed"):

@@ -88,6 +88,14 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         help="IMU mountings to draw from, comma-separated body axes along the pile, tip to "
         "head, of x, y, z, -x, -y, -z (default z)",
     )
+    draws.add_argument(
+        "--heave-max",
+        type=float,
+        default=0.0,
+        metavar="M",
+        help="the pile heaves while it hangs, amplitude uniform in 0 to this, m, period 5 to "
+        "15 s, released at any phase (default 0: hanging still)",
+    )
     parser.set_defaults(func=run)
 
 
@@ -128,7 +136,8 @@ def run(args: argparse.Namespace) -> int:
     if args.batch_size < 1:
         raise ValueError(f"--batch-size must be at least 1, got {args.batch_size}")
     for name in (
-        "accel_bias_max", "gyro_bias_max", "max_final_tilt", "scale_error_max", "misalignment_max"
+        "accel_bias_max", "gyro_bias_max", "max_final_tilt", "scale_error_max",
+        "misalignment_max", "heave_max",
     ):  # fmt: skip
         value = getattr(args, name)
         if not (math.isfinite(value) and value >= 0):
@@ -160,6 +169,7 @@ def run(args: argparse.Namespace) -> int:
             "max_final_tilt_deg": args.max_final_tilt,
             "soil_onsets": onsets,
             "long_axes": long_axes,
+            "heave_max_m": args.heave_max,
         },
         sensor_options={
             "accel_bias_max_mg": args.accel_bias_max,

@@ -39,6 +39,12 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         "--mass", type=float, help="launch: pile mass, t (displaced volume scaled with it)"
     )
     parser.add_argument("--spin", type=float, help="launch: spin at terminal velocity, deg/s")
+    parser.add_argument(
+        "--heave", type=float, metavar="M", help="launch: heave amplitude while hanging, m"
+    )
+    parser.add_argument(
+        "--heave-period", type=float, metavar="S", help="launch: its period, s (default 8)"
+    )
     parser.add_argument("--noiseless", action="store_true", help="ideal sensors (no errors)")
     parser.add_argument("--digits", type=int, default=9, help="significant digits in the CSV")
     parser.set_defaults(func=run)
@@ -71,6 +77,8 @@ def run(args: argparse.Namespace) -> int:
         _set(values, "drop_height_m", args.drop_height)
         _set(values, "water_depth_m", args.water_depth)
         _set(values, "spin_rate_deg_s", args.spin)
+        _set(values, "hang_heave_m", args.heave)
+        _set(values, "hang_heave_period_s", args.heave_period)
         base = sim.LaunchConfig()
         if args.mass is not None:
             values["mass_kg"] = args.mass * 1e3
@@ -78,7 +86,15 @@ def run(args: argparse.Namespace) -> int:
             values["added_mass_kg"] = base.added_mass_kg * values["mass_kg"] / base.mass_kg
         record, truth = sim.simulate_launch(args.seed, dataclasses.replace(base, **values), sensor)
     else:
-        for name in ("release", "drop_height", "water_depth", "mass", "spin"):
+        for name in (
+            "release",
+            "drop_height",
+            "water_depth",
+            "mass",
+            "spin",
+            "heave",
+            "heave_period",
+        ):
             if getattr(args, name) is not None:
                 raise ValueError(f"--{name.replace('_', '-')} applies to launches, not benches")
         _set(values, "tilt_deg", args.tilt)
