@@ -140,6 +140,8 @@ class MeasurementModel(Protocol):
     # then only supplies a finite stand-in for missing rows, and ``R`` is
     # ``(len(ν), len(ν))``.  Optional: ``project_gain(x, K) -> K``, a gain restricted to
     # some directions (the heading only); the Joseph form keeps ``P`` exact for it.
+    # Optional: ``noise(x, u, theta) -> (m, m)``, added to ``R`` at the prior state (a noise
+    # that grows with the state, as a depth read at an uncertain instant does with speed).
 
 
 class MeasurementParams(NamedTuple):
@@ -336,7 +338,8 @@ def update(
         innovation = z_safe - zhat
     else:
         innovation, H = own(z_safe, x, u, params.theta)
-    R = params.R
+    extra = getattr(model, "noise", None)
+    R = params.R if extra is None else params.R + extra(x, u, params.theta)
     HP = matmul(H, P)
     S = _symmetrize(matmul(HP, H.T) + R)
     L = cholesky(S)

@@ -115,6 +115,9 @@ PROPERTIES: dict[str, ParameterProperties] = {
         "m/s²/√Hz", 1e-5, 1.0, help="accelerometer white noise (velocity random walk)"
     ),
     "depth_sigma": ParameterProperties("m", 1e-4, 10.0, help="depth-gauge σ per sample"),
+    "depth_timing": ParameterProperties(
+        "s", 1e-3, 5.0, zero=True, help="σ of the instant a depth sample stands for"
+    ),
     # a pile at rest has no velocity at all: the likelihood bounds the ZUPT's σ only from
     # above, and tuning takes it down to the velocity one accelerometer sample's noise makes
     "zupt_sigma": ParameterProperties(

@@ -164,7 +164,16 @@ TRANSLATION_OPTIONS: dict[str, float | None] = {
     # None: g
     "accel_scale_noise": 0.003,
     "accel_scale_rest": None,
+    # the instant a gauge sample stands for, σ in s (DepthMeasurement): its stamp, the middle
+    # of its interval where it averages as the IMU does, or a lag of a few tenths of a second
+    # behind an oil-filled port or a digital filter; it is one offset for the whole record,
+    # so the fall's samples are not independent checks of it.  With 0 a gauge averaging over
+    # its 0.1 s put the final depth's z RMS at 1.6, a 0.2 s lag at 5.2 (both 1.0-1.3 with it;
+    # the σ grew 3 %).  None: the larger of DEPTH_TIMING and half the gauge's interval
+    "depth_timing": None,
 }
+#: the smallest σ of the instant a depth sample stands for, s (TRANSLATION_OPTIONS)
+DEPTH_TIMING = 0.25
 #: what a user may set per block: the noise levels (:mod:`jaxins.noise_levels`), then the
 #: model options
 ATTITUDE_TUNABLE = (*AttitudeNoise._fields, *ATTITUDE_OPTIONS)
@@ -1131,6 +1140,15 @@ def _gyro_bias_prior(
     return gyro[rest].mean(axis=0), bias_block
 
 
+def gauge_interval(t: Float[np.ndarray, " n"], depth: Float[np.ndarray, " n"]) -> float:
+    """The gauge's sample interval, s: the median step between its samples (0 with fewer
+    than two)."""
+    stamps = np.asarray(t, dtype=float)[np.isfinite(depth)]
+    steps = np.diff(stamps)
+    steps = steps[steps > 0]
+    return float(np.median(steps)) if steps.size else 0.0
+
+
 def _depth_prior(depth: np.ndarray, measured: Mapping[str, float | None]) -> tuple[float, float]:
     """The initial depth (m) and its σ: the first gauge sample, loose (10 gauge σ, at least
     1 m; the gauge samples then decide); 0 ± 0.01 m without a gauge."""
@@ -1200,6 +1218,8 @@ def build_problem(
     measured = measure_noise(gyro, accel, depth, rest)
     levels, level_sources = _levels(s, measured, rate)
     a_kw, t_kw = _model_options(s, measured)
+    if t_kw["depth_timing"] is None:
+        t_kw["depth_timing"] = max(DEPTH_TIMING, 0.5 * gauge_interval(t, depth))
     noise: dict[str, Any] = {
         "rate_hz": rate,
         "accel_sigma": _rms(levels.attitude.accel_sigma),

@@ -152,13 +152,26 @@ class TranslationDynamics:
 
 @dataclass(frozen=True)
 class DepthMeasurement:
-    """Depth from the pressure gauge: ``h(x) = -z`` (eq. 21), m, positive down."""
+    """Depth from the pressure gauge: ``h(x) = -z`` (eq. 21), m, positive down.
 
-    def h(self, x: Array, u: TranslationInput, theta: None) -> Array:
+    ``theta``: the σ of the instant the gauge's sample stands for, s (0, or None: at its
+    stamp).  A gauge may read at its stamp, or average over its interval as the IMU does (its
+    depth then stands for the interval's middle), or lag; where it is not known which, the
+    sample's noise grows by ``(v_z σ_t)²`` with the vertical speed ``v_z`` (30 m/s in a fall:
+    a 0.05 s ambiguity is 1.5 m).
+    """
+
+    def h(self, x: Array, u: TranslationInput, theta: Array | None) -> Array:
         return -x[2:3]
 
-    def valid(self, z: Array, u: TranslationInput, theta: None) -> Bool[Array, ""]:
+    def valid(self, z: Array, u: TranslationInput, theta: Array | None) -> Bool[Array, ""]:
         return jnp.asarray(True)
+
+    def noise(self, x: Array, u: TranslationInput, theta: Array | None) -> Array:
+        if theta is None:
+            return jnp.zeros((1, 1), dtype=x.dtype)
+        v_z = quat.rotate(u.q_end, x[3:6])[2]
+        return ((theta * v_z) ** 2)[None, None]
 
 
 @dataclass(frozen=True)
@@ -194,6 +207,7 @@ def translation_params(
     accel_scale_rest: float = 0.0,
     nis_gate: float = math.inf,
     depth_gate: float | None = None,
+    depth_timing: float = 0.0,
     zupt: bool = False,
     depth: bool = True,
 ) -> EKFParams:
@@ -214,6 +228,8 @@ def translation_params(
         nis_gate: innovation gate on every update.
         depth_gate: innovation gate on the depth updates alone (None: ``nis_gate``): a
             gauge sample whose normalised innovation squared exceeds it is not used.
+        depth_timing: σ of the instant a gauge sample stands for, s
+            (:class:`DepthMeasurement`).
         zupt, depth: which measurement models the parameters are for, in the order depth
             then ZUPT (see :func:`jaxins.cascade.translation_models`).
     """
@@ -227,7 +243,13 @@ def translation_params(
     measurements = []
     if depth:
         gate = nis_gate if depth_gate is None else depth_gate
-        measurements.append(MeasurementParams(R=jnp.eye(1) * depth_sigma**2, nis_gate=gate))
+        measurements.append(
+            MeasurementParams(
+                R=jnp.eye(1) * depth_sigma**2,
+                nis_gate=gate,
+                theta=jnp.asarray(depth_timing, dtype=x0.dtype),
+            )
+        )
     if zupt:
         measurements.append(MeasurementParams(R=jnp.eye(3) * zupt_sigma**2, nis_gate=nis_gate))
     theta = TranslationTheta(

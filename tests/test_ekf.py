@@ -315,3 +315,42 @@ def test_vmap_over_parameters(linear_problem):
     looped = jnp.array([loglik(s) for s in scales])
     np.testing.assert_allclose(batched, looped, rtol=1e-12)
     assert math.isfinite(float(batched[0]))
+
+
+def test_a_state_dependent_noise_is_added_to_r_at_the_prior():
+    """``noise(x, u, theta)`` of a measurement model adds to ``R`` at the prior state: the
+    update equals a plain one with ``R + noise(x⁻)``, and the translation block's depth
+    reads ``(σ_t v_z)²`` with the navigation frame's vertical velocity."""
+    from jaxins import quaternion as quat
+    from jaxins import translation as tr
+
+    @dataclass(frozen=True)
+    class Plain:
+        def h(self, x, u, theta):
+            return x[:1]
+
+        def valid(self, z, u, theta):
+            return jnp.asarray(True)
+
+    @dataclass(frozen=True)
+    class Growing(Plain):
+        def noise(self, x, u, theta):
+            return (theta * x[1]) ** 2 * jnp.eye(1)
+
+    x = jnp.array([1.0, 3.0])
+    P = jnp.array([[0.5, 0.1], [0.1, 0.4]])
+    z = jnp.array([1.7])
+    grown = ekf.update(Growing(), x, P, z, None, ekf.MeasurementParams(R=jnp.eye(1), theta=0.2))
+    plain = ekf.update(Plain(), x, P, z, None, ekf.MeasurementParams(R=jnp.eye(1) * 1.36))
+    for a, b in zip(grown[:2], plain[:2], strict=True):
+        np.testing.assert_allclose(a, b, rtol=1e-14)
+    np.testing.assert_allclose(grown[2].S, [[0.5 + 1.36]], rtol=1e-14)
+
+    q = jnp.asarray(quat.from_rotation_vector(jnp.array([0.3, -0.2, 0.1])))
+    v_b = jnp.array([0.5, -1.0, 20.0])
+    x9 = jnp.concatenate([jnp.zeros(3), v_b, jnp.zeros(3)])
+    u = tr.TranslationInput(accel=jnp.zeros(3), omega=jnp.zeros(3), q_start=q, q_end=q)
+    v_z = float(quat.rotate(q, v_b)[2])
+    noise = tr.DepthMeasurement().noise(x9, u, jnp.asarray(0.25))
+    np.testing.assert_allclose(noise, [[(0.25 * v_z) ** 2]], rtol=1e-14)
+    assert float(tr.DepthMeasurement().noise(x9, u, jnp.asarray(0.0))[0, 0]) == 0.0

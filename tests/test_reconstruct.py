@@ -11,6 +11,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 import pytest
+from _scripts import load_experiment
 
 import jaxins  # noqa: F401
 from jaxins import ekf
@@ -138,6 +139,30 @@ def test_a_pile_heaving_on_its_wire_before_release(seed, amplitude, period, phas
         error = r.values[key] - getattr(truth, key)
         assert abs(error) < 3 * r.sigma[key], (key, error, r.sigma[key])
         assert r.sigma[key] < 2 * still.sigma[key], (key, r.sigma[key], still.sigma[key])
+
+
+@pytest.mark.parametrize("kind", ["interval mean", "lag 0.2 s"])
+def test_a_gauge_read_at_another_instant_than_its_stamp(kind):
+    """A pressure gauge that averages over its interval, or lags 0.2 s: in the fall (25-33
+    m/s) its samples read 1.5 to 6 m shallow.  Read at their stamps as exact (``depth_timing``
+    0) the lagging gauge put the final depth and the depth at impact 7 to 9.5σ off, the
+    averaging one up to 2.2σ; with the timing allowance all are within 3σ, and the σ grows
+    by a few per cent."""
+    gauge_reading = load_experiment("gauge_timing").gauge_reading
+    for seed in (5, 23):
+        record, truth = launch(seed)
+        other = replace(record, depth=gauge_reading(record, truth, kind))
+        r = rc.reconstruct(other)
+        exact = rc.reconstruct(other, rc.ReconstructSettings(translation={"depth_timing": 0.0}))
+        still = rc.reconstruct(record)
+        worst = 0.0
+        for key in ("final_depth_m", "impact_depth_m", "penetration_m"):
+            error = r.values[key] - getattr(truth, key)
+            assert abs(error) < 3 * r.sigma[key], (seed, key, error, r.sigma[key])
+            assert r.sigma[key] < 1.1 * still.sigma[key]
+            worst = max(worst, abs(exact.values[key] - getattr(truth, key)) / exact.sigma[key])
+        if kind == "lag 0.2 s":
+            assert worst > 5.0, worst  # the allowance is what holds it
 
 
 def test_json_has_exactly_the_listed_keys(runs):

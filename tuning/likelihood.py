@@ -301,12 +301,24 @@ def nis_summary(
 ) -> list[NisSummary]:
     """NIS consistency of each of the block's measurement models at ``u``.
 
+    The depth's is over the samples at rest (the zero-velocity rows): in motion its noise
+    holds the allowance for the gauge's unknown timing
+    (:class:`jaxins.translation.DepthMeasurement`), which a gauge read at its stamp, as the
+    simulator's is, does not use, so there its NIS is below 1 by design.
+
     ``filtered``: a forward run at ``u`` already made (e.g. by :func:`smoothed_attitude`),
     to save one.
     """
     per_model = _per_model(problem, u, filtered)
+    rest = np.asarray(problem.data.inputs.rest, dtype=bool)
     return [
-        summarize_nis(name, nis, accepted, m, probability=probability)
+        summarize_nis(
+            name,
+            nis,
+            np.asarray(accepted) & (rest if name == "depth" else True),
+            m,
+            probability=probability,
+        )
         for (name, m), (nis, accepted) in zip(MEASUREMENTS[problem.block], per_model, strict=True)
     ]
 
