@@ -61,9 +61,9 @@ class LaunchEvents:
         stop_time: the start of the final rest.
         rest_before: ``(start, end)`` of the rest before release, or None.
         rest_after: ``(start, end)`` of the rest after the stop, or None.
-        moving_hang: ``(start, end)`` of the hang before release where the pile was quiet
-            sample by sample but its mean ``|f|`` wandered (:func:`jaxins.rest.wandering`:
-            heaving on the wire), up to the rest before release or the release; or None.
+        moving_hang: ``(start, end)`` of the hang before release where the pile moved (its
+            mean ``|f|`` wandered, :func:`jaxins.rest.wandering`: heaving on the wire), from
+            the record's start to the rest before release or to the release; or None.
         static: the whole record is at rest (a bench record): no launch in it.
         saturated: number of samples with an accelerometer axis clipped at its range.
         saturated_span: ``(first, last)`` time of those samples, or None.
@@ -235,45 +235,38 @@ def _quiet(
 WANDER_FLOOR_G = 1e-3
 
 
-def _still_span(
-    rel: np.ndarray, f_size: np.ndarray, lo: int, hi: int, *, keep: str, floor: float
+def _still_end(
+    rel: np.ndarray, f_size: np.ndarray, hi: int, *, floor: float
 ) -> tuple[int, rest_mod.Wander | None]:
-    """The longest part of the rest ``[lo, hi)`` whose mean ``|f|`` holds still
-    (:func:`jaxins.rest.wandering`) and that keeps its ``"end"`` (before a release: its
-    first sample is returned) or its ``"start"`` (after a stop: its end); and the wander of
-    the whole span, or None where it held still.
+    """The first sample of the longest end ``[lo, hi)`` of the hang ``[0, hi)`` whose mean
+    ``|f|`` holds still (:func:`jaxins.rest.wandering`), and the wander of the whole hang,
+    or None where it held still (``lo`` is then 0).
 
-    The part is found by bisection on its length: a span that holds a moving part wanders
-    about its own mean, one within the still part does not.  The part kept must last twice
-    the window that saw the whole span wander most, or the test could not have seen that
-    motion in it (the last second of a heave passes a test of half-second windows): else
-    nothing is kept.
+    The end is found by bisection on its length: a span that holds a moving part wanders
+    about its own mean, one within the still part does not.  It must last twice the window
+    that saw the whole hang wander most, or the test could not have seen that motion in it
+    (the last second of a heave passes a test of half-second windows): else nothing is kept
+    (``lo = hi``).
     """
-
-    def still(a: int, b: int) -> bool:
-        return not rest_mod.wandering(rel[a:b], f_size[a:b], floor=floor).flags.any()
-
-    whole = rest_mod.wandering(rel[lo:hi], f_size[lo:hi], floor=floor)
+    whole = rest_mod.wandering(rel[:hi], f_size[:hi], floor=floor)
     if not whole.flags.any():
-        return (lo if keep == "end" else hi), None
-    inner, outer = (hi, lo) if keep == "end" else (lo, hi)  # still part: [edge, hi) or [lo, edge)
-    moving, kept = outer, inner
-    while abs(kept - moving) > 1:
+        return 0, None
+    moving, kept = 0, hi  # [kept, hi) holds still, [moving, hi) does not
+    while kept - moving > 1:
         edge = (kept + moving) // 2
-        if still(edge, hi) if keep == "end" else still(lo, edge):
-            kept = edge
-        else:
+        if rest_mod.wandering(rel[edge:hi], f_size[edge:hi], floor=floor).flags.any():
             moving = edge
-    a, b = (kept, hi) if keep == "end" else (lo, kept)
-    if b - a < 2 or rel[b - 1] - rel[a] < 2.0 * whole.window:
-        kept = inner  # nothing kept
+        else:
+            kept = edge
+    if hi - kept < 2 or rel[hi - 1] - rel[kept] < 2.0 * whole.window:
+        kept = hi
     return kept, whole
 
 
-def _wander_note(wander: rest_mod.Wander, where: str) -> str:
+def _wander_note(wander: rest_mod.Wander) -> str:
     return (
-        f"The size of the specific force {where}, averaged over {wander.window:g} s, moved "
-        f"by {wander.deviation:.3f} m/s² from its mean, where the noise allows "
+        f"The size of the specific force before the release, averaged over {wander.window:g} "
+        f"s, moved by {wander.deviation:.3f} m/s² from its mean, where the noise allows "
         f"{wander.threshold:.3f} m/s² at rest: the pile was moving (heaving on the wire?), so "
     )
 
@@ -376,14 +369,14 @@ def detect_events(
         loud = np.flatnonzero(~quiet)
         quiet_from = int(loud[-1]) + 1 if loud.size else 0
         # the whole hang, loud samples and all, for a heave the per-sample test cut short
-        still_from, wander = _still_span(rel, f_size, 0, k - 1, keep="end", floor=floor)
+        still_from, wander = _still_end(rel, f_size, k - 1, floor=floor)
         first = max(quiet_from, still_from)
         if first < k - 1 and release - rel[first] >= min_rest:
             rest_before = (float(rel[first]), release)
         if wander is not None:
             moving_hang = (0.0, rest_before[0] if rest_before else release)
             notes.append(
-                _wander_note(wander, "before the release")
+                _wander_note(wander)
                 + (
                     f"the rest before release is taken from t = {rel[first]:.2f} s, where "
                     "the pile holds still."
@@ -478,21 +471,11 @@ def detect_events(
                 stop = _step_location(rel, f, m, before, np.full(2, f_end))
             else:
                 stop = float(rel[m])
-            first_still = int(np.searchsorted(rel, stop, side="left")) + 1
-            end, wander = _still_span(rel, f_size, first_still, n, keep="start", floor=floor)
-            last = float(rel[end - 1]) if end > first_still else stop
-            if last - stop >= min_rest:
-                rest_after = (stop, last)
-            if wander is not None:
-                notes.append(
-                    _wander_note(wander, "after the stop")
-                    + (
-                        f"the rest after the stop is taken up to t = {last:.2f} s."
-                        if rest_after is not None
-                        else "there is no rest after the stop."
-                    )
-                )
-            elif rest_after is None:
+            # no wander test here: the soil holds the pile and its mooring line lies slack,
+            # so nothing heaves it, and a false alarm would cost the final attitude
+            if rel[-1] - stop >= min_rest:
+                rest_after = (stop, float(rel[-1]))
+            else:
                 notes.append(f"The rest after the stop is shorter than {min_rest:g} s.")
         if math.isfinite(impact):
             last = n if not math.isfinite(stop) else int(np.searchsorted(rel, stop)) + 1
