@@ -13,10 +13,11 @@ Two detectors, for two uses:
   of padding); it counts a foot's strides where the body-frame test, tuned for a still IMU,
   splits a stance in which the foot rolls or pivots.
 
-A third test, :func:`wandering`, asks of a span that passed the per-sample tests whether its
-*mean* stayed put: a pile heaving on its wire with the vessel (0.1 to 1 m at 5 to 15 s) keeps
-every sample of ``|f|`` within the noise of one sample while its velocity swings by
-``A 2π / T``, up to 0.8 m/s, which a zero-velocity update would take for zero.
+A third test, :func:`wandering`, asks of a span whether its *mean* stayed put (used on the
+hang before a launch's release, :func:`jaxins.events.detect_events`): a pile heaving on its
+wire with the vessel (0.1 to 1 m at 5 to 15 s) keeps every sample of ``|f|`` within the
+noise of one sample while its velocity swings by ``A 2π / T``, up to 0.8 m/s, which a
+zero-velocity update would take for zero.
 
 Used for zero-velocity updates (a pile hanging before release or resting after penetration,
 a foot in stance).  Time windows are in seconds of time stamps, so jittered and repeated
