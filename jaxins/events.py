@@ -414,9 +414,20 @@ def detect_events(
         if j0 is None:
             notes.append("The rise at the impact comes too soon after the release to locate it.")
         else:
-            onset = impact_mod.impact_onset(
-                rel, f, j0, noise_sigma=sigma_f, earliest=search_from + 1
-            )
+            try:
+                onset = impact_mod.impact_onset(
+                    rel, f, j0, noise_sigma=sigma_f, earliest=search_from + 1
+                )
+            except ValueError:  # the rise rings: no fit with a growing force is left
+                onset = impact_mod.impact_onset(
+                    rel, f, j0, noise_sigma=sigma_f, earliest=search_from + 1, signed=False
+                )
+                notes.append(
+                    "The rise of the specific force at the impact fits no onset with a "
+                    "growing force (it rings: a structure's vibration aliased into the "
+                    "samples?); the impact was located with fits of either sign, its σ "
+                    "scaled by their misfit."
+                )
             impact, impact_sigma, impact_model = onset.time, onset.sigma, onset.model
             k_impact = int(np.searchsorted(rel, impact))
 

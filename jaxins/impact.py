@@ -190,6 +190,7 @@ def impact_onset(
     post_window: float | None = None,
     earliest: int = 1,
     max_search_back: float = 0.64,
+    signed: bool = True,
 ) -> ImpactOnset:
     """Locate the impact onset before sample ``first_rise`` (see the module docstring).
 
@@ -212,9 +213,15 @@ def impact_onset(
             ``max(8 dt, 0.06 s)``).
         earliest: the first sample the windows may use (e.g. a few after the release).
         max_search_back: the widest search range, s.
+        signed: the rise's amplitudes must be positive (the soil's force grows); False lets
+            them take any sign, for a rise that rings (a structure's vibration aliased into
+            the samples) so much that no rising fit is left.
 
     Returns:
         An :class:`ImpactOnset`.
+
+    Raises:
+        ValueError: when no onset model fits at all.
     """
     t = np.asarray(t, dtype=float)
     f = np.asarray(f, dtype=float)
@@ -235,6 +242,7 @@ def impact_onset(
             pre_window=pre_window,
             post_window=post_window,
             earliest=earliest,
+            signed=signed,
         )
         if (
             edge <= _EDGE
@@ -261,6 +269,7 @@ def _locate(
     pre_window: float,
     post_window: float,
     earliest: int,
+    signed: bool,
 ) -> tuple[ImpactOnset, float]:
     """:func:`impact_onset` over the range ``(t_lo, t[first_rise]]``, and the posterior's
     density at ``t_lo`` relative to its peak."""
@@ -283,17 +292,18 @@ def _locate(
     # per model and shape power: the RSS over the τ grid for each rise time tried
     tables: dict[str, dict[float, dict[float, np.ndarray]]] = {}
     for model in ONSET_MODELS:
-        use, signed = _MODEL_COLUMNS[model]
+        use, positive = _MODEL_COLUMNS[model]
+        positive = positive if signed else []
         tables[model] = {}
         for power in _POWERS[model]:
             table: dict[float, np.ndarray] = {}
             tables[model][power] = table
 
-            def scan(grid, table=table, use=use, signed=signed, model=model, power=power):
+            def scan(grid, table=table, use=use, positive=positive, model=model, power=power):
                 for rise in grid:
                     table[float(rise)] = np.concatenate(
                         [
-                            _fit(y, trend, _means(iv, rise, model, power), use, signed)
+                            _fit(y, trend, _means(iv, rise, model, power), use, positive)
                             for iv in chunks
                         ]
                     )
