@@ -6,6 +6,7 @@ import math
 
 import numpy as np
 import pytest
+from _scripts import load_experiment
 
 import jaxins  # noqa: F401
 from jaxins import events
@@ -232,26 +233,18 @@ def test_a_heave_that_dies_out_leaves_the_still_end_of_the_hang_as_its_rest():
 
 
 def test_an_impact_that_rings_is_located_not_refused():
-    """The pile rings at 150 Hz from the impact (0.5 g along the axis, decaying over 0.3 s),
-    aliased into the 100 Hz interval means: on this cone launch every onset fit with a
-    growing force failed and the whole reconstruction was refused ("no onset model fits the
-    rise at the impact").  Now the onset is fitted with amplitudes of either sign, a note
-    says so, and the impact time is within 3σ of the truth."""
+    """The pile rings at 150 Hz from the impact (0.5 g along the axis, 0.15 g across it,
+    decaying over 0.3 s), aliased into the 100 Hz interval means: on this cone launch every
+    onset fit with a growing force failed and the whole reconstruction was refused ("no
+    onset model fits the rise at the impact").  Now the onset is fitted with amplitudes of
+    either sign, a note says so, and the impact time is within 3σ of the truth."""
+    ringing = load_experiment("impact_ringing").ringing
     rng = np.random.default_rng(5)
     config = sim.sample_launch_config(rng, soil_onsets=sim.SOIL_ONSETS)
     record, truth = sim.simulate_launch(5, config, sim.sample_sensor_config(rng))
     assert config.soil_onset == "cone" and record.sample_rate == pytest.approx(100.0)
-    t, dt = record.t, record.t[1] - record.t[0]
-    fine = np.linspace(-dt, t[-1], t.size * 40 + 1)
-    u = np.clip(fine - truth.impact_time, 0.0, None)
-    ring = np.where(fine > truth.impact_time, np.exp(-u / 0.3), 0.0)
-    ring = ring * np.sin(2 * np.pi * 150.0 * u + 1.0) * 0.5 * G
-    sums = np.concatenate([[0.0], np.cumsum(ring)])
-    hi = np.searchsorted(fine, t, side="right")
-    lo = np.searchsorted(fine, t - dt, side="right")
-    accel = record.accel.copy()
-    accel[:, 2] += (sums[hi] - sums[lo]) / np.maximum(hi - lo, 1)  # interval means
-    ev = events.detect_events(t, record.gyro, accel)
+    accel = ringing(record, truth, 0.5, 150.0, rng)
+    ev = events.detect_events(record.t, record.gyro, accel)
     assert any("fits no onset with a growing force" in note for note in ev.notes)
     assert abs(ev.impact_time - truth.impact_time) < 3 * ev.impact_time_sigma
     assert ev.rest_after is not None and math.isfinite(ev.stop_time)
