@@ -1,10 +1,15 @@
-"""Every figure of ``reconstruct`` is fit to send: a title, labelled axes (units in the
-label), and the event lines named in a legend (matplotlib's object model, no images)."""
+"""Every figure of ``reconstruct``, ``allan`` and ``montecarlo`` is fit to send (those of
+``report`` in ``test_report.py``, of ``track`` in ``test_track.py``): a title, labelled axes
+(units in the label), and the event lines named in a legend (matplotlib's object model, no
+images; the rules in ``_figures.py``)."""
 
 from __future__ import annotations
 
+from pathlib import Path
+
 import numpy as np
 import pytest
+from _figures import problems
 
 from jaxins import reconstruct as rc
 from jaxins import simulate as sim
@@ -25,6 +30,7 @@ def test_every_reconstruct_figure_has_a_title_labels_and_named_events(recon):
     made = figures(recon)
     assert set(made) == set(FIGURES)
     for name, fig in made.items():
+        assert problems(fig, events=True) == [], name
         assert fig.get_suptitle(), name
         axes = fig.get_axes()
         for ax in axes:
@@ -77,3 +83,33 @@ def test_long_records_are_drawn_at_every_launch_sample_and_a_subset_elsewhere(mo
         assert f"one in {stride} elsewhere" in fig.get_suptitle(), name
         line = fig.get_axes()[-1].get_lines()[-1]
         assert len(line.get_xdata()) in (rows.size, 2), name  # data, or a 2-point marker
+
+
+@pytest.fixture
+def saved(monkeypatch):
+    """Every figure a command writes (``Figure.savefig`` recorded, then run)."""
+    from matplotlib.figure import Figure
+
+    figs = []
+    write = Figure.savefig
+
+    def record(self, *args, **kwargs):
+        figs.append(self)
+        return write(self, *args, **kwargs)
+
+    monkeypatch.setattr(Figure, "savefig", record)
+    return figs
+
+
+def test_every_allan_and_montecarlo_figure_is_fit_to_send(saved, tmp_path, capsys):
+    from jaxins.cli import main
+
+    bench = Path(__file__).resolve().parents[1] / "data" / "bench.csv"
+    assert main(["allan", str(bench), "--channels", "gz", "ax", "--out", str(tmp_path)]) == 0
+    assert len(saved) == 2
+    argv = ["montecarlo", "2", "--seed", "7", "--batch-size", "2", "--duration", "20"]
+    assert main([*argv, "--release", "4", "--out", str(tmp_path / "mc")]) == 0
+    assert len(saved) == 3
+    capsys.readouterr()
+    for fig in saved:
+        assert problems(fig) == [], fig.get_suptitle() or fig.get_axes()[0].get_title()

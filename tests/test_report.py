@@ -521,6 +521,19 @@ def test_the_verdict_gives_all_three_answers_with_their_intervals(small_report):
     )
 
 
+def test_every_report_figure_is_fit_to_send(small_report):
+    """Titles, labelled axes with units, the corner plots' names, and the event lines named
+    where they are drawn (the rules of ``_figures.py``, as for every command)."""
+    from _figures import problems
+
+    from tuning.report_html import FIGURES, figures
+
+    made = figures(small_report)
+    assert set(made) == set(FIGURES)
+    for name, fig in made.items():
+        assert problems(fig, events=name == "bands") == [], name
+
+
 def test_the_first_screen_holds_the_verdict_and_the_launch(small_report):
     from tuning.report_html import render_html
 

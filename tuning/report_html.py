@@ -58,6 +58,7 @@ def _predictive(report: PosteriorReport) -> Figure:
             continue
         draws = report.predictive.pooled[j]
         ax.hist(draws, bins=60, density=True, color="tab:blue", alpha=0.6)
+        ax.set_ylabel("density (relative)")
         ax.axvline(interval.median, color="k", lw=1.2)
         for lo, hi, style in (
             (interval.lo68, interval.hi68, "--"),
@@ -168,6 +169,8 @@ def _corner(report: PosteriorReport, block: str) -> Figure:
                     prior /= prior_sd[i] * math.sqrt(2 * math.pi)
                     ax.plot(grid, prior, color="0.4", lw=1.0, ls="--")
                 ax.set_yticks([])
+                if i == 0:
+                    ax.set_ylabel("density (relative)", fontsize=8)
             else:
                 ax.hist2d(values[:, j], values[:, i], bins=35, cmap="Blues")
                 ax.plot(center[j], center[i], "+", color="tab:red", ms=10)
@@ -194,7 +197,7 @@ def _traces(report: PosteriorReport) -> Figure:
             ax.plot(chain[:, :, j] / math.log(10.0), color="k", lw=0.3, alpha=0.3)
             ax.axvline(b.posterior.burn, color="tab:red", lw=0.8, ls="--")
             ax.set_title(f"{name} block: log10 {_readable(label)}", fontsize=8, loc="left")
-            ax.set_ylabel("log10 level", fontsize=7)
+            ax.set_ylabel("log10 (in the title's unit)", fontsize=7)
             ax.tick_params(labelsize=7)
             i += 1
     axes[-1].set_xlabel("step (red: end of burn-in)")
