@@ -1297,16 +1297,15 @@ def heave_removed(
     rel = t - t[0]
     size = np.linalg.norm(accel, axis=1)
     finite = np.isfinite(size)
-    hang = (rel >= ev.moving_hang[0]) & (rel <= ev.moving_hang[1])
-    after = ev.rest_mask(t) & (rel >= ev.rest_after[0]) if ev.rest_after else hang
-    level = float(np.mean(size[after & finite]))
+    rows = (rel >= ev.moving_hang[0]) & (rel <= ev.moving_hang[1]) & finite
+    after = ev.rest_mask(t) & (rel >= ev.rest_after[0]) & finite if ev.rest_after else rows
+    level = float(np.mean(size[after]))
     steps = np.diff(rel)
     half = max(round(0.25 / float(np.median(steps[steps > 0]))), 1)
     kernel = np.ones(2 * half + 1)
-    sums = np.convolve(np.where(finite & hang, size, 0.0), kernel, mode="same")
-    counts = np.convolve((finite & hang).astype(float), kernel, mode="same")
+    sums = np.convolve(np.where(rows, size, 0.0), kernel, mode="same")
+    counts = np.convolve(rows.astype(float), kernel, mode="same")
     scale = np.ones(t.shape[0])
-    rows = hang & finite
     scale[rows] = level * counts[rows] / sums[rows]
     return scale
 

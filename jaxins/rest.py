@@ -51,15 +51,16 @@ __all__ = [
 STANDARD_GRAVITY = 9.80665
 
 
-def robust_noise(x: Float[ArrayLike, "n ..."]) -> float:
-    """Per-sample white-noise σ of ``x`` from its first differences, ``1.4826 MAD / √2``
-    (the rest-noise estimator).
+def robust_noise(x: Float[ArrayLike, "n ..."], *, lag: int = 1) -> float:
+    """Per-sample white-noise σ of ``x`` from its differences ``lag`` samples apart (first
+    differences by default), ``1.4826 MAD / √2`` (the rest-noise estimator).
 
     The differences cancel slow motion and the median ignores the few steps at events, so
     over a record with motion in a minority of its samples this is the sensor's noise.  For
     an array with several columns the median over all of them is used.
     """
-    d = np.diff(np.asarray(x, dtype=float), axis=0).ravel()
+    x = np.asarray(x, dtype=float)
+    d = (x[lag:] - x[:-lag]).ravel()
     if d.size == 0:
         return 0.0
     return float(1.4826 * np.median(np.abs(d - np.median(d))) / math.sqrt(2.0))
@@ -125,22 +126,17 @@ def wandering(
     n = x.shape[0]
     t = _stamps(t, n)
     flags = np.zeros(n, dtype=bool)
-    worst = Wander(flags, 0.0, 0.0, 0.0)
-    if n < 4:
-        return worst
     steps = np.diff(t)
     positive = steps[steps > 0]
     dt = float(np.median(positive)) if positive.size else 1.0
     m0 = max(round(tau0 / dt), 1)
-    if n < 4 * m0:
-        return worst
+    if n < max(4 * m0, 4):
+        return Wander(flags, 0.0, 0.0, 0.0)
     level = x.mean()
     sums = np.concatenate([[0.0], np.cumsum(x - level)])
     # the σ of one tau0 mean: from the differences of means tau0 apart, at every offset
-    means0 = (sums[m0:] - sums[:-m0]) / m0
-    d = means0[m0:] - means0[:-m0]
-    sigma0 = float(1.4826 * np.median(np.abs(d - np.median(d))) / math.sqrt(2.0))
-    ratio = 0.0
+    sigma0 = robust_noise((sums[m0:] - sums[:-m0]) / m0, lag=m0)
+    ratio, worst = 0.0, (0.0, 0.0, 0.0)  # the departure, window and threshold most over
     for w in scales:
         m = round(w / dt)
         if m < 2 or 2 * m > n:
@@ -154,11 +150,10 @@ def wandering(
         np.add.at(starts, over, 1)
         np.add.at(starts, over + m, -1)
         flags |= np.cumsum(starts[:-1]) > 0
-        j = int(np.argmax(np.abs(means)))
-        if abs(means[j]) / allowed > ratio:
-            ratio = abs(means[j]) / allowed
-            worst = Wander(flags, float(abs(means[j])), m * dt, allowed)
-    return Wander(flags, worst.deviation, worst.window, worst.threshold)
+        largest = float(np.max(np.abs(means)))
+        if largest / allowed > ratio:
+            ratio, worst = largest / allowed, (largest, m * dt, allowed)
+    return Wander(flags, *worst)
 
 
 @dataclass(frozen=True)
