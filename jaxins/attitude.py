@@ -137,12 +137,25 @@ class AttitudeTheta(NamedTuple):
         g: gravity, m/s² (the 13-state block's velocity).
         accel_scale_noise: the 13-state block's velocity noise density per m/s² of
             specific force (the accelerometer's scale and misalignment errors), √s.
+        gyro_clip_low, gyro_clip_high: per axis, the gyro readings (rad/s) at or beyond
+            which an axis is clipped at its range (:func:`jaxins.clipping.clip_levels`;
+            ``∓inf``: never).  A clipped reading says only that the rate was at least the
+            range: the rotation about that axis is then unknown, and its noise density
+            grows by ``ω_i² τ`` with ``τ`` = :data:`GYRO_CLIP_TIME`.
     """
 
     heading_sigma_max: Float[ArrayLike, ""] = math.inf
     gyro_scale_noise: Float[ArrayLike, ""] = 0.0
     g: Float[ArrayLike, ""] = STANDARD_GRAVITY
     accel_scale_noise: Float[ArrayLike, ""] = 0.0
+    gyro_clip_low: Float[ArrayLike, " 3"] = -math.inf
+    gyro_clip_high: Float[ArrayLike, " 3"] = math.inf
+
+
+#: the time over which a clipped gyro axis's shortfall is taken as correlated, s: a rate
+#: beyond the range by as much again, held for a second, is one rad; the rotation about the
+#: axis after any clip of more than a few samples is then unknown to within a radian
+GYRO_CLIP_TIME = 1.0
 
 
 @dataclass(frozen=True)
@@ -188,13 +201,17 @@ class AttitudeDynamics:
         self, x: Array, u: Array, s: Array, theta: AttitudeTheta | None, Q: Array
     ) -> Array:
         """``G Q Gᵀ`` by blocks, with ``G = [[-½Ξ(q), 0], [0, I]]``; the gyro's block grows by
-        ``(k |ω|)² I`` with ``k`` = ``theta.gyro_scale_noise``, and the 13-state block's
+        ``(k |ω|)² I`` with ``k`` = ``theta.gyro_scale_noise`` (and a clipped axis's by
+        ``ω_i² τ``, :attr:`AttitudeTheta.gyro_clip_high`), and the 13-state block's
         velocity block by ``(k_a |f|)² I`` with ``k_a`` = ``theta.accel_scale_noise``."""
         half_xi = -0.5 * _xi(x[:4])
         Q_gyro, Q_rest = Q[:3, :3], Q[3:, 3:]
         if theta is not None:
-            rate2 = jnp.sum(u[:3] * u[:3])
+            w = u[:3]
+            rate2 = jnp.sum(w * w)
             Q_gyro = Q_gyro + theta.gyro_scale_noise**2 * rate2 * jnp.eye(3, dtype=Q.dtype)
+            clipped = (w >= theta.gyro_clip_high) | (w <= theta.gyro_clip_low)
+            Q_gyro = Q_gyro + jnp.diag(jnp.where(clipped, w * w * GYRO_CLIP_TIME, 0.0))
             if x.shape[0] >= ATTITUDE_STATE.velocity.stop:
                 # the velocity's white noise, last in w, grows with the specific force
                 force2 = jnp.sum(u[3:6] * u[3:6])
@@ -475,6 +492,8 @@ def attitude_params(
     velocity_bound: float = math.inf,
     velocity_noise_density: float = 0.0,
     accel_scale_noise: float = 0.0,
+    gyro_clip_low: Float[ArrayLike, " 3"] = -math.inf,
+    gyro_clip_high: Float[ArrayLike, " 3"] = math.inf,
 ) -> EKFParams:
     """Parameters of the attitude block in SI units.
 
@@ -513,6 +532,7 @@ def attitude_params(
             model, with σ ``velocity_bound`` (m/s) per reading.
         velocity_noise_density: the velocity's white noise, m/s²/√Hz (the accelerometer's).
         accel_scale_noise: :attr:`AttitudeTheta.accel_scale_noise`, √s.
+        gyro_clip_low, gyro_clip_high: :attr:`AttitudeTheta.gyro_clip_high`, rad/s.
     """
     if velocity and not accel_bias:
         raise ValueError("the attitude block's velocity needs its accelerometer-bias states")
@@ -559,5 +579,7 @@ def attitude_params(
         gyro_scale_noise=jnp.asarray(gyro_scale_noise, dtype=x0.dtype),
         g=jnp.asarray(g, dtype=x0.dtype),
         accel_scale_noise=jnp.asarray(accel_scale_noise, dtype=x0.dtype),
+        gyro_clip_low=jnp.broadcast_to(jnp.asarray(gyro_clip_low, dtype=x0.dtype), (3,)),
+        gyro_clip_high=jnp.broadcast_to(jnp.asarray(gyro_clip_high, dtype=x0.dtype), (3,)),
     )
     return EKFParams(x0=x0, P0=P0, Q=Q, dynamics=dynamics, measurements=tuple(measurements))

@@ -11,7 +11,8 @@ the two must agree:
   gravity direction there, must predict the gravity direction the accelerometer reads at
   the end.  The budget is the gyro bias (the rests' mean, whose two values differ by the
   bias drift), the gyro noise, and the tilt an unknown accelerometer bias shows at each
-  rest.
+  rest; where a gyro axis clipped at its range, also the largest turn of the gravity
+  direction that an unknown rotation about that axis can make (twice its angle from it).
 * **accelerometer against the depth gauge** (:data:`DEPTH`): the vertical displacement
   integrated from the specific force (with that attitude) over the same interval must
   match the gauge's change of depth.  The budget is an accelerometer bias over the
@@ -40,6 +41,7 @@ import numpy as np
 from jaxtyping import Array
 
 from jaxins import attitude as att
+from jaxins import clipping
 from jaxins import quaternion as quat
 from jaxins._errors import RecordError
 from jaxins.events import LaunchEvents
@@ -112,13 +114,21 @@ def _rows(rel: np.ndarray, span: tuple[float, float]) -> np.ndarray:
     return (rel >= span[0]) & (rel <= span[1])
 
 
-def check_launch(record: ImuRecord, events: LaunchEvents, *, g: float) -> tuple[Finding, ...]:
+def check_launch(
+    record: ImuRecord,
+    events: LaunchEvents,
+    *,
+    g: float,
+    gyro_clip: clipping.ClipLevels | None = None,
+) -> tuple[Finding, ...]:
     """Check that the gyro, the accelerometer and the depth gauge describe one launch.
 
     Args:
         record: the record (SI units, body axes).
         events: its events; the checks need both rests (none runs without them).
         g: gravity, m/s².
+        gyro_clip: where the gyro clipped at its range (:func:`jaxins.clipping.clip_levels`),
+            or None: nowhere.
 
     Returns:
         One :class:`Finding` per check that could run: :data:`GRAVITY` and :data:`SPEED`
@@ -148,7 +158,10 @@ def check_launch(record: ImuRecord, events: LaunchEvents, *, g: float) -> tuple[
         )
     duration = float(t[k1] - t[k0])
     n_rest = int(min(before.sum(), after.sum()))
-    findings = [_gravity(path, accel[after].mean(axis=0), bias0, bias1, events, duration, n_rest)]
+    clipped = () if gyro_clip is None else gyro_clip.axes
+    findings = [
+        _gravity(path, accel[after].mean(axis=0), bias0, bias1, events, duration, n_rest, clipped)
+    ]
     findings.append(_speed(path, duration))
     if record.depth is not None:
         depth = np.asarray(record.depth, dtype=float)
@@ -160,11 +173,16 @@ def check_launch(record: ImuRecord, events: LaunchEvents, *, g: float) -> tuple[
 
 
 def require_consistent(
-    record: ImuRecord, events: LaunchEvents, *, g: float, accept: bool = False
+    record: ImuRecord,
+    events: LaunchEvents,
+    *,
+    g: float,
+    accept: bool = False,
+    gyro_clip: clipping.ClipLevels | None = None,
 ) -> tuple[Finding, ...]:
     """:func:`check_launch`, raising :class:`InconsistentRecordError` (one sentence naming
     each failed check's likely cause and fix) unless ``accept``."""
-    findings = check_launch(record, events, g=g)
+    findings = check_launch(record, events, g=g, gyro_clip=gyro_clip)
     failed = [f.message.rstrip(".") for f in findings if not f.passed]
     if failed and not accept:
         raise InconsistentRecordError(
@@ -181,10 +199,22 @@ def _up_in_body(q: Array) -> Array:
     return quat.rotate_inverse(q, jnp.array([0.0, 0.0, 1.0], dtype=q.dtype))
 
 
-def _gravity(path, f1, bias0, bias1, events: LaunchEvents, duration: float, n_rest: int) -> Finding:
+def _gravity(
+    path,
+    f1,
+    bias0,
+    bias1,
+    events: LaunchEvents,
+    duration: float,
+    n_rest: int,
+    clipped: tuple[int, ...] = (),
+) -> Finding:
     up_pred = np.asarray(_up_in_body(path.q[-1]))
     up_meas = f1 / np.linalg.norm(f1)
     angle = math.degrees(math.acos(float(np.clip(up_pred @ up_meas, -1.0, 1.0))))
+    # a rotation about body axis e_i, unknown where that gyro clipped, turns a direction at
+    # the angle β from ±e_i by up to 2β
+    unknown = sum(2.0 * math.degrees(math.acos(min(abs(float(up_meas[i])), 1.0))) for i in clipped)
     # the bias used is the rests' mean: half their difference is its error (at least the
     # noise of a mean), times the time between; the gyro noise as an angle random walk;
     # an accelerometer bias tilts the gravity direction at each rest
@@ -196,7 +226,7 @@ def _gravity(path, f1, bias0, bias1, events: LaunchEvents, duration: float, n_re
     sigma = math.degrees(
         math.hypot(bias_error * duration, walk, math.sqrt(2.0) * ACCEL_BIAS_SIGMA / 9.80665)
     )
-    allowed = max(MIN_ANGLE_DEG, K_SIGMA * sigma)
+    allowed = max(MIN_ANGLE_DEG, K_SIGMA * sigma) + unknown
     passed = bool(angle <= allowed)
     if passed:
         message = (

@@ -31,6 +31,7 @@ from dataclasses import dataclass
 import numpy as np
 from jaxtyping import ArrayLike, Bool, Float
 
+from jaxins import clipping
 from jaxins import impact as impact_mod
 from jaxins import quaternion as quat
 from jaxins import rest as rest_mod
@@ -40,7 +41,6 @@ __all__ = [
     "LaunchEvents",
     "axial_specific_force",
     "detect_events",
-    "saturated_samples",
 ]
 
 STANDARD_GRAVITY = 9.80665
@@ -131,29 +131,6 @@ def axial_specific_force(
     """Specific force along the pile's long axis, ``f_b · e_long`` (m/s²)."""
     e_long = quat.long_axis_matrix(long_axis)[:, 2]
     return np.asarray(accel, dtype=float) @ e_long
-
-
-def saturated_samples(
-    accel: Float[ArrayLike, "n 3"], *, accel_range: float | None = None, min_run: int = 3
-) -> Bool[np.ndarray, " n"]:
-    """Samples with an accelerometer axis clipped at the range.
-
-    With ``accel_range`` (m/s²) given, a sample is clipped where ``|a_i| >= accel_range``
-    (to 1e-9 relative).  Without it the range is taken as each axis's largest ``|a_i|``,
-    which counts only where it is held for at least ``min_run`` consecutive samples: noise
-    never repeats its extreme value that often, a clipped signal does.
-    """
-    a = np.abs(np.asarray(accel, dtype=float))
-    if accel_range is not None:
-        return np.any(a >= accel_range * (1.0 - 1e-9), axis=1)
-    peak = a.max(axis=0)
-    at_peak = a >= peak * (1.0 - 1e-9)
-    mask = np.zeros(a.shape[0], dtype=bool)
-    for axis in range(a.shape[1]):
-        for start, stop in rest_mod.intervals(at_peak[:, axis]):
-            if stop - start >= min_run:
-                mask[start:stop] = True
-    return mask
 
 
 def _step_location(
@@ -297,7 +274,7 @@ def detect_events(
         impact_threshold: the impact is found from the first sample after release with
             ``f_a`` above this many g (a falling pile never exceeds 1 g).
         accel_range: accelerometer range, m/s², for counting clipped samples (default: found
-            from the data, see :func:`saturated_samples`).
+            from the data, see :func:`jaxins.clipping.clip_levels`).
 
     Returns:
         A :class:`LaunchEvents`.
@@ -321,7 +298,7 @@ def detect_events(
     w_rest = max(round(min_rest / dt), 3)
     notes: list[str] = []
 
-    saturated = saturated_samples(accel, accel_range=accel_range)
+    saturated = clipping.clipped_samples(accel, full_scale=accel_range)
     n_sat = int(saturated.sum())
     sat_span = (float(rel[saturated][0]), float(rel[saturated][-1])) if n_sat else None
 

@@ -43,6 +43,7 @@ event times s from the record's first stamp.
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import os
 from collections.abc import Callable, Iterable, Mapping
@@ -57,7 +58,7 @@ from jax import lax
 from jaxtyping import Array, Bool, Float, Int
 
 from jaxins import attitude as att
-from jaxins import cascade, consistency, ekf, noise_levels
+from jaxins import cascade, clipping, consistency, ekf, noise_levels
 from jaxins import events as events_mod
 from jaxins import outliers as outliers_mod
 from jaxins import quaternion as quat
@@ -207,6 +208,7 @@ class ReconstructSettings:
             accelerometer bias, m/s².
         accel_range: accelerometer range (m/s²) for finding clipped samples; None: from the
             data.
+        gyro_range: gyro range (rad/s) for finding clipped samples; None: from the data.
         attitude: the attitude block's noise levels and model options (names in
             :data:`ATTITUDE_TUNABLE`, SI units; a noise level is one number or one per
             axis); what is not given comes from the record or the defaults.
@@ -231,6 +233,7 @@ class ReconstructSettings:
     tolerance_deg: float = 3.0
     residual_bias_floor: float = 2e-4 * STANDARD_GRAVITY
     accel_range: float | None = None
+    gyro_range: float | None = None
     attitude: Mapping[str, Any] = field(default_factory=dict)
     translation: Mapping[str, Any] = field(default_factory=dict)
     tip_offset_m: float | None = None
@@ -1174,6 +1177,9 @@ class Problem(NamedTuple):
             σ of the peak deceleration), ``gyro_sigma`` (per sample), ``depth_sigma``,
             ``rate_hz`` and where each came from (``*_source``: ``"record"``, ``"given"`` or
             ``"default"``).
+        gyro_clip: where the gyro clipped at its range (:func:`gyro_clip_levels`).
+        gyro_shortfall: the rate filled in on its clipped samples, rad/s per axis
+            (:func:`jaxins.clipping.fill_shortfall`), or None: nothing filled in.
     """
 
     attitude: ekf.EKFParams
@@ -1182,6 +1188,8 @@ class Problem(NamedTuple):
     level_sources: dict[str, str]
     inputs: CoreInputs
     noise: dict[str, Any]
+    gyro_clip: clipping.ClipLevels
+    gyro_shortfall: Float[np.ndarray, " 3"] | None = None
 
 
 def build_problem(
@@ -1195,6 +1203,8 @@ def build_problem(
     zupt_rows: Bool[np.ndarray, " n"] | None = None,
     heading: HeadingAid | None = None,
     gravity_scale: Float[np.ndarray, " n"] | None = None,
+    gyro_clip: clipping.ClipLevels | None = None,
+    gyro_shortfall: Float[np.ndarray, " 3"] | None = None,
 ) -> Problem:
     """The one builder of the cascade for any record, given where it is at rest.
 
@@ -1205,7 +1215,9 @@ def build_problem(
     with a wide (20°) tilt prior; ``at_rest_start``: the record starts at rest (velocity
     prior 0.01 m/s, else 30 m/s); ``zupt_rows``: the zero-velocity updates (default
     ``rest``); ``heading``: the magnetometer's heading aid (:class:`HeadingAid`), or None;
-    ``gravity_scale``: :attr:`CoreInputs.gravity_scale` (default 1).
+    ``gravity_scale``: :attr:`CoreInputs.gravity_scale` (default 1); ``gyro_clip``: where the
+    gyro clipped (default: :func:`gyro_clip_levels` of the record), and ``gyro_shortfall`` what was
+    filled in there (rad/s per axis, or None: nothing).
     :func:`prepare` (launches) and :func:`jaxins.track.track` (any record) call it.
     """
     s = settings
@@ -1218,6 +1230,10 @@ def build_problem(
     measured = measure_noise(gyro, accel, depth, rest)
     levels, level_sources = _levels(s, measured, rate)
     a_kw, t_kw = _model_options(s, measured)
+    clip = gyro_clip_levels(record, s) if gyro_clip is None else gyro_clip
+    a_kw["gyro_clip_low"], a_kw["gyro_clip_high"] = clip.low, clip.high
+    if clip.axes:  # the rotation about a clipped axis is unknown, so is the heading
+        a_kw["heading_sigma_max"] = max(a_kw["heading_sigma_max"], math.pi)
     if t_kw["depth_timing"] is None:
         t_kw["depth_timing"] = max(DEPTH_TIMING, 0.5 * gauge_interval(t, depth))
     noise: dict[str, Any] = {
@@ -1276,7 +1292,34 @@ def build_problem(
         ),
         mag=None if mag_rows is None else jnp.asarray(np.where(mag_rows[:, None], mag, np.nan)),
     )
-    return Problem(pa, pt, levels, level_sources, inputs, noise)
+    return Problem(pa, pt, levels, level_sources, inputs, noise, clip, gyro_shortfall)
+
+
+def gyro_clip_levels(record: ImuRecord, settings: ReconstructSettings) -> clipping.ClipLevels:
+    """Where the record's gyro clipped at its range (``settings.gyro_range``, else found from
+    the data: :func:`jaxins.clipping.clip_levels`)."""
+    return clipping.clip_levels(record.gyro, full_scale=settings.gyro_range)
+
+
+def gyro_clip_note(t: Float[np.ndarray, " n"], gyro: Float[np.ndarray, "n 3"], clip) -> str:
+    """What clipped, where: "the gyro clipped at its range on N samples (t = a to b s; axis x
+    at ±250 °/s)"; "" where nothing clipped."""
+    if not clip.axes:
+        return ""
+    mask = clip.mask(gyro)
+    rows = np.flatnonzero(mask.any(axis=1))
+    rel = np.asarray(t, dtype=float) - float(t[0])
+    axes = []
+    for i in clip.axes:
+        levels = [v for v in (clip.low[i], clip.high[i]) if math.isfinite(v)]
+        scale = " or ".join(f"{math.degrees(v):+.4g}" for v in levels)
+        count = f" on {int(mask[:, i].sum())} samples" if len(clip.axes) > 1 else ""
+        axes.append(f"body {'xyz'[i]} at {scale} °/s{count}")
+    return (
+        f"the gyro clipped at its range on {rows.size} samples (t = {rel[rows[0]]:.3f} to "
+        f"{rel[rows[-1]]:.3f} s; {', '.join(axes)}), so the rotation about "
+        f"{'that axis' if len(clip.axes) == 1 else 'those axes'} there is unknown"
+    )
 
 
 def heave_removed(
@@ -1310,6 +1353,33 @@ def heave_removed(
     return scale
 
 
+def _shortfall_filled(
+    record: ImuRecord, ev: events_mod.LaunchEvents, rest: np.ndarray, clip: clipping.ClipLevels
+) -> tuple[ImuRecord, Float[np.ndarray, " 3"] | None]:
+    """The record with the clipped gyro's shortfall filled in between the rests
+    (:func:`jaxins.clipping.fill_shortfall`), and that shortfall (rad/s per axis); the
+    record as it is and None where nothing clipped or a rest is missing."""
+    if not clip.axes or ev.rest_before is None or ev.rest_after is None:
+        return record, None
+    rel = np.asarray(record.t, dtype=float) - float(record.t[0])
+    before = rest & (rel <= ev.rest_before[1])
+    after = rest & (rel >= ev.rest_after[0])
+    if not (before.any() and after.any()):
+        return record, None
+    gyro, accel = np.asarray(record.gyro), np.asarray(record.accel)
+    filled, shortfall = clipping.fill_shortfall(
+        record.t,
+        gyro,
+        clip,
+        start=int(np.flatnonzero(before)[-1]),
+        stop=int(np.flatnonzero(after)[0]),
+        up_start=accel[before].mean(axis=0),
+        up_stop=accel[after].mean(axis=0),
+        gyro_bias=0.5 * (gyro[before].mean(axis=0) + gyro[after].mean(axis=0)),
+    )
+    return dataclasses.replace(record, gyro=filled), shortfall
+
+
 def prepare(record: ImuRecord, settings: ReconstructSettings | None = None) -> Prepared:
     """Events, noise levels, priors and masks of a launch record for
     :func:`reconstruct_core`.
@@ -1334,8 +1404,12 @@ def prepare(record: ImuRecord, settings: ReconstructSettings | None = None) -> P
         t, record.gyro, record.accel, long_axis=s.long_axis, g=s.g, accel_range=s.accel_range
     )
     check_gaps(t, ev)
-    findings = consistency.require_consistent(record, ev, g=s.g, accept=s.accept_inconsistent)
+    clip = gyro_clip_levels(record, s)
+    findings = consistency.require_consistent(
+        record, ev, g=s.g, accept=s.accept_inconsistent, gyro_clip=clip
+    )
     rest = ev.rest_mask(t)
+    record, shortfall = _shortfall_filled(record, ev, rest, clip)
     if ev.rest_before is not None:
         level_rows = rest & ((t - t[0]) < ev.rest_before[1])
     else:
@@ -1349,6 +1423,8 @@ def prepare(record: ImuRecord, settings: ReconstructSettings | None = None) -> P
         level_rows=level_rows,
         at_rest_start=ev.rest_before is not None or ev.static,
         gravity_scale=heave_removed(t, record.accel, ev),
+        gyro_clip=clip,
+        gyro_shortfall=shortfall,
     )
     return Prepared(
         record=record,
@@ -1670,6 +1746,24 @@ def results_from_summary(
             else:
                 drop("final_depth_m")
         notes.append(text + ".")
+    clip_text = gyro_clip_note(prep.record.t, prep.record.gyro, prep.problem.gyro_clip)
+    if clip_text:
+        drop("tilt_azimuth_deg", "final_position_m")
+        filled = prep.problem.gyro_shortfall
+        if filled is not None:
+            rates = ", ".join(
+                f"{math.degrees(filled[i]):.4g} °/s on {'xyz'[i]}"
+                for i in prep.problem.gyro_clip.axes
+            )
+            clip_text += (
+                f"; the attitude filter starts from the shortfall ({rates}) that carries the "
+                "gravity direction from the rest before release to the rest after the stop"
+            )
+        notes.append(
+            clip_text[0].upper() + clip_text[1:] + ": the tilt azimuth and the end point, which"
+            " need that rotation, are not estimated, and the final inclination's σ allows for"
+            " it."
+        )
     incl, incl_s = values["final_inclination_deg"], sigma["final_inclination_deg"]
     if incl is not None and incl_s is not None and incl < 2 * incl_s:
         drop("tilt_azimuth_deg")

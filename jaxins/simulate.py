@@ -1213,6 +1213,7 @@ def sample_launch_config(
     soil_onsets: tuple[str, ...] | None = None,
     long_axes: tuple[str, ...] | None = None,
     heave_max_m: float = 0.0,
+    spin_max_deg_s: float = 90.0,
     **overrides: Any,
 ) -> LaunchConfig:
     """Draw a plausible launch for Monte Carlo over the literature's ranges.
@@ -1221,7 +1222,8 @@ def sample_launch_config(
     growing with it and a mean density of 7,200 to 8,400 kg/m^3; ``C_D A`` 1.0 to 1.3 m^2;
     drop height 70 to 110 m; water depth 1,000 to 2,200 m; clay strength 1 to 4 kPa at the
     mudline rising 1 to 2 kPa/m, adhesion 0.3 to 0.45; final tilt uniform in
-    ``[0, max_final_tilt_deg]`` at a uniform azimuth; spin up to ±90 °/s; wobble 0.1 to 1°.
+    ``[0, max_final_tilt_deg]`` at a uniform azimuth; spin uniform in ±``spin_max_deg_s``
+    (90 °/s; past the gyro's 250 °/s range it clips); wobble 0.1 to 1°.
     These give impacts of about 23 to 33 m/s, tip penetrations of 2 to 3.3 pile lengths and
     peak decelerations of 1.2 to 2.5 g.
     With ``soil_onsets`` the onset of the soil's force (module docstring) is drawn uniformly
@@ -1237,6 +1239,7 @@ def sample_launch_config(
     Timing (duration, release time, substeps) comes from ``base``; ``overrides`` are applied
     last.
     """
+    _check(math.isfinite(spin_max_deg_s) and spin_max_deg_s >= 0, "spin_max_deg_s must be >= 0")
     r = _rng(rng)
     base = LaunchConfig() if base is None else base
     frac = r.uniform()
@@ -1260,7 +1263,7 @@ def sample_launch_config(
         hang_azimuth_deg=r.uniform(0.0, 360.0),
         final_tilt_deg=r.uniform(0.0, max_final_tilt_deg),
         final_azimuth_deg=r.uniform(0.0, 360.0),
-        spin_rate_deg_s=r.uniform(-90.0, 90.0),
+        spin_rate_deg_s=r.uniform(-spin_max_deg_s, spin_max_deg_s),
         initial_spin_deg=r.uniform(-180.0, 180.0),
         wobble_amplitude_deg=r.uniform(0.1, 1.0),
         wobble_wavelength_m=r.uniform(25.0, 60.0),

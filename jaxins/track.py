@@ -593,6 +593,9 @@ def track_problem(
                 f"{math.degrees(s.mag_dip_gate):g}° in dip (steel or a magnet nearby)."
             )
     problem = build(settings=model, gravity_rows=gravity, zupt_rows=zupt_rows, heading=heading)
+    clipped = rc.gyro_clip_note(record.t, record.gyro, problem.gyro_clip)
+    if clipped:
+        notes.append(clipped + ", and the attitude's σ allows for it.")
     correlated = tuple(
         aid
         for aid, scaled in (

@@ -236,6 +236,9 @@ def test_seabed_depth_agrees_with_the_impact_based_penetration(tmp_path, capsys)
         (["--seabed-depth", "1500±1±2", "--tip-offset", "15"], "like 1500 or 1500±2"),
         (["--tip-offset", "-2"], "--tip-offset must be a distance"),
         (["--tip-offset", "inf"], "--tip-offset must be a distance"),
+        (["--gyro-range", "0"], "--gyro-range must be a positive number"),
+        (["--gyro-range", "nan"], "--gyro-range must be a positive number"),
+        (["--accel-range", "-2"], "--accel-range must be a positive number"),
     ],
 )
 def test_bad_seabed_and_tip_options_exit_two(tmp_path, capsys, extra, message):

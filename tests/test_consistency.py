@@ -91,3 +91,23 @@ def test_reconstruct_refuses_or_marks_untrustworthy(genuine):
     ok = reconstruct(genuine[0])
     assert ok.details()["trustworthy"] is True
     assert ok.verdict != "untrustworthy"
+
+
+def test_a_gyro_clipped_by_a_fast_spin_is_not_taken_for_a_unit_mistake():
+    """A spin past the gyro's range leaves the rotation about the long axis unknown; a tilted
+    pile's gravity direction then turns with it (6.5° here), which the check allowed for only
+    as the sensors' noise and refused as a gyro in °/s.  The allowance grows by twice the
+    angle of the gravity direction from the clipped axis."""
+    from jaxins import clipping
+
+    rng = np.random.default_rng(2)
+    config = sim.sample_launch_config(rng, base=BASE, spin_rate_deg_s=450.0, final_tilt_deg=2.5)
+    record, truth = sim.simulate_launch(2, config, sim.sample_sensor_config(rng))
+    assert truth.saturated_gyro > 300
+    ev = ev_mod.detect_events(record.t, record.gyro, record.accel, long_axis="z", g=G)
+    blind = {f.check: f for f in cons.check_launch(record, ev, g=G)}[cons.GRAVITY]
+    assert not blind.passed
+    clip = clipping.clip_levels(record.gyro)
+    seen = {f.check: f for f in cons.check_launch(record, ev, g=G, gyro_clip=clip)}
+    assert seen[cons.GRAVITY].passed
+    assert seen[cons.GRAVITY].allowed == pytest.approx(blind.allowed + 5.0, abs=0.6)

@@ -9,7 +9,7 @@ import pytest
 from _scripts import load_experiment
 
 import jaxins  # noqa: F401
-from jaxins import events
+from jaxins import clipping, events
 from jaxins import quaternion as quat
 from jaxins import rest as rest_mod
 from jaxins import simulate as sim
@@ -147,10 +147,10 @@ def test_saturated_accelerometer_is_found():
     assert ev.saturated == truth.saturated_accel
     assert truth.impact_time < ev.saturated_span[0] < ev.saturated_span[1] < truth.stop_time + 0.011
     # with the range given the same samples are counted
-    mask = events.saturated_samples(record.accel, accel_range=2.0 * G)
+    mask = clipping.clipped_samples(record.accel, full_scale=2.0 * G)
     assert mask.sum() == truth.saturated_accel
     # noise alone never repeats its extreme value three times
-    assert not events.saturated_samples(np.random.default_rng(1).normal(size=(5000, 3))).any()
+    assert not clipping.clipped_samples(np.random.default_rng(1).normal(size=(5000, 3))).any()
 
 
 def test_robust_noise_ignores_trends_and_steps():

@@ -522,3 +522,31 @@ def test_memory_of_a_segmented_run_grows_only_by_what_is_kept(runs):
     assert whole.temp_size_in_bytes <= 1.1 * half.temp_size_in_bytes + 1e5
     per_sample = (whole.output_size_in_bytes - half.output_size_in_bytes) / (n - n // 2)
     assert per_sample <= 560, per_sample
+
+
+def test_a_gyro_clipped_by_a_fast_spin_leaves_an_honest_inclination():
+    """A spin of 450 °/s past the gyro's 250 °/s range loses the rotation about the long axis
+    through the fall.  Read as it was, the gyro's link between the rests put the final
+    inclination 14 to 52σ off (or the record was refused as a gyro in °/s); with the clipped
+    axis's rotation unknown and its shortfall filled in, the inclination is within 3σ and
+    the tilt azimuth and end point, which need that rotation, are not given."""
+    for seed in (1, 3, 4):
+        record, truth = launch(seed, {"spin_rate_deg_s": 450.0, "final_tilt_deg": 2.5})
+        assert truth.saturated_gyro > 300
+        r = rc.reconstruct(record)
+        z = (r.values["final_inclination_deg"] - truth.final_inclination_deg) / r.sigma[
+            "final_inclination_deg"
+        ]
+        assert abs(z) < 3.0, (seed, z)
+        assert r.values["tilt_azimuth_deg"] is None and r.values["final_position_m"] is None
+        assert any("gyro clipped at its range" in note for note in r.notes)
+        for key in ("final_depth_m", "penetration_m", "impact_speed_m_s"):
+            assert abs(r.values[key] - getattr(truth, key)) < 3.0 * r.sigma[key], (seed, key)
+        # the same record with the clipping ignored (a range beyond any reading)
+        blind = rc.reconstruct(
+            record, rc.ReconstructSettings(gyro_range=1e9, accept_inconsistent=True)
+        )
+        z = (blind.values["final_inclination_deg"] - truth.final_inclination_deg) / blind.sigma[
+            "final_inclination_deg"
+        ]
+        assert abs(z) > 10.0, (seed, z)

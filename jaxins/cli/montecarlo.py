@@ -96,6 +96,14 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         help="the pile heaves while it hangs, amplitude uniform in 0 to this, m, period 5 to "
         "15 s, released at any phase (default 0: hanging still)",
     )
+    draws.add_argument(
+        "--spin-max",
+        type=float,
+        default=90.0,
+        metavar="DEG_S",
+        help="spin about the long axis at terminal speed uniform in ±this, °/s (default 90; "
+        "the gyro's range is 250 °/s, beyond which it clips)",
+    )
     parser.set_defaults(func=run)
 
 
@@ -137,7 +145,7 @@ def run(args: argparse.Namespace) -> int:
         raise ValueError(f"--batch-size must be at least 1, got {args.batch_size}")
     for name in (
         "accel_bias_max", "gyro_bias_max", "max_final_tilt", "scale_error_max",
-        "misalignment_max", "heave_max",
+        "misalignment_max", "heave_max", "spin_max",
     ):  # fmt: skip
         value = getattr(args, name)
         if not (math.isfinite(value) and value >= 0):
@@ -170,6 +178,7 @@ def run(args: argparse.Namespace) -> int:
             "soil_onsets": onsets,
             "long_axes": long_axes,
             "heave_max_m": args.heave_max,
+            "spin_max_deg_s": args.spin_max,
         },
         sensor_options={
             "accel_bias_max_mg": args.accel_bias_max,

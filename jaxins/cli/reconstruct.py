@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import math
 import os
 import sys
 
@@ -97,6 +98,12 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     model.add_argument(
         "--accel-range", type=float, metavar="G", help="accelerometer range in g (saturation)"
     )
+    model.add_argument(
+        "--gyro-range",
+        type=float,
+        metavar="DEG_S",
+        help="gyro range in °/s (saturation; default: found from the data)",
+    )
     for option, _blocks, name, text in _level_options():
         model.add_argument(option, type=float, dest=name, default=None, help=text)
     site = parser.add_argument_group("site and pile")
@@ -153,8 +160,9 @@ def settings_from_args(args: argparse.Namespace):
         for block in blocks:
             given[block][name] = value
     attitude, translation = given["attitude"], given["translation"]
-    if args.accel_range is not None and not (args.accel_range > 0):
-        raise ValueError(f"--accel-range must be positive, got {args.accel_range}")
+    for option, value in (("--accel-range", args.accel_range), ("--gyro-range", args.gyro_range)):
+        if value is not None and not (math.isfinite(value) and value > 0):
+            raise ValueError(f"{option} must be a positive number, got {value}")
     seabed, seabed_sd = None, 0.0
     if args.seabed_depth is not None:
         seabed, seabed_sd = parse_seabed_depth(args.seabed_depth)
@@ -171,6 +179,7 @@ def settings_from_args(args: argparse.Namespace):
         gravity_in_motion=args.gravity_in_motion,
         tolerance_deg=args.tolerance,
         accel_range=None if args.accel_range is None else args.accel_range * args.g,
+        gyro_range=None if args.gyro_range is None else math.radians(args.gyro_range),
         attitude=attitude,
         translation=translation,
     )
