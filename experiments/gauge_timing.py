@@ -1,7 +1,8 @@
 """A depth gauge that reads at another instant than its stamp: the final depth and the depth
-at impact against their σ, with the depth update's timing allowance and without it.
+at impact against their σ, with the gauge's lag as a state (the default), with the depth
+update's timing allowance alone, and with neither.
 
-Run from the repository root (8 launches, 4 gauges, 2 models: about 3 minutes on the 2-core
+Run from the repository root (8 launches, 4 gauges, 3 models: about 5 minutes on the 2-core
 machine)::
 
     python experiments/gauge_timing.py [--n 8] [--seed 0]
@@ -11,9 +12,11 @@ Each launch is ``sample_launch_config(default_rng(seed + i), soil_onsets=SOIL_ON
 truth as one of four gauges would: at its stamp (the simulator's), the mean over its 0.1 s
 interval (as the IMU's samples are), or behind a first-order lag of 0.2 or 0.5 s.  Each is
 reconstructed with the default ``depth_timing`` (the larger of 0.25 s and half the gauge's
-interval, :class:`jaxins.translation.DepthMeasurement`) and with 0 (each sample exact at its
-stamp).  Printed: z RMS of (estimate - truth) / σ for the final depth and the depth at
-impact, and the mean σ.  See the README's "A depth gauge that reads at another instant".
+interval, :class:`jaxins.translation.DepthMeasurement`) and the gauge's lag as a state (prior
+σ ``gauge_lag_sigma0`` = 0.5 s): the defaults; with the allowance alone (no lag state, as
+before stop 35); and with neither (each sample exact at its stamp).  Printed: z RMS of
+(estimate - truth) / σ for the final depth and the depth at impact, the mean σ, and the lag
+estimated.  See the README's "A depth gauge that reads at another instant".
 """
 
 from __future__ import annotations
@@ -61,9 +64,14 @@ def main() -> None:
     parser.add_argument("--n", type=int, default=8, help="launches")
     parser.add_argument("--seed", type=int, default=0, help="first seed")
     args = parser.parse_args()
-    exact = rc.ReconstructSettings(translation={"depth_timing": 0.0})
-    z = {(g, m): [] for g in GAUGES for m in ("exact", "allowance")}
-    sigma = {(g, m): [] for g in GAUGES for m in ("exact", "allowance")}
+    models = {
+        "exact": rc.ReconstructSettings(translation={"depth_timing": 0.0, "gauge_lag_sigma0": 0.0}),
+        "allowance": rc.ReconstructSettings(translation={"gauge_lag_sigma0": 0.0}),
+        "lag state": None,
+    }
+    z = {(g, m): [] for g in GAUGES for m in models}
+    sigma = {(g, m): [] for g in GAUGES for m in models}
+    lag = {g: [] for g in GAUGES}
     for i in range(args.n):
         seed = args.seed + i
         rng = np.random.default_rng(seed)
@@ -71,22 +79,30 @@ def main() -> None:
         record, truth = sim.simulate_launch(seed, config, sim.sample_sensor_config(rng))
         for gauge in GAUGES:
             other = dataclasses.replace(record, depth=gauge_reading(record, truth, gauge))
-            for model, settings in (("exact", exact), ("allowance", None)):
+            for model, settings in models.items():
                 r = rc.reconstruct(other, settings)
                 z[gauge, model].append(
                     [(r.values[k] - getattr(truth, k)) / r.sigma[k] for k in KEYS]
                 )
                 sigma[gauge, model].append([r.sigma[k] for k in KEYS])
+                if model == "lag state":
+                    lag[gauge].append(r.gauge_lag)
         print(f"launch {i + 1} of {args.n} done", flush=True)
-    print("\n| the gauge | exact at its stamp | with the allowance |")
-    print("|---|---|---|")
+    print("\n| the gauge | exact at its stamp | with the allowance | with the lag as a state |")
+    print("|---|---|---|---|")
     for gauge in GAUGES:
         cells = []
-        for model in ("exact", "allowance"):
+        for model in models:
             rms = np.sqrt(np.mean(np.square(z[gauge, model]), axis=0))
-            cells.append(f"{rms[0]:.2f} | {rms[1]:.2f}")
-        print(f"| {gauge} | {cells[0]} | {cells[1]} |")
-    for model in ("exact", "allowance"):
+            cells.append(f"{rms[0]:.2f} \\| {rms[1]:.2f}")
+        print(f"| {gauge} | {' | '.join(cells)} |")
+    for gauge in GAUGES:
+        est = np.array(lag[gauge])
+        print(
+            f"lag estimated, {gauge}: {est[:, 0].min():.3f} to {est[:, 0].max():.3f} s "
+            f"(σ {est[:, 1].mean():.3f} s)"
+        )
+    for model in models:
         mean = np.mean(sigma["stamp", model], axis=0)
         print(
             f"mean σ ({model}, gauge at its stamp): final depth {mean[0]:.4f} m, "

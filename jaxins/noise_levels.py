@@ -263,6 +263,8 @@ def apply_translation_levels(translation, levels: TranslationNoise):
 
     walks = (levels.position_noise, levels.accel_noise_density, levels.accel_bias_walk)
     q = jnp.concatenate([jnp.asarray(w) for w in walks])
+    # the gauge's lag, where it is a state, is a constant
+    q = jnp.pad(q, (0, translation.x0.shape[-1] - q.shape[0]))
     depth, zupt = translation.measurements
     return translation._replace(
         Q=jnp.diag(q**2),

@@ -118,6 +118,9 @@ PROPERTIES: dict[str, ParameterProperties] = {
     "depth_timing": ParameterProperties(
         "s", 1e-3, 5.0, zero=True, help="σ of the instant a depth sample stands for"
     ),
+    "gauge_lag_sigma0": ParameterProperties(
+        "s", 1e-3, 5.0, zero=True, help="prior σ of the depth gauge's lag (0: no lag state)"
+    ),
     # a pile at rest has no velocity at all: the likelihood bounds the ZUPT's σ only from
     # above, and tuning takes it down to the velocity one accelerometer sample's noise makes
     "zupt_sigma": ParameterProperties(

@@ -172,6 +172,11 @@ TRANSLATION_OPTIONS: dict[str, float | None] = {
     # its 0.1 s put the final depth's z RMS at 1.6, a 0.2 s lag at 5.2 (both 1.0-1.3 with it;
     # the σ grew 3 %).  None: the larger of DEPTH_TIMING and half the gauge's interval
     "depth_timing": None,
+    # the gauge's lag behind the IMU as a state (DepthMeasurement), prior σ in s, 0: none.
+    # The allowance above is white, one draw per sample; a lag is one offset for the whole
+    # record, which the fall's 40-60 samples measure to a few ms: with the allowance alone a
+    # first-order lag of 0.5 s left the final depth's z RMS at 2.8
+    "gauge_lag_sigma0": 0.5,
 }
 #: the smallest σ of the instant a depth sample stands for, s (TRANSLATION_OPTIONS)
 DEPTH_TIMING = 0.25
@@ -355,10 +360,11 @@ class CoreResult(NamedTuple):
     :func:`jaxins.quaternion.quaternion_covariance` of it).
 
     Translation block: ``translation_x`` (position nav m, body velocity m/s, residual
-    accelerometer bias m/s²), ``translation_variance`` (its covariance's diagonal),
-    ``velocity_variance`` (m²/s², the navigation-frame velocity's, with the attitude taken
-    as exact), ``speed_variance`` (of ``|v|``), ``depth_cross_final[k] = Cov(z_k, z_N)``
-    (m²; zero for the forward filter) and at the two ends the full covariances
+    accelerometer bias m/s² [, the depth gauge's lag s]), ``translation_variance`` (its
+    covariance's diagonal), ``velocity_variance`` (m²/s², the navigation-frame velocity's,
+    with the attitude taken as exact), ``speed_variance`` (of ``|v|``),
+    ``depth_cross_final[k] = Cov(z_k, z_N)`` (m²; zero for the forward filter) and at the two
+    ends the full covariances
     ``translation_P_first``, ``translation_P_final`` and ``cross_first = Cov(x_0, x_N)``.
     ``accel_bias_subtracted``: whether the attitude block's accelerometer-bias estimate was
     removed from the specific force first (:func:`subtracted_accel_bias`).
@@ -376,14 +382,14 @@ class CoreResult(NamedTuple):
     attitude_bias_variance: Float[Array, "n db"]
     attitude_rotation_P: Float[Array, "n 3 3"]
     attitude_P_final: Float[Array, "da da"]
-    translation_x: Float[Array, "n 9"]
-    translation_variance: Float[Array, "n 9"]
+    translation_x: Float[Array, "n dt"]
+    translation_variance: Float[Array, "n dt"]
     velocity_variance: Float[Array, "n 3"]
     speed_variance: Float[Array, " n"]
     depth_cross_final: Float[Array, " n"]
-    translation_P_first: Float[Array, "9 9"]
-    translation_P_final: Float[Array, "9 9"]
-    cross_first: Float[Array, "9 9"]
+    translation_P_first: Float[Array, "dt dt"]
+    translation_P_final: Float[Array, "dt dt"]
+    cross_first: Float[Array, "dt dt"]
     accel_bias_subtracted: Bool[Array, ""]
     gravity_innovation: Float[Array, "n 3"]
     gravity_variance: Float[Array, "n 3"]
@@ -992,7 +998,7 @@ class HeadingAid(NamedTuple):
     nis_gate: float
 
 
-@partial(jax.jit, static_argnames=("accel_bias", "velocity"))
+@partial(jax.jit, static_argnames=("accel_bias", "velocity", "gauge_lag"))
 def _build_params(
     level_accel: Float[Array, " 3"],
     heading0: Float[Array, ""],
@@ -1009,6 +1015,7 @@ def _build_params(
     *,
     accel_bias: bool,
     velocity: bool = False,
+    gauge_lag: bool = False,
 ) -> tuple[ekf.EKFParams, ekf.EKFParams]:
     """Both blocks' parameters, under one jit (built eagerly they cost a compilation per
     small operation): the priors and model options from the builders, ``Q`` and ``R`` from
@@ -1035,6 +1042,8 @@ def _build_params(
     b = att.ATTITUDE_STATE.gyro_bias
     pa = pa._replace(P0=pa.P0.at[b, b].set(bias_block))
     zero = jnp.zeros_like(d0)
+    t_kw = dict(t_kw)
+    lag_sigma0 = t_kw.pop("gauge_lag_sigma0")
     pt = tr.translation_params(
         position0=jnp.stack([zero, zero, -d0]),
         position_sigma0=0.01,
@@ -1044,6 +1053,8 @@ def _build_params(
         depth=True,
         **t_kw,
     )
+    if gauge_lag:
+        pt = tr.with_gauge_lag(pt, lag_sigma0)
     z = tr.TRANSLATION_STATE.depth
     pt = pt._replace(P0=pt.P0.at[z, z].set(sigma_z0**2))
     return noise_levels.apply_noise_levels(pa, pt, levels)
@@ -1277,6 +1288,7 @@ def build_problem(
         heading_args,
         accel_bias=s.accel_bias_states,
         velocity=math.isfinite(a_kw["velocity_bound"]),
+        gauge_lag=bool(np.isfinite(depth).any()) and t_kw["gauge_lag_sigma0"] > 0,
     )
     # device_put of an aligned float64 array shares the record's memory (no second copy)
     inputs = CoreInputs(
@@ -1471,6 +1483,16 @@ class Reconstruction:
     def events(self) -> events_mod.LaunchEvents:
         return self.prepared.events
 
+    @property
+    def gauge_lag(self) -> tuple[float, float] | None:
+        """The depth gauge's lag behind the IMU and its 1σ, s, where it is a state of the
+        translation block (:class:`jaxins.translation.DepthMeasurement`); else None."""
+        x, var = self.core.translation_x, self.core.translation_variance
+        if not _T.has_gauge_lag(x):
+            return None
+        k = _T.gauge_lag
+        return float(x[-1, k]), float(math.sqrt(max(float(var[-1, k]), 0.0)))
+
     def to_json(self) -> dict[str, Any]:
         """The JSON result: :data:`RESULT_KEYS` (and :data:`TIP_KEYS` with a tip offset) and
         ``sigma`` (same keys)."""
@@ -1504,6 +1526,9 @@ class Reconstruction:
             "rest_after_s": list(ev.rest_after) if ev.rest_after else None,
             "static": ev.static,
             "saturated_samples": ev.saturated,
+            "gauge_lag_s": None
+            if self.gauge_lag is None
+            else dict(zip(("value", "sigma"), self.gauge_lag, strict=True)),
             "peak_specific_force_g": _finite(ev.peak_specific_force / self.prepared.settings.g),
             "noise": self.prepared.noise,
             "levels": noise_levels.levels_to_mapping(self.prepared.levels),
@@ -2181,6 +2206,11 @@ def summary_markdown(recon: Reconstruction) -> str:
             recon.prepared.noise["depth_sigma_source"],
         ),
     ]
+    if recon.gauge_lag is not None:
+        lag, lag_sigma = recon.gauge_lag
+        lines.append(
+            f"the depth gauge's lag behind the IMU, estimated: {format_value(lag, lag_sigma, 's')}"
+        )
     if recon.notes:
         lines += ["", "## What could not be estimated", ""]
         lines += [f"- {note}" for note in recon.notes]

@@ -2,7 +2,9 @@
 
 State ``x = [x, y, z, u, v, w, bias_ax, bias_ay, bias_az]`` (eq. 10; the paper labels the last
 three gyro biases by mistake, PAPER-NOTES item 3): position in the navigation frame (m, z
-up), velocity in body axes (m/s), accelerometer biases in body axes (m/s²).
+up), velocity in body axes (m/s), accelerometer biases in body axes (m/s²).  With a depth
+gauge whose lag is not known, a tenth state, the gauge's lag behind the IMU (s, constant),
+which the depth update reads (:class:`DepthMeasurement`).
 
 Inputs per interval (:class:`TranslationInput`): the accelerometer reading, the bias-corrected
 body rate and the attitude at both ends of the interval, all from the attitude block (open
@@ -37,6 +39,7 @@ __all__ = [
     "TranslationTheta",
     "ZeroVelocityMeasurement",
     "translation_params",
+    "with_gauge_lag",
 ]
 
 STANDARD_GRAVITY = 9.80665
@@ -51,6 +54,12 @@ class TranslationLayout(NamedTuple):
     velocity: slice = slice(3, 6)
     accel_bias: slice = slice(6, 9)
     depth: int = 2
+    #: the depth gauge's lag behind the IMU, s (the 10-state block only)
+    gauge_lag: int = 9
+
+    def has_gauge_lag(self, x: Array) -> bool:
+        """Whether the state ``x`` (or a batch of them) carries the gauge's lag."""
+        return x.shape[-1] > self.gauge_lag
 
 
 #: the translation block's state layout
@@ -119,18 +128,20 @@ class TranslationDynamics:
         position_dot = R @ v
         if self.paper_form:
             # eq. 16 as printed, in this project's sensor sign (at rest f_b = +g R^T e_z)
-            velocity_dot = u.accel - x[6:] - g * R[:, 2]
+            velocity_dot = u.accel - x[6:9] - g * R[:, 2]
         else:
-            velocity_dot = u.accel - x[6:] - g * R[2, :] - jnp.cross(u.omega, v)
-        return jnp.concatenate([position_dot, velocity_dot, jnp.zeros(3, dtype=x.dtype)])
+            velocity_dot = u.accel - x[6:9] - g * R[2, :] - jnp.cross(u.omega, v)
+        rest = jnp.zeros(x.shape[0] - 6, dtype=x.dtype)
+        return jnp.concatenate([position_dot, velocity_dot, rest])
 
-    #: the accelerometer biases are random walks: their rows of ``F`` are zero
+    #: the accelerometer biases are random walks and the gauge's lag a constant: their rows
+    #: of ``F`` are zero
     coupled_states = 6
 
     def noise_input(
         self, x: Array, u: TranslationInput, s: Array, theta: TranslationTheta
     ) -> Array:
-        return jnp.eye(9, dtype=x.dtype)
+        return jnp.eye(x.shape[0], dtype=x.dtype)
 
     def noise_covariance(
         self, x: Array, u: TranslationInput, s: Array, theta: TranslationTheta, Q: Array
@@ -140,11 +151,12 @@ class TranslationDynamics:
         # |f| kept off 0, where the square root's gradient is infinite
         force = jnp.sqrt(jnp.maximum(jnp.sum(u.accel * u.accel), jnp.finfo(Q.dtype).tiny))
         excess = force - theta.accel_scale_rest
-        grow = jnp.zeros(9, dtype=Q.dtype).at[3:6].set((theta.accel_scale_noise * excess) ** 2)
+        grow = jnp.zeros(x.shape[0], dtype=Q.dtype)
+        grow = grow.at[3:6].set((theta.accel_scale_noise * excess) ** 2)
         return Q + jnp.diag(grow)
 
     def null_space(self, x: Array) -> Array:
-        return jnp.zeros((9, 0), dtype=x.dtype)
+        return jnp.zeros((x.shape[0], 0), dtype=x.dtype)
 
     def constrain(self, x_prior: Array, x_post: Array) -> tuple[Array, Array]:
         return x_post, jnp.zeros((0, 0), dtype=x_post.dtype)  # unconstrained
@@ -154,15 +166,20 @@ class TranslationDynamics:
 class DepthMeasurement:
     """Depth from the pressure gauge: ``h(x) = -z`` (eq. 21), m, positive down.
 
-    ``theta``: the σ of the instant the gauge's sample stands for, s (0, or None: at its
-    stamp).  A gauge may read at its stamp, or average over its interval as the IMU does (its
-    depth then stands for the interval's middle), or lag; where it is not known which, the
-    sample's noise grows by ``(v_z σ_t)²`` with the vertical speed ``v_z`` (30 m/s in a fall:
-    a 0.05 s ambiguity is 1.5 m).
+    A gauge may read at its stamp, or average over its interval as the IMU does (its depth
+    then stands for the interval's middle), or lag behind an oil-filled port or its own
+    filter.  In the 10-state block the lag ``δ`` (s) is a state, one constant for the
+    record, and the gauge reads the depth ``δ`` earlier: ``h(x) = -z + v_z δ`` to first order,
+    with ``v_z`` the navigation-frame vertical velocity (30 m/s in a fall: a lag of 0.2 s is
+    6 m).  ``theta``: the σ of the instant each sample stands for beyond that, s (0, or
+    None: none); the sample's noise grows by ``(v_z σ_t)²``.
     """
 
     def h(self, x: Array, u: TranslationInput, theta: Array | None) -> Array:
-        return -x[2:3]
+        if not TRANSLATION_STATE.has_gauge_lag(x):
+            return -x[2:3]
+        v_z = quat.rotate(u.q_end, x[3:6])[2]
+        return -x[2:3] + v_z * x[TRANSLATION_STATE.gauge_lag]
 
     def valid(self, z: Array, u: TranslationInput, theta: Array | None) -> Bool[Array, ""]:
         return jnp.asarray(True)
@@ -208,6 +225,7 @@ def translation_params(
     nis_gate: float = math.inf,
     depth_gate: float | None = None,
     depth_timing: float = 0.0,
+    gauge_lag_sigma0: float = 0.0,
     zupt: bool = False,
     depth: bool = True,
 ) -> EKFParams:
@@ -230,6 +248,8 @@ def translation_params(
             gauge sample whose normalised innovation squared exceeds it is not used.
         depth_timing: σ of the instant a gauge sample stands for, s
             (:class:`DepthMeasurement`).
+        gauge_lag_sigma0: prior 1σ of the gauge's lag behind the IMU, s (its prior mean 0);
+            above 0 the lag is a tenth state (:class:`DepthMeasurement`), 0 leaves it out.
         zupt, depth: which measurement models the parameters are for, in the order depth
             then ZUPT (see :func:`jaxins.cascade.translation_models`).
     """
@@ -257,4 +277,17 @@ def translation_params(
         accel_scale_noise=jnp.asarray(accel_scale_noise, dtype=x0.dtype),
         accel_scale_rest=jnp.asarray(accel_scale_rest, dtype=x0.dtype),
     )
-    return EKFParams(x0=x0, P0=P0, Q=Q, dynamics=theta, measurements=tuple(measurements))
+    params = EKFParams(x0=x0, P0=P0, Q=Q, dynamics=theta, measurements=tuple(measurements))
+    return with_gauge_lag(params, gauge_lag_sigma0) if gauge_lag_sigma0 > 0 else params
+
+
+def with_gauge_lag(params: EKFParams, sigma0: Float[ArrayLike, ""]) -> EKFParams:
+    """The 9-state block's ``params`` with the gauge's lag as a tenth state: prior mean 0 and
+    1σ ``sigma0`` (s), constant (no process noise).  ``sigma0`` may be traced."""
+    x0, P0, Q = params.x0, params.P0, params.Q
+    n = x0.shape[0]
+    P = jnp.zeros((n + 1, n + 1), dtype=P0.dtype).at[:n, :n].set(P0)
+    P = P.at[n, n].set(jnp.asarray(sigma0, dtype=P0.dtype) ** 2)
+    Q1 = jnp.zeros((n + 1, n + 1), dtype=Q.dtype).at[:n, :n].set(Q)
+    x = jnp.concatenate([x0, jnp.zeros(1, dtype=x0.dtype)])
+    return params._replace(x0=x, P0=P, Q=Q1)

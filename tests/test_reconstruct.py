@@ -141,19 +141,23 @@ def test_a_pile_heaving_on_its_wire_before_release(seed, amplitude, period, phas
         assert r.sigma[key] < 2 * still.sigma[key], (key, r.sigma[key], still.sigma[key])
 
 
-@pytest.mark.parametrize("kind", ["interval mean", "lag 0.2 s"])
-def test_a_gauge_read_at_another_instant_than_its_stamp(kind):
-    """A pressure gauge that averages over its interval, or lags 0.2 s: in the fall (25-33
-    m/s) its samples read 1.5 to 6 m shallow.  Read at their stamps as exact (``depth_timing``
-    0) the lagging gauge put the final depth and the depth at impact 7 to 9.5σ off, the
-    averaging one up to 2.2σ; with the timing allowance all are within 3σ, and the σ grows
-    by a few per cent."""
+@pytest.mark.parametrize(
+    ("kind", "lag"), [("interval mean", 0.05), ("lag 0.2 s", 0.2), ("lag 0.5 s", 0.5)]
+)
+def test_a_gauge_read_at_another_instant_than_its_stamp(kind, lag):
+    """A pressure gauge that averages over its interval, or lags 0.2 or 0.5 s behind a
+    first-order filter: in the fall (25-33 m/s) its samples read 1.5 to 15 m shallow.  Read at
+    their stamps as exact (no timing allowance, no lag state) the lagging gauges put the
+    final depth and the depth at impact 5 to 9.5σ off, the averaging one up to 2.2σ; with the
+    lag a state of the translation block all are within 3σ, the lag is found (the interval
+    mean's stands for half its 0.1 s), and the σ grows by a few per cent."""
     gauge_reading = load_experiment("gauge_timing").gauge_reading
+    exact_model = rc.ReconstructSettings(translation={"depth_timing": 0.0, "gauge_lag_sigma0": 0.0})
     for seed in (5, 23):
         record, truth = launch(seed)
         other = replace(record, depth=gauge_reading(record, truth, kind))
         r = rc.reconstruct(other)
-        exact = rc.reconstruct(other, rc.ReconstructSettings(translation={"depth_timing": 0.0}))
+        exact = rc.reconstruct(other, exact_model)
         still = rc.reconstruct(record)
         worst = 0.0
         for key in ("final_depth_m", "impact_depth_m", "penetration_m"):
@@ -161,8 +165,12 @@ def test_a_gauge_read_at_another_instant_than_its_stamp(kind):
             assert abs(error) < 3 * r.sigma[key], (seed, key, error, r.sigma[key])
             assert r.sigma[key] < 1.1 * still.sigma[key]
             worst = max(worst, abs(exact.values[key] - getattr(truth, key)) / exact.sigma[key])
-        if kind == "lag 0.2 s":
-            assert worst > 5.0, worst  # the allowance is what holds it
+        if kind != "interval mean":
+            assert worst > 4.0, worst  # the lag is what the model must hold
+        found, sigma = r.gauge_lag
+        assert abs(found - lag) < 3 * sigma, (seed, found, sigma)
+        at_stamp, sigma0 = still.gauge_lag
+        assert abs(at_stamp) < 3 * sigma0, (seed, at_stamp, sigma0)
 
 
 def test_json_has_exactly_the_listed_keys(runs):
@@ -505,7 +513,7 @@ def test_segmented_smoother_gives_the_same_numbers(runs):
 def test_memory_of_a_segmented_run_grows_only_by_what_is_kept(runs):
     """Smoothed by segments of 64 samples, ``reconstruct_core`` needs the same scratch
     memory (XLA's temporaries) for a record and for its first half: only what
-    :class:`jaxins.reconstruct.CoreResult` keeps grows with the length, at most 560 bytes a
+    :class:`jaxins.reconstruct.CoreResult` keeps grows with the length, at most 580 bytes a
     sample (float64), not the ~8 kB of every step's covariances."""
     _record, _truth, recon = runs[5]
     prep = recon.prepared
@@ -521,7 +529,7 @@ def test_memory_of_a_segmented_run_grows_only_by_what_is_kept(runs):
     whole, half = analysis(n), analysis(n // 2)
     assert whole.temp_size_in_bytes <= 1.1 * half.temp_size_in_bytes + 1e5
     per_sample = (whole.output_size_in_bytes - half.output_size_in_bytes) / (n - n // 2)
-    assert per_sample <= 560, per_sample
+    assert per_sample <= 580, per_sample
 
 
 def test_a_gyro_clipped_by_a_fast_spin_leaves_an_honest_inclination():
