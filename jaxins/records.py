@@ -1155,7 +1155,9 @@ def describe(
     ``samples - 1`` steps), ``repeated_stamps`` (steps with dt = 0), ``gaps`` (steps over
     ``gap_factor`` nominal steps), ``depth`` (presence, measurements present and missing,
     range, m positive down), ``temp``, ``channels`` (mean/std/min/max of each of gx gy gz
-    (rad/s), ax ay az (m/s^2) and, with a magnetometer, mx my mz (µT)), ``rest`` (the first
+    (rad/s), ax ay az (m/s^2) and, with a magnetometer, mx my mz (µT)), ``clipped`` (the
+    channels that held their extreme value as a sensor clipped at its range does: samples and
+    levels), ``rest`` (the first
     ``rest_window`` seconds: mean specific force and gyro, |f|/g, and the tilt from gravity
     for ``long_axis``: inclination θ and spin ψ in degrees, ψ None when θ is below 0.01°)
     and ``warnings``.
@@ -1234,6 +1236,25 @@ def describe(
         "depth": depth,
         "temp": temp,
         "channels": channels,
+        "clipped": _clipped(record),
         "rest": rest,
         "warnings": list(record.warnings),
     }
+
+
+def _clipped(record: ImuRecord) -> dict[str, dict[str, Any]]:
+    """Per channel that held its extreme value as a clipped sensor does
+    (:func:`jaxins.clipping.clip_levels`, range found from the data): the samples at it and
+    the levels, in the channel's unit."""
+    from jaxins import clipping
+
+    out = {}
+    for prefix, x in (("g", record.gyro), ("a", record.accel)):
+        levels = clipping.clip_levels(x)
+        mask = levels.mask(x)
+        for i in levels.axes:
+            out[f"{prefix}{'xyz'[i]}"] = {
+                "samples": int(mask[:, i].sum()),
+                "levels": [float(v) for v in (levels.low[i], levels.high[i]) if math.isfinite(v)],
+            }
+    return out

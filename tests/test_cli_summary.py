@@ -250,3 +250,25 @@ def test_parse_columns():
 
 def test_parser_lists_summary():
     assert "summary" in build_parser().format_help()
+
+
+def test_a_clipped_gyro_is_named(tmp_path, capsys):
+    """A spin past the gyro's 250 °/s range: the summary names the channel, its samples at
+    the range and the level; a record that clipped nothing lists none."""
+    from jaxins import simulate as sim
+
+    rng = np.random.default_rng(1)
+    base = sim.LaunchConfig(duration_s=20.0, release_time_s=4.0)
+    config = sim.sample_launch_config(rng, base=base, spin_rate_deg_s=450.0)
+    record, truth = sim.simulate_launch(1, config, sim.sample_sensor_config(rng))
+    path = tmp_path / "spin.csv"
+    write_record(path, record)
+    code, out, _ = run_summary(capsys, path, "--json")
+    clipped = json.loads(out)["clipped"]
+    assert code == 0 and set(clipped) == {"gz"}
+    assert clipped["gz"]["samples"] == truth.saturated_gyro
+    assert clipped["gz"]["levels"] == pytest.approx([np.radians(250.0)], rel=1e-6)
+    code, out, _ = run_summary(capsys, path)
+    assert "gz CLIPPED: " in out and "+250 deg/s" in out
+    code, out, _ = run_summary(capsys, REPO / "data" / "launch.csv", "--json")
+    assert json.loads(out)["clipped"] == {}

@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import math
 from typing import Any
 
 from jaxins._json import json_ready
@@ -76,6 +77,14 @@ def format_summary(info: dict[str, Any]) -> str:
     ]
     for name, ch in info["channels"].items():
         lines.append(f"  {name}: {ch['mean']:+.5g} ± {ch['std']:.4g} {ch['unit']}")
+    for name, clip in info["clipped"].items():
+        unit = info["channels"][name]["unit"]
+        scale, shown = (180.0 / math.pi, "deg/s") if unit == "rad/s" else (1.0, unit)
+        levels = " and ".join(f"{v * scale:+.5g}" for v in clip["levels"])
+        lines.append(
+            f"  {name} CLIPPED: {clip['samples']} samples at {levels} {shown}, the sensor's "
+            "range (jaxins reconstruct allows for it)"
+        )
     if info["warnings"]:
         lines.append("warnings:")
         lines += [f"  - {w}" for w in info["warnings"]]
