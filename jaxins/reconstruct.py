@@ -1227,8 +1227,8 @@ def build_problem(
     prior 0.01 m/s, else 30 m/s); ``zupt_rows``: the zero-velocity updates (default
     ``rest``); ``heading``: the magnetometer's heading aid (:class:`HeadingAid`), or None;
     ``gravity_scale``: :attr:`CoreInputs.gravity_scale` (default 1); ``gyro_clip``: where the
-    gyro clipped (default: :func:`gyro_clip_levels` of the record), and ``gyro_shortfall`` what was
-    filled in there (rad/s per axis, or None: nothing).
+    gyro clipped (default: :func:`gyro_clip_levels` of the record), and ``gyro_shortfall``
+    what was filled in there (rad/s per axis, or None: nothing).
     :func:`prepare` (launches) and :func:`jaxins.track.track` (any record) call it.
     """
     s = settings
@@ -1313,7 +1313,9 @@ def gyro_clip_levels(record: ImuRecord, settings: ReconstructSettings) -> clippi
     return clipping.clip_levels(record.gyro, full_scale=settings.gyro_range)
 
 
-def gyro_clip_note(t: Float[np.ndarray, " n"], gyro: Float[np.ndarray, "n 3"], clip) -> str:
+def gyro_clip_note(
+    t: Float[np.ndarray, " n"], gyro: Float[np.ndarray, "n 3"], clip: clipping.ClipLevels
+) -> str:
     """What clipped, where: "the gyro clipped at its range on N samples (t = a to b s; axis x
     at ±250 °/s)"; "" where nothing clipped."""
     if not clip.axes:

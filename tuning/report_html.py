@@ -331,6 +331,12 @@ def render_html(report: PosteriorReport, *, record_name: str = "") -> str:
         value, sigma = recon.values.get(key), recon.sigma.get(key)
         d = sigma_decimals(sigma, 0) if sigma else digits
         event_rows.append([label] + ["–" if x is None else f"{x:.{d}f}" for x in (value, sigma)])
+    if recon.gauge_lag is not None:
+        lag, lag_sigma = recon.gauge_lag
+        d = sigma_decimals(lag_sigma, 0)
+        event_rows.append(
+            ["depth gauge's lag behind the IMU (s)", f"{lag:.{d}f}", f"{lag_sigma:.{d}f}"]
+        )
     parts.append(_table(event_rows, ["", "value", "1σ"]))
     parts.append("<h2>Posterior of the noise levels</h2>")
     for block in ("attitude", "translation"):
