@@ -206,6 +206,17 @@ def _quiet(
     )
 
 
+#: the longest the soil's force takes from contact to the impact threshold, s: its onset
+#: builds over the tip's length or a few diameters (1 to 4 m) at 20-35 m/s, a tenth of a
+#: second; a second is ten times that.  Searched from the release instead, the rise of a
+#: pile whose drag still grew at 25 Hz was found 2.7 to 4.9 s early (penetrations 57 to 94 m
+#: too long, z 19 to 60)
+MAX_RISE_S = 1.0
+#: below this IMU rate (Hz) the impact onset's σ is known to be too small, and a note says
+#: so: ``jaxins montecarlo 40 --seed 80 --rates 20,25,40`` held the penetration within 2σ
+#: in 75 % of the 20-25 Hz launches (z up to 20: a fast ramp's onset, one or two samples
+#: long, taken for a jump and ramp a sample later), ``--seed 81 --rates 30,35`` in 95-100 %
+ONSET_RATE_HZ = 30.0
 #: the smallest wander of the mean ``|f|`` at rest that :func:`detect_events` takes for motion,
 #: in g: above a MEMS accelerometer's bias instability (0.22 mg on the ADIS16405 of
 #: ``../shared/data/real/static``) and its drift over a minute's hang
@@ -385,9 +396,11 @@ def detect_events(
         )
     else:
         k_up = int(above[0])
-        j0 = _rise_start(
-            f, k_up, search_from + 1, max(round(0.2 / dt), 5), max(5 * sigma_f, 0.01 * g)
-        )
+        n_base = max(round(0.2 / dt), 5)
+        # the rise starts within MAX_RISE_S of the first sample above the threshold: the
+        # scan from the release took a fall whose drag still grew for its start
+        first = max(search_from + 1, k_up - round(MAX_RISE_S / dt) - n_base - 2)
+        j0 = _rise_start(f, k_up, first, n_base, max(5 * sigma_f, 0.01 * g))
         if j0 is None:
             notes.append("The rise at the impact comes too soon after the release to locate it.")
         else:
@@ -407,6 +420,14 @@ def detect_events(
                 )
             impact, impact_sigma, impact_model = onset.time, onset.sigma, onset.model
             k_impact = int(np.searchsorted(rel, impact))
+            if 1.0 / dt < ONSET_RATE_HZ * (1.0 - 1e-6):
+                notes.append(
+                    f"At {1.0 / dt:.3g} Hz a sample spans {1e3 * dt:.3g} ms of the impact: "
+                    "below 30 Hz the impact onset's σ is too small (on simulated launches at "
+                    "20-25 Hz the penetration held the truth within its 2σ in 75 % of them, "
+                    "its error up to 20σ; at 30-250 Hz 95-100 %), so read the penetration's "
+                    "and the impact speed's σ as lower bounds, or give --seabed-depth."
+                )
 
     # a bench record: no release, no impact, at rest throughout
     whole_quiet, _, _ = window_at_rest(slice(0, n))

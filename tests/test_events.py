@@ -208,6 +208,23 @@ def test_the_impact_of_a_long_drop_is_found_at_the_soil_not_in_the_fall():
     assert ev.impact_time_sigma < 0.02
 
 
+def test_a_fall_whose_drag_still_grows_is_not_the_rise_at_a_low_rate():
+    # at 25 Hz the specific force of a pile still accelerating at the impact (0.14 to 0.76 g
+    # over 5 s) grows by 2.7σ a sample; scanned from the release, the rise was taken to start
+    # 0.6 s after it and the impact put 4.5 s early (a penetration 88 m too long); the rise
+    # is now searched within a second of the first sample above 1.3 g
+    draw = 80 * 1_000_003 + 6  # montecarlo --seed 80 --rates 20,25,40, launch 7
+    rng = np.random.default_rng([draw, 0])
+    config = sim.sample_launch_config(rng, max_final_tilt_deg=4.0, soil_onsets=sim.SOIL_ONSETS)
+    sensor = sim.sample_sensor_config(rng, imu_rates_hz=(20.0, 25.0, 40.0))
+    record, truth = sim.simulate_launch(draw * 7, config, sensor)
+    assert record.sample_rate == pytest.approx(25.0)
+    ev = events.detect_events(record.t, record.gyro, record.accel)
+    assert abs(ev.impact_time - truth.impact_time) < 0.02, (ev.impact_time, truth.impact_time)
+    # below 30 Hz the onset's σ is known to be too small, and a note says so
+    assert any("below 30 Hz the impact onset's σ is too small" in n for n in ev.notes)
+
+
 def test_a_heave_that_dies_out_leaves_the_still_end_of_the_hang_as_its_rest():
     """A pile that heaves on its wire for its first 8 s, then hangs still for 12 s before the
     release: the rest before release is the still part (not the whole hang, nor nothing),
