@@ -399,7 +399,9 @@ def detect_events(
         n_base = max(round(0.2 / dt), 5)
         # the rise starts within MAX_RISE_S of the first sample above the threshold: the
         # scan from the release took a fall whose drag still grew for its start
-        first = max(search_from + 1, k_up - round(MAX_RISE_S / dt) - n_base - 2)
+        # (at least n_base samples: stamps in ms read as s make a second one sample)
+        back = max(round(MAX_RISE_S / dt), n_base)
+        first = max(search_from + 1, k_up - back - n_base - 2)
         j0 = _rise_start(f, k_up, first, n_base, max(5 * sigma_f, 0.01 * g))
         if j0 is None:
             notes.append("The rise at the impact comes too soon after the release to locate it.")

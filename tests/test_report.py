@@ -553,7 +553,8 @@ def test_launch_events_print_the_digits_their_sigma_supports(small_report):
     page = render_html(small_report, record_name="launch.csv")
     table = page[page.index("<h2>Launch events") : page.index("<h2>Posterior of the noise")]
     rows = re.findall(r"<tr><td>([^<]*)</td><td>([^<]*)</td><td>([^<]*)</td></tr>", table)
-    assert len(rows) == 8
+    assert len(rows) == 9  # the eight events and results, and the depth gauge's lag
+    assert rows[-1][0] == "depth gauge&#x27;s lag behind the IMU (s)"  # HTML-escaped
     sigmas = 0
     for _, value, sigma in rows:
         if sigma == "–":
