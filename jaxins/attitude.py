@@ -152,9 +152,11 @@ class AttitudeTheta(NamedTuple):
     gyro_clip_high: Float[ArrayLike, " 3"] = math.inf
 
 
-#: the time over which a clipped gyro axis's shortfall is taken as correlated, s: a rate
-#: beyond the range by as much again, held for a second, is one rad; the rotation about the
-#: axis after any clip of more than a few samples is then unknown to within a radian
+#: the time over which a clipped gyro axis's shortfall is taken as correlated, s: the
+#: shortfall's σ is the reading itself (the true rate may be twice the range), and white noise
+#: of density ``ω² τ`` turns into a rotation σ of ``ω √(τ T)`` over a clip of ``T`` s: 1.4 rad
+#: for ten 100 Hz samples of a 250 °/s gyro, so the rotation about the axis after any clip of
+#: more than a few samples is unknown
 GYRO_CLIP_TIME = 1.0
 
 

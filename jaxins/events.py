@@ -425,10 +425,11 @@ def detect_events(
             if 1.0 / dt < ONSET_RATE_HZ * (1.0 - 1e-6):
                 notes.append(
                     f"At {1.0 / dt:.3g} Hz a sample spans {1e3 * dt:.3g} ms of the impact: "
-                    "below 30 Hz the impact onset's σ is too small (on simulated launches at "
-                    "20-25 Hz the penetration held the truth within its 2σ in 75 % of them, "
-                    "its error up to 20σ; at 30-250 Hz 95-100 %), so read the penetration's "
-                    "and the impact speed's σ as lower bounds, or give --seabed-depth."
+                    f"below {ONSET_RATE_HZ:g} Hz the impact onset's σ is too small (on "
+                    "simulated launches at 20-25 Hz the penetration held the truth within "
+                    "its 2σ in 75 % of them, its error up to 20σ; at 30-250 Hz 95-100 %), so "
+                    "read the penetration's and the impact speed's σ as lower bounds, or "
+                    "give --seabed-depth."
                 )
 
     # a bench record: no release, no impact, at rest throughout

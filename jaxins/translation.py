@@ -175,11 +175,15 @@ class DepthMeasurement:
     None: none); the sample's noise grows by ``(v_z σ_t)²``.
     """
 
+    @staticmethod
+    def _vertical_velocity(x: Array, u: TranslationInput) -> Array:
+        """``v_z``, m/s: the body velocity turned to the navigation frame at the sample."""
+        return quat.rotate(u.q_end, x[3:6])[2]
+
     def h(self, x: Array, u: TranslationInput, theta: Array | None) -> Array:
         if not TRANSLATION_STATE.has_gauge_lag(x):
             return -x[2:3]
-        v_z = quat.rotate(u.q_end, x[3:6])[2]
-        return -x[2:3] + v_z * x[TRANSLATION_STATE.gauge_lag]
+        return -x[2:3] + self._vertical_velocity(x, u) * x[TRANSLATION_STATE.gauge_lag]
 
     def valid(self, z: Array, u: TranslationInput, theta: Array | None) -> Bool[Array, ""]:
         return jnp.asarray(True)
@@ -187,8 +191,7 @@ class DepthMeasurement:
     def noise(self, x: Array, u: TranslationInput, theta: Array | None) -> Array:
         if theta is None:
             return jnp.zeros((1, 1), dtype=x.dtype)
-        v_z = quat.rotate(u.q_end, x[3:6])[2]
-        return ((theta * v_z) ** 2)[None, None]
+        return ((theta * self._vertical_velocity(x, u)) ** 2)[None, None]
 
 
 @dataclass(frozen=True)
