@@ -110,10 +110,6 @@ class Finding(NamedTuple):
     message: str
 
 
-def _rows(rel: np.ndarray, span: tuple[float, float]) -> np.ndarray:
-    return (rel >= span[0]) & (rel <= span[1])
-
-
 def check_launch(
     record: ImuRecord,
     events: LaunchEvents,
@@ -137,8 +133,7 @@ def check_launch(
     if events.rest_before is None or events.rest_after is None:
         return ()
     t = np.asarray(record.t, dtype=float)
-    rel = t - t[0]
-    before, after = _rows(rel, events.rest_before), _rows(rel, events.rest_after)
+    before, after = events.rest_masks(t)
     if before.sum() < 2 or after.sum() < 2:
         return ()
     k0, k1 = int(np.flatnonzero(before)[-1]), int(np.flatnonzero(after)[0])

@@ -27,6 +27,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from functools import partial
 
 import numpy as np
 from jaxtyping import ArrayLike, Bool, Float
@@ -36,6 +37,7 @@ from jaxins import impact as impact_mod
 from jaxins import quaternion as quat
 from jaxins import rest as rest_mod
 from jaxins.rest import robust_noise
+from jaxins.sampling import SampleResponse
 
 __all__ = [
     "LaunchEvents",
@@ -101,14 +103,24 @@ class LaunchEvents:
         ``t`` are the record's stamps (any origin; the first one is the origin of the event
         times).  The sample whose interval contains the release or the stop is excluded.
         """
+        before, after = self.rest_masks(t)
+        return before | after
+
+    def rest_masks(
+        self, t: Float[ArrayLike, " n"]
+    ) -> tuple[Bool[np.ndarray, " n"], Bool[np.ndarray, " n"]]:
+        """The samples of :meth:`rest_mask` in the rest before release and in the rest after
+        the stop, apart (all False where that rest was not found)."""
         t = np.asarray(t, dtype=float)
         rel = t - t[0]
         start = np.concatenate([[rel[0]], rel[:-1]])  # interval (start, rel]
-        mask = np.zeros(t.shape[0], dtype=bool)
-        for span in (self.rest_before, self.rest_after):
-            if span is not None:
-                mask |= (start >= span[0] - 1e-12) & (rel <= span[1] + 1e-12)
-        return mask
+
+        def inside(span: tuple[float, float] | None) -> np.ndarray:
+            if span is None:
+                return np.zeros(t.shape[0], dtype=bool)
+            return (start >= span[0] - 1e-12) & (rel <= span[1] + 1e-12)
+
+        return inside(self.rest_before), inside(self.rest_after)
 
     def motion_mask(self, t: Float[ArrayLike, " n"]) -> Bool[np.ndarray, " n"]:
         """Samples whose interval overlaps the launch, from release (or the record's start)
@@ -270,6 +282,7 @@ def detect_events(
     release_drop: float = 0.4,
     impact_threshold: float = 1.3,
     accel_range: float | None = None,
+    response: SampleResponse | None = None,
 ) -> LaunchEvents:
     """Find the launch's events in a record.
 
@@ -286,6 +299,10 @@ def detect_events(
             ``f_a`` above this many g (a falling pile never exceeds 1 g).
         accel_range: accelerometer range, m/s², for counting clipped samples (default: found
             from the data, see :func:`jaxins.clipping.clip_levels`).
+        response: what each sample is (:class:`jaxins.sampling.SampleResponse`; None: the
+            mean over its interval); the impact onset is fitted through it, and its time
+            given in the filters' clock (:meth:`~jaxins.sampling.SampleResponse.clock_offset`
+            later than the signal's).
 
     Returns:
         A :class:`LaunchEvents`.
@@ -406,21 +423,27 @@ def detect_events(
         if j0 is None:
             notes.append("The rise at the impact comes too soon after the release to locate it.")
         else:
+            fit = partial(
+                impact_mod.impact_onset,
+                rel,
+                f,
+                j0,
+                noise_sigma=sigma_f,
+                earliest=search_from + 1,
+                response=response,
+            )
             try:
-                onset = impact_mod.impact_onset(
-                    rel, f, j0, noise_sigma=sigma_f, earliest=search_from + 1
-                )
+                onset = fit()
             except ValueError:  # the rise rings: no fit with a growing force is left
-                onset = impact_mod.impact_onset(
-                    rel, f, j0, noise_sigma=sigma_f, earliest=search_from + 1, signed=False
-                )
+                onset = fit(signed=False)
                 notes.append(
                     "The rise of the specific force at the impact fits no onset with a "
                     "growing force (it rings: a structure's vibration aliased into the "
                     "samples?); the impact was located with fits of either sign, its σ "
                     "scaled by their misfit."
                 )
-            impact, impact_sigma, impact_model = onset.time, onset.sigma, onset.model
+            offset = 0.0 if response is None else response.clock_offset(dt)
+            impact, impact_sigma, impact_model = onset.time + offset, onset.sigma, onset.model
             k_impact = int(np.searchsorted(rel, impact))
             if 1.0 / dt < ONSET_RATE_HZ * (1.0 - 1e-6):
                 notes.append(

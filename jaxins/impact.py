@@ -44,6 +44,8 @@ from typing import NamedTuple
 import numpy as np
 from jaxtyping import ArrayLike, Float
 
+from jaxins.sampling import SampleResponse
+
 __all__ = ["ONSET_MODELS", "ImpactOnset", "impact_onset"]
 
 #: the onset models of :func:`impact_onset`, simplest first
@@ -191,6 +193,7 @@ def impact_onset(
     earliest: int = 1,
     max_search_back: float = 0.64,
     signed: bool = True,
+    response: SampleResponse | None = None,
 ) -> ImpactOnset:
     """Locate the impact onset before sample ``first_rise`` (see the module docstring).
 
@@ -216,9 +219,13 @@ def impact_onset(
         signed: the rise's amplitudes must be positive (the soil's force grows); False lets
             them take any sign, for a rise that rings (a structure's vibration aliased into
             the samples) so much that no rising fit is left.
+        response: what each sample is (:class:`jaxins.sampling.SampleResponse`; None: the
+            interval mean): the onset models are fitted as the sensor would have read them.
 
     Returns:
-        An :class:`ImpactOnset`.
+        An :class:`ImpactOnset`, its time in the signal's clock (for a response other than
+        the interval mean the filters' clock is :meth:`~jaxins.sampling.SampleResponse.
+        clock_offset` later).
 
     Raises:
         ValueError: when no onset model fits at all.
@@ -243,6 +250,7 @@ def impact_onset(
             post_window=post_window,
             earliest=earliest,
             signed=signed,
+            response=SampleResponse() if response is None else response,
         )
         if (
             edge <= _EDGE
@@ -270,6 +278,7 @@ def _locate(
     post_window: float,
     earliest: int,
     signed: bool,
+    response: SampleResponse,
 ) -> tuple[ImpactOnset, float]:
     """:func:`impact_onset` over the range ``(t_lo, t[first_rise]]``, and the posterior's
     density at ``t_lo`` relative to its peak."""
@@ -288,7 +297,13 @@ def _locate(
     # times log-spaced
     taus = np.arange(t_lo, t_hi + 1e-12, max(dt / 100.0, (t_hi - t_lo) / 400.0))
     rises = np.geomspace(dt, max(0.3, 8 * dt), 20)
-    chunks = [_intervals(a, b, c) for c in np.array_split(taus, max(1, taus.size // 200))]
+    # the models' means over these cells, weighted by K, are what the sensor read
+    lo, hi, weights = response.onset_weights(a, b, t_lo)
+    chunks = [_intervals(lo, hi, c) for c in np.array_split(taus, max(1, taus.size // 200))]
+
+    def read(cols: np.ndarray) -> np.ndarray:
+        return cols if weights is None else np.matmul(weights, cols)
+
     # per model and shape power: the RSS over the τ grid for each rise time tried
     tables: dict[str, dict[float, dict[float, np.ndarray]]] = {}
     for model in ONSET_MODELS:
@@ -303,7 +318,7 @@ def _locate(
                 for rise in grid:
                     table[float(rise)] = np.concatenate(
                         [
-                            _fit(y, trend, _means(iv, rise, model, power), use, positive)
+                            _fit(y, trend, read(_means(iv, rise, model, power)), use, positive)
                             for iv in chunks
                         ]
                     )
@@ -358,6 +373,11 @@ def _locate(
     weights = {m: e / total for m, e in evidence.items()}
     mixture = sum(post.values())
     k = int(np.argmax(mixture))
+    if response.sampling == "point" and math.isinf(response.lowpass_hz):
+        # read as values at the stamps, a jump anywhere before the first sample that shows it
+        # reads the same, and so does a jump and a slope for any ramp: the mode sits at an
+        # end of that spread, its mean does not
+        k = int(np.argmin(np.abs(taus - np.sum(mixture * taus) / np.sum(mixture))))
     tau = float(taus[k])
     sigma = float(np.sqrt(np.sum(mixture * (taus - tau) ** 2) / np.sum(mixture)))
     chosen = max(ONSET_MODELS, key=lambda m: weights[m])

@@ -69,6 +69,7 @@ from jaxins.noise_levels import AttitudeNoise, NoiseLevels, TranslationNoise
 from jaxins.parameter_properties import check_parameter
 from jaxins.precision import covariance_health, health_rtol
 from jaxins.record import ImuRecord, aligned
+from jaxins.sampling import SampleResponse
 
 __all__ = [
     "ATTITUDE_TUNABLE",
@@ -214,6 +215,10 @@ class ReconstructSettings:
         accel_range: accelerometer range (m/s²) for finding clipped samples; None: from the
             data.
         gyro_range: gyro range (rad/s) for finding clipped samples; None: from the data.
+        imu_response: what each IMU sample is (:class:`jaxins.sampling.SampleResponse`:
+            the mean over its interval by default, or the value at its stamp, of the signal
+            or of a low-pass of it); the impact onset is fitted through it, and the times
+            reported are the signal's.
         attitude: the attitude block's noise levels and model options (names in
             :data:`ATTITUDE_TUNABLE`, SI units; a noise level is one number or one per
             axis); what is not given comes from the record or the defaults.
@@ -239,6 +244,7 @@ class ReconstructSettings:
     residual_bias_floor: float = 2e-4 * STANDARD_GRAVITY
     accel_range: float | None = None
     gyro_range: float | None = None
+    imu_response: SampleResponse = field(default_factory=SampleResponse)
     attitude: Mapping[str, Any] = field(default_factory=dict)
     translation: Mapping[str, Any] = field(default_factory=dict)
     tip_offset_m: float | None = None
@@ -266,6 +272,7 @@ class ReconstructSettings:
             )
         if not (math.isfinite(self.tolerance_deg) and self.tolerance_deg > 0):
             raise ValueError(f"the tolerance must be a positive angle, got {self.tolerance_deg}")
+        self.imu_response.check()
         self.parameter_notes()  # raises for a value that cannot be right
 
     def parameter_notes(self) -> list[str]:
@@ -877,6 +884,13 @@ class Prepared:
         return self.problem.noise
 
     @property
+    def clock_offset(self) -> float:
+        """How much later the filters' clock runs than the signal's, s
+        (:meth:`jaxins.sampling.SampleResponse.clock_offset` of the settings' response at
+        the record's rate; 0 for interval means)."""
+        return self.settings.imu_response.clock_offset(1.0 / self.record.sample_rate)
+
+    @property
     def problems(self) -> tuple[str, ...]:
         """Why the result cannot be trusted: the consistency checks that failed (run with
         ``accept_inconsistent``)."""
@@ -1355,7 +1369,7 @@ def heave_removed(
     size = np.linalg.norm(accel, axis=1)
     finite = np.isfinite(size)
     rows = (rel >= ev.moving_hang[0]) & (rel <= ev.moving_hang[1]) & finite
-    after = ev.rest_mask(t) & (rel >= ev.rest_after[0]) & finite if ev.rest_after else rows
+    after = ev.rest_masks(t)[1] & finite if ev.rest_after else rows
     level = float(np.mean(size[after]))
     steps = np.diff(rel)
     half = max(round(0.25 / float(np.median(steps[steps > 0]))), 1)
@@ -1368,16 +1382,14 @@ def heave_removed(
 
 
 def _shortfall_filled(
-    record: ImuRecord, ev: events_mod.LaunchEvents, rest: np.ndarray, clip: clipping.ClipLevels
+    record: ImuRecord, ev: events_mod.LaunchEvents, clip: clipping.ClipLevels
 ) -> tuple[ImuRecord, Float[np.ndarray, " 3"] | None]:
     """The record with the clipped gyro's shortfall filled in between the rests
     (:func:`jaxins.clipping.fill_shortfall`), and that shortfall (rad/s per axis); the
     record as it is and None where nothing clipped or a rest is missing."""
-    if not clip.axes or ev.rest_before is None or ev.rest_after is None:
+    if not clip.axes:
         return record, None
-    rel = np.asarray(record.t, dtype=float) - float(record.t[0])
-    before = rest & (rel <= ev.rest_before[1])
-    after = rest & (rel >= ev.rest_after[0])
+    before, after = ev.rest_masks(record.t)
     if not (before.any() and after.any()):
         return record, None
     gyro, accel = np.asarray(record.gyro), np.asarray(record.accel)
@@ -1415,19 +1427,23 @@ def prepare(record: ImuRecord, settings: ReconstructSettings | None = None) -> P
     record = outliers_mod.exclude(record, outliers)
     t = np.asarray(record.t, dtype=float)
     ev = events_mod.detect_events(
-        t, record.gyro, record.accel, long_axis=s.long_axis, g=s.g, accel_range=s.accel_range
+        t,
+        record.gyro,
+        record.accel,
+        long_axis=s.long_axis,
+        g=s.g,
+        accel_range=s.accel_range,
+        response=s.imu_response,
     )
     check_gaps(t, ev)
     clip = gyro_clip_levels(record, s)
     findings = consistency.require_consistent(
         record, ev, g=s.g, accept=s.accept_inconsistent, gyro_clip=clip
     )
-    rest = ev.rest_mask(t)
-    record, shortfall = _shortfall_filled(record, ev, rest, clip)
-    if ev.rest_before is not None:
-        level_rows = rest & ((t - t[0]) < ev.rest_before[1])
-    else:
-        level_rows = rest if ev.static else None
+    before, after = ev.rest_masks(t)
+    rest = before | after
+    record, shortfall = _shortfall_filled(record, ev, clip)
+    level_rows = before if ev.rest_before is not None else (rest if ev.static else None)
     gravity_rows = np.ones(t.shape[0], dtype=bool) if s.gravity_in_motion else ~ev.motion_mask(t)
     problem = build_problem(
         record,
@@ -1487,13 +1503,15 @@ class Reconstruction:
 
     @property
     def gauge_lag(self) -> tuple[float, float] | None:
-        """The depth gauge's lag behind the IMU and its 1σ, s, where it is a state of the
-        translation block (:class:`jaxins.translation.DepthMeasurement`); else None."""
+        """The depth gauge's lag behind the IMU's signal and its 1σ, s, where it is a state
+        of the translation block (:class:`jaxins.translation.DepthMeasurement`, whose lag is
+        behind the filters' clock, :attr:`Prepared.clock_offset` later); else None."""
         x, var = self.core.translation_x, self.core.translation_variance
         if not _T.has_gauge_lag(x):
             return None
         k = _T.gauge_lag
-        return float(x[-1, k]), float(math.sqrt(max(float(var[-1, k]), 0.0)))
+        lag = float(x[-1, k]) + self.prepared.clock_offset
+        return lag, float(math.sqrt(max(float(var[-1, k]), 0.0)))
 
     def to_json(self) -> dict[str, Any]:
         """The JSON result: :data:`RESULT_KEYS` (and :data:`TIP_KEYS` with a tip offset) and
@@ -1524,6 +1542,7 @@ class Reconstruction:
             },
             "tolerance_deg": self.prepared.settings.tolerance_deg,
             "long_axis": self.prepared.settings.long_axis,
+            "imu_response": self.prepared.settings.imu_response.to_json(),
             "rest_before_s": list(ev.rest_before) if ev.rest_before else None,
             "rest_after_s": list(ev.rest_after) if ev.rest_after else None,
             "static": ev.static,
@@ -1720,6 +1739,9 @@ def results_from_summary(
             sigma[key] = [float(x) for x in e] if np.all(np.isfinite(e)) else None
         else:
             values[key], sigma[key] = _finite(float(v)), _finite(float(e))
+    for key in ("release_time_s", "impact_time_s", "stop_time_s"):  # the signal's clock
+        if values[key] is not None:
+            values[key] -= prep.clock_offset
     notes = [w[0].upper() + w[1:] for w in prep.record.warnings] + list(ev.notes)
     outliers, distrust = prep.screening_notes
     notes += outliers + s.parameter_notes() + distrust
@@ -1763,9 +1785,8 @@ def results_from_summary(
         )
         if rest_after and prep.has_depth:
             # the inertial path is wrong after the clipped samples: the gauge alone at rest
-            rel = np.asarray(prep.inputs.t) - float(prep.inputs.t[0])
             depth = np.asarray(prep.inputs.depth)
-            rows = np.isfinite(depth) & (rel >= ev.rest_after[0])
+            rows = np.isfinite(depth) & ev.rest_masks(prep.inputs.t)[1]
             if rows.sum() >= 2:
                 values["final_depth_m"] = float(depth[rows].mean())
                 sigma["final_depth_m"] = prep.noise["depth_sigma"] / math.sqrt(rows.sum())
@@ -2208,6 +2229,12 @@ def summary_markdown(recon: Reconstruction) -> str:
             recon.prepared.noise["depth_sigma_source"],
         ),
     ]
+    response = recon.prepared.settings.imu_response
+    if response != SampleResponse():
+        lines.append(
+            f"IMU samples read as {response.describe(recon.prepared.record.sample_rate)}: the "
+            "impact onset fitted through that response, the times those of the signal"
+        )
     if recon.gauge_lag is not None:
         lag, lag_sigma = recon.gauge_lag
         lines.append(

@@ -74,10 +74,11 @@ from typing import Any
 import jax
 import jax.numpy as jnp
 import numpy as np
-from jaxtyping import Array
+from jaxtyping import Array, Float
 
 from jaxins import quaternion as quat
 from jaxins.record import ImuRecord
+from jaxins.sampling import SampleResponse
 
 __all__ = [
     "SOIL_ONSETS",
@@ -290,6 +291,10 @@ class SensorConfig:
     depth_noise_m: float = 1.6  # per-sample 1 sigma
     depth_rate_hz: float = 10.0
     g: float = G0
+    # what each IMU sample is: the mean over its interval, or the value at its stamp, of the
+    # signal or of a low-pass of it (jaxins.sampling); the noise is added after it.  A bench
+    # record's constant signal reads the same through any response
+    imu_response: SampleResponse = dataclasses.field(default_factory=SampleResponse)
 
     def __post_init__(self) -> None:
         for name in ("gyro_bias_deg_s", "gyro_scale_error", "accel_bias_mg", "accel_scale_error"):
@@ -306,6 +311,7 @@ class SensorConfig:
             value = getattr(self, name)
             _check(math.isfinite(value) and value >= 0, f"{name} must be >= 0, got {value}")
         _check(self.depth_rate_hz <= self.imu_rate_hz, "depth_rate_hz must not exceed imu_rate_hz")
+        object.__setattr__(self, "imu_response", SampleResponse(*self.imu_response).check())
 
     @classmethod
     def ideal(cls, **overrides: Any) -> SensorConfig:
@@ -756,6 +762,7 @@ def _launch_truth(prm: dict[str, Array], *, n: int, substeps: int, rate: float, 
 
     stamp = {k: per_sample(out[k])[:, -1] for k in ("p", "v", "q")}
     means = {k: per_sample(out[k]).mean(axis=1) for k in ("a", "omega", "f")}
+    means["fine"] = {k: out[k] for k in ("omega", "f")}  # per substep, for a sensor's response
 
     # events, on the internal nodes (node j + 1 is output j), interpolated where it matters
     node_t = (jnp.arange(n * substeps) + 1 - substeps) * h
@@ -827,6 +834,33 @@ def _sensor_params(sensor: SensorConfig) -> dict[str, Array]:
 def _quantise(x: Array, lsb: Array) -> Array:
     safe = jnp.where(lsb > 0, lsb, 1.0)
     return jnp.where(lsb > 0, jnp.round(x / safe) * safe, x)
+
+
+def sensed(
+    fine: Float[np.ndarray, "k 3"], substeps: int, sensor: SensorConfig
+) -> Float[np.ndarray, "n 3"]:
+    """What the IMU reads, before its noise, from the true signal's means over ``substeps``
+    equal steps per sample (``k = n * substeps``), through ``sensor.imu_response``: the mean
+    over each sample's steps, or the last step's (a point value within ``1 / substeps`` of a
+    sample), of the signal or of its low-pass (the Butterworth discretised exactly for a
+    signal constant over each step, started at rest on the first step's value)."""
+    response = sensor.imu_response
+    x = np.asarray(fine, dtype=float)
+    if math.isfinite(response.lowpass_hz):
+        import scipy.signal as signal
+
+        h = 1.0 / (sensor.imu_rate_hz * substeps)
+        b, a = signal.butter(
+            int(response.lowpass_order), 2 * math.pi * response.lowpass_hz, analog=True
+        )
+        num, den, _ = signal.cont2discrete((b, a), h, method="zoh")
+        num = np.ravel(num)[1:]  # its lead is 0: without it the output is at each step's end
+        start = signal.lfilter_zi(num, den)[:, None] * x[0][None, :]
+        x = signal.lfilter(num, den, x, axis=0, zi=start)[0]
+        if response.sampling == "mean":  # the trapezoid over each step
+            x = 0.5 * (x + np.concatenate([x[:1], x[:-1]]))
+    steps = x.reshape(-1, substeps, x.shape[-1])
+    return steps.mean(axis=1) if response.sampling == "mean" else steps[:, -1]
 
 
 @jax.jit
@@ -913,7 +947,7 @@ def _common_truth(
         "g": g,
         "seed": seed,
         "config": dataclasses.asdict(config),
-        "sensor": dataclasses.asdict(sensor),
+        "sensor": {**dataclasses.asdict(sensor), "imu_response": sensor.imu_response.to_json()},
     }
 
 
@@ -956,9 +990,11 @@ def simulate_launch(
     t = np.arange(n) / rate
     gauge = _gauge_mask(t, sensor.depth_rate_hz, rate)
     p = np.asarray(stamp["p"])
-    outputs = _apply_sensor(
-        key, _sensor_params(sensor), means["omega"], means["f"], -stamp["p"][:, 2], gauge
-    )
+    fine = means.pop("fine")
+    read = [means["omega"], means["f"]]  # interval means, as computed with the truth
+    if sensor.imu_response != SampleResponse():
+        read = [sensed(np.asarray(fine[k]), int(launch.substeps), sensor) for k in ("omega", "f")]
+    outputs = _apply_sensor(key, _sensor_params(sensor), read[0], read[1], -stamp["p"][:, 2], gauge)
     record = ImuRecord(
         t=t,
         gyro=np.asarray(outputs[0]),
@@ -1164,8 +1200,13 @@ def simulate_motion(
     q, p, v = q_fine[stamps], p_fine[stamps], v_fine[stamps]
     key = jax.random.key(seed)
     no_gauge = np.zeros(n, dtype=bool)
+    w_read, f_read = w_mean, f_mean
+    if sensor.imu_response != SampleResponse():
+        w_read, f_read = w_mean.copy(), f_mean.copy()
+        w_read[1:] = sensed(omega, m, sensor)
+        f_read[1:] = sensed(f_steps, m, sensor)
     outputs = _apply_sensor(
-        key, _sensor_params(sensor), jnp.asarray(w_mean), jnp.asarray(f_mean), -p[:, 2], no_gauge
+        key, _sensor_params(sensor), jnp.asarray(w_read), jnp.asarray(f_read), -p[:, 2], no_gauge
     )
     mag = None
     if motion.field_ut is not None:

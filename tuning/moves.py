@@ -14,7 +14,7 @@ from typing import Any
 import emcee
 import numpy as np
 
-from tuning.posterior import _ridged_covariance
+from tuning.posterior import ridged_covariance
 
 __all__ = ["EnsembleGaussianMove", "IndependenceMove", "default_moves"]
 
@@ -41,7 +41,7 @@ class EnsembleGaussianMove(emcee.moves.RedBlueMove):
         k = c.shape[1]
         mean = c.mean(axis=0)
         # the ridge keeps a collapsed complement (all walkers equal) factorisable
-        cov = _ridged_covariance(np.atleast_2d(np.cov(c, rowvar=False)) * self.widen**2)
+        cov = ridged_covariance(np.atleast_2d(np.cov(c, rowvar=False)) * self.widen**2)
         L = np.linalg.cholesky(cov)
         q = mean + random.standard_normal((s.shape[0], k)) @ L.T
 
@@ -120,7 +120,7 @@ class IndependenceMove(emcee.moves.MHMove):
         mixtures of 2 and 3 fitted components.
         """
         points = np.asarray(points, dtype=float)
-        cov = _ridged_covariance(np.cov(points, rowvar=False))
+        cov = ridged_covariance(np.cov(points, rowvar=False))
         mean = points.mean(axis=0)
         return cls(
             [1.0 - defensive, defensive],

@@ -82,13 +82,14 @@ __all__ = [
     "VectorizedLogProb",
     "mixture_intervals",
     "mixture_quantiles",
+    "ridged_covariance",
     "sample_posterior",
     "stratified_choice",
     "walker_speedup",
 ]
 
 
-def _ridged_covariance(cov: np.ndarray) -> np.ndarray:
+def ridged_covariance(cov: np.ndarray) -> np.ndarray:
     """``cov`` (``(k, k)``, or a scalar for ``k = 1``) plus a ridge of 1e-12 of its mean
     variance, so that the covariance of a collapsed set (all points equal) stays
     factorisable."""

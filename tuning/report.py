@@ -69,9 +69,9 @@ from tuning.posterior import (
     Interval,
     PosteriorSamples,
     VectorizedLogProb,
-    _ridged_covariance,
     mixture_intervals,
     mixture_quantiles,
+    ridged_covariance,
     sample_posterior,
     stratified_choice,
     walker_speedup,
@@ -782,7 +782,7 @@ def starts_check(
         samples = np.asarray(blocks[name].posterior.samples, dtype=float)
         keep = list(kept[name]) if kept and name in kept else list(range(fit.u.size))
         mean = samples.mean(axis=0)
-        L = np.linalg.cholesky(_ridged_covariance(np.cov(samples, rowvar=False)))
+        L = np.linalg.cholesky(ridged_covariance(np.cov(samples, rowvar=False)))
         lps = [st.log_posterior for st in fit.starts]
         best = max(lps)
         at = [np.asarray(st.u, dtype=float)[keep] for st in fit.starts]

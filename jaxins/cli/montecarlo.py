@@ -16,6 +16,8 @@ import os
 import sys
 
 from jaxins._json import json_ready
+from jaxins.cli._sensor import add_response_options, response_from_args
+from jaxins.sampling import SampleResponse
 
 __all__ = ["register", "run"]
 
@@ -41,6 +43,12 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         "--seven-state", action="store_true", help="the paper's 7-state attitude block"
     )
     model.add_argument("--filtered", action="store_true", help="forward filter, not smoother")
+    model.add_argument(
+        "--assume-interval-means",
+        action="store_true",
+        help="reconstruct as if each sample were the mean over its interval, whatever the "
+        "simulated IMU's response (how a reconstruction not told it fares)",
+    )
     draws = parser.add_argument_group("draws")
     draws.add_argument("--duration", type=float, default=60.0, help="record length, s")
     draws.add_argument("--release", type=float, default=20.0, help="release time, s")
@@ -104,6 +112,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         help="spin about the long axis at terminal speed uniform in ±this, °/s (default 90; "
         "the gyro's range is 250 °/s, beyond which it clips)",
     )
+    add_response_options(draws)
     parser.set_defaults(func=run)
 
 
@@ -162,10 +171,12 @@ def run(args: argparse.Namespace) -> int:
         print(f"jaxins montecarlo: {message}", file=sys.stderr, flush=True)
 
     base = sim.LaunchConfig(duration_s=args.duration, release_time_s=args.release)
+    response = response_from_args(args)
     settings = rc.ReconstructSettings(
         smoothed=not args.filtered,
         accel_bias_states=not args.seven_state,
         subtract_accel_bias=not args.seven_state,
+        imu_response=SampleResponse() if args.assume_interval_means else response,
     )
     result = mc.run_montecarlo(
         args.n,
@@ -186,6 +197,7 @@ def run(args: argparse.Namespace) -> int:
             "scale_error_max": args.scale_error_max,
             "misalignment_max_rad": args.misalignment_max * 1e-3,
             "imu_rates_hz": rates,
+            "imu_response": response,
         },
         progress=say,
     )

@@ -12,13 +12,13 @@ from __future__ import annotations
 
 import argparse
 import json
-import math
 import os
 import sys
 
 from jaxins._json import json_ready
 from jaxins.cli._checks import add_consistency_option
 from jaxins.cli._options import add_long_axis_option, add_record_options, record_from_args
+from jaxins.cli._sensor import add_sensor_options, sensor_settings
 
 __all__ = ["parse_seabed_depth", "register", "run", "settings_from_args"]
 
@@ -66,6 +66,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     add_record_options(parser)
     add_consistency_option(parser)
     add_long_axis_option(parser)
+    add_sensor_options(parser)
     out = parser.add_argument_group("output")
     out.add_argument("--out", default="jaxins-out", metavar="DIR", help="output folder")
     out.add_argument("--json", action="store_true", help="print one JSON object on stdout")
@@ -94,15 +95,6 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         "--gravity-in-motion",
         action="store_true",
         help="also read gravity during the launch where the gravity gate allows",
-    )
-    model.add_argument(
-        "--accel-range", type=float, metavar="G", help="accelerometer range in g (saturation)"
-    )
-    model.add_argument(
-        "--gyro-range",
-        type=float,
-        metavar="DEG_S",
-        help="gyro range in °/s (saturation; default: found from the data)",
     )
     for option, _blocks, name, text in _level_options():
         model.add_argument(option, type=float, dest=name, default=None, help=text)
@@ -160,9 +152,6 @@ def settings_from_args(args: argparse.Namespace):
         for block in blocks:
             given[block][name] = value
     attitude, translation = given["attitude"], given["translation"]
-    for option, value in (("--accel-range", args.accel_range), ("--gyro-range", args.gyro_range)):
-        if value is not None and not (math.isfinite(value) and value > 0):
-            raise ValueError(f"{option} must be a positive number, got {value}")
     seabed, seabed_sd = None, 0.0
     if args.seabed_depth is not None:
         seabed, seabed_sd = parse_seabed_depth(args.seabed_depth)
@@ -178,8 +167,7 @@ def settings_from_args(args: argparse.Namespace):
         subtract_accel_bias=not args.seven_state,
         gravity_in_motion=args.gravity_in_motion,
         tolerance_deg=args.tolerance,
-        accel_range=None if args.accel_range is None else args.accel_range * args.g,
-        gyro_range=None if args.gyro_range is None else math.radians(args.gyro_range),
+        **sensor_settings(args),
         attitude=attitude,
         translation=translation,
     )

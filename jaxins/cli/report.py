@@ -25,6 +25,7 @@ from jaxins._json import json_ready
 from jaxins.cli._checks import add_consistency_option
 from jaxins.cli._options import add_long_axis_option, add_record_options, record_from_args
 from jaxins.cli._progress import Stages, live_progress
+from jaxins.cli._sensor import add_sensor_options, sensor_settings
 
 __all__ = ["register", "run"]
 
@@ -40,6 +41,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     add_record_options(parser)
     add_consistency_option(parser)
     add_long_axis_option(parser)
+    add_sensor_options(parser)
     parser.add_argument(
         "--params",
         metavar="FILE",
@@ -150,6 +152,7 @@ def _run(args: argparse.Namespace, walker_by_walker, walker_axis: bool) -> int:
                 g=args.g,
                 tolerance_deg=args.tolerance,
                 accept_inconsistent=args.accept_inconsistent,
+                **sensor_settings(args),
             )
         ),
     )

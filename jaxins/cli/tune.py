@@ -30,6 +30,7 @@ from jaxins.cli._options import (
     add_record_options,
     record_from_args,
 )
+from jaxins.cli._sensor import add_sensor_options, sensor_settings
 from jaxins.parameter_properties import PROPERTIES, check_parameter
 
 __all__ = ["register", "run"]
@@ -46,6 +47,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     add_record_options(parser)
     add_consistency_option(parser)
     add_long_axis_option(parser)
+    add_sensor_options(parser)
     group = parser.add_argument_group("tuning")
     group.add_argument(
         "--block",
@@ -234,6 +236,7 @@ def _settings(args: argparse.Namespace):
         gravity_in_motion=args.gravity_in_motion,
         accept_inconsistent=args.accept_inconsistent,
         attitude=options,
+        **sensor_settings(args),
     )
     return TuneSettings(
         block=args.block,
