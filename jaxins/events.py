@@ -32,7 +32,7 @@ from functools import partial
 import numpy as np
 from jaxtyping import ArrayLike, Bool, Float
 
-from jaxins import clipping
+from jaxins import clipping, sampling
 from jaxins import impact as impact_mod
 from jaxins import quaternion as quat
 from jaxins import rest as rest_mod
@@ -515,6 +515,22 @@ def detect_events(
         if math.isfinite(impact):
             last = n if not math.isfinite(stop) else int(np.searchsorted(rel, stop)) + 1
             peak = float(np.max(f[k_impact:last]))
+    quiet = rest_after or rest_before
+    if (
+        math.isfinite(impact)
+        and quiet is not None
+        and (response is None or math.isinf(response.lowpass_hz))
+    ):
+        rho = sampling.noise_correlation(f[(rel >= quiet[0]) & (rel <= quiet[1])])
+        if rho > sampling.CORRELATED_NOISE:
+            notes.append(
+                f"The accelerometer's noise at rest is correlated from one sample to the "
+                f"next (lag-one autocorrelation {rho:.2f}; 0 for white noise): the unit "
+                "low-passes its signal well below its rate, which smooths and delays the "
+                "rise at the impact, so the penetration may be too long by up to the "
+                "impact speed times the filter's delay. Give its bandwidth from the "
+                "datasheet with --imu-lowpass HZ."
+            )
 
     return LaunchEvents(
         release_time=release,

@@ -34,7 +34,11 @@ models), its 1σ the spread of that posterior around the mode: what the data can
 apart about the shape as well as the noise.  The search range is widened while that
 posterior has not died out at its early end.  The likelihood uses the noise σ scaled up by
 the best model's misfit (``ĉ = χ² / dof`` when above 1), so that a force of a shape none of
-the models holds widens the σ instead of hiding behind it."""
+the models holds widens the σ instead of hiding behind it.
+
+A unit whose samples are not interval means (values at the stamps, or a low-pass of the
+signal: :class:`jaxins.sampling.SampleResponse`) has the models read through its response
+instead, so that the onset is the signal's, not where the response's rise starts."""
 
 from __future__ import annotations
 
@@ -298,11 +302,11 @@ def _locate(
     taus = np.arange(t_lo, t_hi + 1e-12, max(dt / 100.0, (t_hi - t_lo) / 400.0))
     rises = np.geomspace(dt, max(0.3, 8 * dt), 20)
     # the models' means over these cells, weighted by K, are what the sensor read
-    lo, hi, weights = response.onset_weights(a, b, t_lo)
+    lo, hi, kernel = response.onset_weights(a, b, t_lo)
     chunks = [_intervals(lo, hi, c) for c in np.array_split(taus, max(1, taus.size // 200))]
 
     def read(cols: np.ndarray) -> np.ndarray:
-        return cols if weights is None else np.matmul(weights, cols)
+        return cols if kernel is None else np.matmul(kernel, cols)
 
     # per model and shape power: the RSS over the τ grid for each rise time tried
     tables: dict[str, dict[float, dict[float, np.ndarray]]] = {}

@@ -22,8 +22,8 @@ README, *The IMU's response*).
 :class:`SampleResponse` is the response as a datasheet states it (the sampling and the
 low-pass's cutoff and order, a Butterworth); :meth:`SampleResponse.onset_weights` the matrix
 that :func:`jaxins.impact.impact_onset` applies to the onset models, and
-:meth:`SampleResponse.clock_offset` how far the filters' clock (the samples read as
-interval means) runs behind the signal's.
+:meth:`SampleResponse.clock_offset` how much later an instant reads in the filters' clock
+(the samples read as interval means) than in the signal's.
 """
 
 from __future__ import annotations
@@ -34,10 +34,16 @@ from typing import NamedTuple
 import numpy as np
 from jaxtyping import Float
 
-__all__ = ["SAMPLINGS", "SampleResponse"]
+__all__ = ["CORRELATED_NOISE", "SAMPLINGS", "SampleResponse", "noise_correlation"]
 
 #: how a sample relates to the signal over its interval (see the module docstring)
 SAMPLINGS = ("mean", "point")
+
+#: the lag-one autocorrelation of the noise at rest (:func:`noise_correlation`) above which
+#: a record is taken to be low-passed well below its rate: a 2nd-order Butterworth at 0.3 of
+#: the rate gives 0.29 on white noise, at 0.25 of it 0.41, at 0.2 0.54; the static
+#: ADIS16405 record's 100 Hz accelerometer 0.15-0.17 over 1000 s, 0.19-0.25 over 30 s
+CORRELATED_NOISE = 0.35
 
 #: sub-cells per sample interval on which a low-passed onset model is integrated
 _CELLS = 16
@@ -85,7 +91,8 @@ class SampleResponse(NamedTuple):
         }
 
     def describe(self, rate_hz: float) -> str:
-        """ "interval means", "point values", "point values of a 2nd-order 20 Hz low-pass"."""
+        """How the samples are read, in words: "interval means", "point values", "point
+        values of a 2nd-order 20 Hz low-pass (0.2 of the 100 Hz rate)"."""
         what = "interval means" if self.sampling == "mean" else "point values"
         if math.isinf(self.lowpass_hz):
             return what
@@ -103,11 +110,12 @@ class SampleResponse(NamedTuple):
         return float(np.sum(-1.0 / _poles(self)).real)
 
     def clock_offset(self, dt: float) -> float:
-        """How far the signal's clock is behind the filters' clock, s: the filters read every
-        sample as the mean over the interval ending at its stamp, centred half an interval
-        ``dt`` before it, while the response centres it ``dt / 2`` (mean) or 0 (point) plus
-        the low-pass's group delay before it.  An instant read off the filters' path is this
-        much later in the filters' clock than in the signal's."""
+        """How much later an instant reads in the filters' clock than in the signal's, s.
+
+        The filters read every sample as the mean over the interval ending at its stamp,
+        centred half an interval ``dt`` before it; the response centres it ``dt / 2``
+        (mean) or 0 (point) plus the low-pass's group delay before it.  0 for interval
+        means, ``-dt / 2`` for point values."""
         centre = (0.5 * dt if self.sampling == "mean" else 0.0) + self.lowpass_delay()
         return centre - 0.5 * dt
 
@@ -126,7 +134,7 @@ class SampleResponse(NamedTuple):
             signal's means over them to the samples, or None where that is the identity: the
             samples' own intervals for interval means; an interval 1e-6 of a sample long at
             each stamp for point values; and with a low-pass, every interval from ``start``
-            on cut into 4 cells, ``K[k, m]`` the low-pass's weight on cell ``m`` in sample
+            on cut into 16 cells, ``K[k, m]`` the low-pass's weight on cell ``m`` in sample
             ``k`` (the step response's increments across the cell for a point value, their
             mean over the interval for a mean).
         """
@@ -153,6 +161,28 @@ class SampleResponse(NamedTuple):
 
             weights = mean_step(lo) - mean_step(hi)
         return lo, hi, weights
+
+
+def noise_correlation(x: Float[np.ndarray, " n"]) -> float:
+    """The lag-one autocorrelation of the noise of samples ``x`` taken at rest: of their
+    deviations from a centred running mean over 51 samples (which removes slow motion and a
+    bias's wander, and biases white noise's by about -0.02), spikes beyond 8 of their σ left
+    out.  About 0 for white noise, towards 1 for noise low-passed below the rate; NaN for
+    fewer than 200 samples."""
+    x = np.asarray(x, dtype=float)
+    if x.shape[0] < 200:
+        return math.nan
+    kernel = np.ones(51) / 51.0
+    d = (x - np.convolve(x, kernel, mode="same"))[25:-25]
+    spread = np.std(d)
+    if not spread > 0:
+        return math.nan
+    keep = np.abs(d - np.median(d)) <= 8.0 * spread
+    pair = keep[1:] & keep[:-1]
+    later, earlier = d[1:][pair], d[:-1][pair]
+    if not (np.std(later) > 0 and np.std(earlier) > 0):
+        return math.nan
+    return float(np.corrcoef(later, earlier)[0, 1])
 
 
 def _poles(response: SampleResponse) -> np.ndarray:

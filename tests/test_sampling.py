@@ -144,3 +144,62 @@ def test_the_onset_through_a_response_is_within_3_sigma_on_noisy_records(respons
     z = np.array(z)
     assert np.max(np.abs(z)) < 3.0
     assert np.sqrt(np.mean(z**2)) < 1.5
+
+
+BASE = sim.LaunchConfig(duration_s=20.0, release_time_s=4.0)
+
+
+def _launch(seed: int, response: SampleResponse):
+    rng = np.random.default_rng(seed)
+    config = sim.sample_launch_config(rng, base=BASE, soil_onsets=("step", "step_ramp"))
+    sensor = sim.sample_sensor_config(rng, imu_response=response)
+    return sim.simulate_launch(seed, config, sensor)
+
+
+def test_noise_low_passed_below_the_rate_is_noted_and_white_noise_is_not():
+    from jaxins import events
+
+    record, _ = _launch(5, SampleResponse())
+    b, a = signal.butter(2, 0.4)  # a digital low-pass at 0.2 of the rate, noise and all
+    start = signal.lfilter_zi(b, a)[:, None] * record.accel[0][None, :]
+    smoothed = signal.lfilter(b, a, record.accel, axis=0, zi=start)[0]
+    for accel, noted in ((record.accel, False), (smoothed, True)):
+        found = events.detect_events(record.t, record.gyro, accel)
+        assert any("--imu-lowpass" in note for note in found.notes) == noted
+        told = events.detect_events(
+            record.t, record.gyro, accel, response=SampleResponse("point", 20.0)
+        )
+        assert not any("--imu-lowpass" in note for note in told.notes)
+
+
+def test_a_launch_read_through_a_low_pass_is_reconstructed_within_its_sigma():
+    """Launches whose accelerometer and gyro pass a 20 Hz low-pass before the 100 Hz point
+    reads, jumping at contact: told the response, the penetration, the impact speed and the
+    impact time (the signal's) hold the truth within 3σ; read as interval means, the
+    penetration reads longer by the filter's delay."""
+    from jaxins import reconstruct as rc
+
+    response = SampleResponse("point", 20.0, 2)
+    told, naive = [], []
+    for seed in (2, 7, 13):
+        record, truth = _launch(seed, response)
+        for settings, out in (
+            (rc.ReconstructSettings(imu_response=response), told),
+            (rc.ReconstructSettings(), naive),
+        ):
+            recon = rc.reconstruct(record, settings)
+            out.append(
+                {
+                    key: (recon.values[key] - getattr(truth, attr)) / recon.sigma[key]
+                    for key, attr in (
+                        ("penetration_m", "penetration_m"),
+                        ("impact_speed_m_s", "impact_speed_m_s"),
+                        ("impact_time_s", "impact_time"),
+                    )
+                }
+            )
+    for z in told:
+        assert max(abs(v) for v in z.values()) < 3.0, z
+    # not told, the filter's delay reads as penetration (1.2σ longer on average here)
+    gap = np.mean([z["penetration_m"] for z in naive]) - np.mean([z["penetration_m"] for z in told])
+    assert gap > 0.7
