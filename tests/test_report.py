@@ -541,6 +541,7 @@ def test_the_first_screen_holds_the_verdict_and_the_launch(small_report):
     verdict, launch = page.index("id='verdict'"), page.index("id='launch'")
     assert verdict < launch < page.index("<h2>Final tilt and penetration</h2>")
     assert page.count("id='launch'") == 1
+    assert "<td>IMU samples read as</td><td>interval means</td>" in page  # the settings
 
 
 def test_launch_events_print_the_digits_their_sigma_supports(small_report):

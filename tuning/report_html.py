@@ -435,6 +435,10 @@ def render_html(report: PosteriorReport, *, record_name: str = "") -> str:
         ["seed", s.seed],
         ["tolerance (deg)", report.tolerance_deg],
         ["long axis", recon.prepared.settings.long_axis],
+        [
+            "IMU samples read as",
+            recon.prepared.settings.imu_response.describe(recon.prepared.record.sample_rate),
+        ],
         ["Allan prior σ (ln)", s.tune.allan_prior_sd],
         ["jaxins version", jaxins.__version__],
     ]
