@@ -239,6 +239,9 @@ def test_seabed_depth_agrees_with_the_impact_based_penetration(tmp_path, capsys)
         (["--gyro-range", "0"], "--gyro-range must be a positive number"),
         (["--gyro-range", "nan"], "--gyro-range must be a positive number"),
         (["--accel-range", "-2"], "--accel-range must be a positive number"),
+        (["--imu-lowpass", "0"], "--imu-lowpass must be a positive frequency"),
+        (["--imu-lowpass", "inf"], "--imu-lowpass must be a positive frequency"),
+        (["--imu-lowpass", "20", "--imu-lowpass-order", "5"], "--imu-lowpass-order must be"),
     ],
 )
 def test_bad_seabed_and_tip_options_exit_two(tmp_path, capsys, extra, message):

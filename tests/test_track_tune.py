@@ -143,6 +143,8 @@ def test_cli_tune_track_then_track_params(motion_csv, tmp_path, capsys):
         (["--stances"], "--stances is an option of --track"),
         (["--no-zupt"], "--zupt/--no-zupt is an option of --track"),
         (["--track", "--gravity-in-motion"], "--gravity-in-motion is for launches"),
+        (["--track", "--imu-lowpass", "20"], "--imu-lowpass is for launches"),
+        (["--track", "--gyro-range", "500"], "--gyro-range is for launches"),
         (["--track", "--start", "defaults"], "--start defaults is for launches"),
         (["--track", "--stances"], "the stance model cannot be tuned"),
     ],

@@ -165,6 +165,17 @@ def _track_settings(args: argparse.Namespace):
         raise ValueError(
             "--gravity-in-motion is for launches: jaxins track reads gravity in motion anyway"
         )
+    for option, given in (
+        ("--accel-range", args.accel_range is not None),
+        ("--gyro-range", args.gyro_range is not None),
+        ("--imu-sampling", args.imu_sampling != "mean"),
+        ("--imu-lowpass", args.imu_lowpass is not None),
+    ):
+        if given:
+            raise ValueError(
+                f"{option} is for launches (the saturation and the impact onset they model): "
+                "jaxins track's model does not take it"
+            )
     options = {} if args.gravity_gate is None else {"gravity_gate": args.gravity_gate}
     return TrackSettings(
         long_axis=args.long_axis,
