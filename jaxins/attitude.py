@@ -204,10 +204,15 @@ class AttitudeDynamics:
     ) -> Array:
         """``G Q Gᵀ`` by blocks, with ``G = [[-½Ξ(q), 0], [0, I]]``; the gyro's block grows by
         ``(k |ω|)² I`` with ``k`` = ``theta.gyro_scale_noise`` (and a clipped axis's by
-        ``ω_i² τ``, :attr:`AttitudeTheta.gyro_clip_high`), and the 13-state block's
-        velocity block by ``(k_a |f|)² I`` with ``k_a`` = ``theta.accel_scale_noise``."""
+        ``ω_i² τ``, :attr:`AttitudeTheta.gyro_clip_high`; and by the densities that follow
+        ``ω`` (and ``f``) in ``u`` where there are three more columns: a point-sampled
+        gyro's :func:`jaxins.sampling.step_noise`), and the 13-state block's velocity block
+        by ``(k_a |f|)² I`` with ``k_a`` = ``theta.accel_scale_noise``."""
         half_xi = -0.5 * _xi(x[:4])
         Q_gyro, Q_rest = Q[:3, :3], Q[3:, 3:]
+        step = 6 if x.shape[0] >= ATTITUDE_STATE.velocity.stop else 3
+        if u.shape[0] == step + 3:  # a point-sampled gyro's step noise, last in u
+            Q_gyro = Q_gyro + jnp.diag(u[step:])
         if theta is not None:
             w = u[:3]
             rate2 = jnp.sum(w * w)

@@ -69,7 +69,7 @@ from jaxins.noise_levels import AttitudeNoise, NoiseLevels, TranslationNoise
 from jaxins.parameter_properties import check_parameter
 from jaxins.precision import covariance_health, health_rtol
 from jaxins.record import ImuRecord, aligned
-from jaxins.sampling import SampleResponse
+from jaxins.sampling import SampleResponse, step_noise
 
 __all__ = [
     "ATTITUDE_TUNABLE",
@@ -329,6 +329,10 @@ class CoreInputs(NamedTuple):
             out and the reading keeps its direction).
         mag: the magnetometer rows the attitude block reads its heading from (body axes,
             NaN elsewhere), or None: no heading aid.
+        gyro_step_noise: for a gyro read as point values (no low-pass), per sample and
+            axis, the rotation-noise density (rad²/s) of a rate that changed inside the
+            interval (:func:`jaxins.sampling.step_noise`); None: the samples are interval
+            means, or band-limited.
     """
 
     t: Float[Array, " n"]
@@ -340,6 +344,7 @@ class CoreInputs(NamedTuple):
     bias_floor: Float[Array, ""]
     gravity_scale: Float[Array, " n"]
     mag: Float[Array, "n 3"] | None = None
+    gyro_step_noise: Float[Array, "n 3"] | None = None
 
     def gravity_at(self, k: Int[Array, ""] | slice) -> Float[Array, "... 3"]:
         """The attitude block's gravity observation(s) at ``k``: the specific force, times
@@ -482,17 +487,24 @@ def _attitude_problem(attitude: ekf.EKFParams, inputs: CoreInputs, *, lazy: bool
     dtype = inputs.accel.dtype
     gravity = inputs.gravity_at if lazy else inputs.gravity_observations()
     observations = (gravity, inputs.mag) if mag else (gravity,)
-    u = inputs.gyro
-    if velocity:  # the 13-state block integrates the specific force; its bound reads 0
-        if lazy:
-            observations = (*observations, lambda k: jnp.zeros(3, dtype))
+    # u = [ω, f (the 13-state block integrates the specific force), the point-sampled
+    # gyro's step noise (att.AttitudeDynamics.noise_covariance)]
+    columns = [inputs.gyro]
+    if velocity:  # its bound reads 0
+        columns.append(inputs.accel)
+        zero = (lambda k: jnp.zeros(3, dtype)) if lazy else jnp.zeros_like(inputs.accel)
+        observations = (*observations, zero)
+    if inputs.gyro_step_noise is not None:
+        columns.append(inputs.gyro_step_noise)
+    if len(columns) == 1:
+        u = inputs.gyro
+    elif lazy:
 
-            def u(k):
-                return jnp.concatenate([inputs.gyro[k], inputs.accel[k]])
+        def u(k):
+            return jnp.concatenate([c[k] for c in columns])
 
-        else:
-            observations = (*observations, jnp.zeros_like(inputs.accel))
-            u = jnp.concatenate([inputs.gyro, inputs.accel], axis=-1)
+    else:
+        u = jnp.concatenate(columns, axis=-1)
     return dynamics, measurements, attitude, inputs.t, u, observations
 
 
@@ -1317,6 +1329,9 @@ def build_problem(
             aligned(np.ones(n) if gravity_scale is None else np.asarray(gravity_scale, float))
         ),
         mag=None if mag_rows is None else jnp.asarray(np.where(mag_rows[:, None], mag, np.nan)),
+        gyro_step_noise=None
+        if not s.imu_response.unresolved_steps
+        else jax.device_put(aligned(step_noise(t, gyro, measured["gyro"]))),
     )
     return Problem(pa, pt, levels, level_sources, inputs, noise, clip, gyro_shortfall)
 

@@ -34,7 +34,7 @@ from typing import NamedTuple
 import numpy as np
 from jaxtyping import Float
 
-__all__ = ["CORRELATED_NOISE", "SAMPLINGS", "SampleResponse", "noise_correlation"]
+__all__ = ["CORRELATED_NOISE", "SAMPLINGS", "SampleResponse", "noise_correlation", "step_noise"]
 
 #: how a sample relates to the signal over its interval (see the module docstring)
 SAMPLINGS = ("mean", "point")
@@ -101,6 +101,13 @@ class SampleResponse(NamedTuple):
             f"{what} of a {order}-order {self.lowpass_hz:g} Hz low-pass "
             f"({self.lowpass_hz / rate_hz:.2g} of the {rate_hz:g} Hz rate)"
         )
+
+    @property
+    def unresolved_steps(self) -> bool:
+        """Point values of an unfiltered signal: a rate that changes inside an interval is
+        read at its stamp only, so the rotation over the interval is not known
+        (:func:`step_noise`)."""
+        return self.sampling == "point" and math.isinf(self.lowpass_hz)
 
     def lowpass_delay(self) -> float:
         """The low-pass's group delay at zero frequency, s (0 without one): the centroid of
@@ -183,6 +190,25 @@ def noise_correlation(x: Float[np.ndarray, " n"]) -> float:
     if not (np.std(later) > 0 and np.std(earlier) > 0):
         return math.nan
     return float(np.corrcoef(later, earlier)[0, 1])
+
+
+def step_noise(
+    t: Float[np.ndarray, " n"], rate: Float[np.ndarray, "n 3"], sigma: float
+) -> Float[np.ndarray, "n 3"]:
+    """The rotation-noise density (rad²/s, per axis) for a gyro read as point values.
+
+    Between two point reads ``ω₀`` and ``ω₁`` the rate may have changed anywhere in the
+    interval ``dt``: a jump ``Δω`` at an unknown point leaves the rotation over it unknown by
+    ``Δω dt / √12`` (the interval means would hold it exactly).  As white noise over the
+    step that is a density ``Δω² dt / 12``, with ``Δω²`` less the two reads' noise ``2 σ²``
+    (``sigma`` per sample, rad/s; never below 0).  The first sample, with no interval
+    before it, gets 0; NaN reads (a gap) count as no change."""
+    t = np.asarray(t, dtype=float)
+    rate = np.asarray(rate, dtype=float)
+    dt = np.diff(t, prepend=t[:1])[:, None]
+    change = np.diff(rate, axis=0, prepend=rate[:1])
+    excess = np.nan_to_num(np.maximum(change * change - 2.0 * sigma**2, 0.0))
+    return excess * dt / 12.0
 
 
 def _poles(response: SampleResponse) -> np.ndarray:

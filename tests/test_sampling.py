@@ -203,3 +203,44 @@ def test_a_launch_read_through_a_low_pass_is_reconstructed_within_its_sigma():
     # not told, the filter's delay reads as penetration (1.2σ longer on average here)
     gap = np.mean([z["penetration_m"] for z in naive]) - np.mean([z["penetration_m"] for z in told])
     assert gap > 0.7
+
+
+def test_a_rate_jump_inside_an_interval_is_its_steps_rotation_noise():
+    """:func:`jaxins.sampling.step_noise` against the rotation error of a jump at a uniform
+    point of the interval, drawn: the variance of ``Δω (u - 1/2) dt`` is ``Δω² dt² / 12``,
+    the density times ``dt``; the reads' own noise is taken out, a still rate gives 0."""
+    from jaxins.sampling import step_noise
+
+    dt, jump, sigma = 0.02, 0.7, 1e-3
+    t = np.arange(5) * dt
+    rate = np.zeros((5, 3))
+    rate[3:, 1] = jump
+    density = step_noise(t, rate, sigma)
+    u = np.random.default_rng(0).uniform(size=200_000)
+    drawn = np.var(jump * (u - 0.5) * dt)
+    assert density[3, 1] * dt == pytest.approx(drawn, rel=0.01)
+    assert density[3, 1] == pytest.approx((jump**2 - 2 * sigma**2) * dt / 12)
+    assert np.count_nonzero(density) == 1
+
+
+def test_a_point_sampled_gyro_leaves_an_honest_inclination():
+    """50 Hz point reads of launches whose rates jump at contact and at the stop: read as
+    interval means, one final inclination is 3.8σ off (seed 10); told the sampling, the
+    step noise holds it (1.2σ), and no launch is beyond 2σ."""
+    from jaxins import reconstruct as rc
+
+    response = SampleResponse("point")
+    base = sim.LaunchConfig(duration_s=20.0, release_time_s=4.0)
+    z = {}
+    for seed in (0, 2, 10):
+        rng = np.random.default_rng(seed)
+        config = sim.sample_launch_config(rng, base=base)
+        sensor = sim.sample_sensor_config(rng, imu_response=response, imu_rate_hz=50.0)
+        record, truth = sim.simulate_launch(seed, config, sensor)
+        for told in (True, False):
+            settings = rc.ReconstructSettings(imu_response=response if told else SampleResponse())
+            recon = rc.reconstruct(record, settings)
+            error = recon.values["final_inclination_deg"] - truth.final_inclination_deg
+            z[seed, told] = error / recon.sigma["final_inclination_deg"]
+    assert max(abs(z[seed, True]) for seed in (0, 2, 10)) < 2.0
+    assert abs(z[10, False]) > 3.0
