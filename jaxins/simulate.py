@@ -92,6 +92,7 @@ __all__ = [
     "read_truth",
     "sample_launch_config",
     "sample_sensor_config",
+    "sensed",
     "simulate_bench",
     "simulate_launch",
     "simulate_motion",
