@@ -27,6 +27,7 @@ from jaxtyping import ArrayLike, Float
 from jaxins import quaternion as quat
 from jaxins import reconstruct as rc
 from jaxins import simulate as sim
+from jaxins.sampling import SampleResponse
 
 __all__ = [
     "COMPARED",
@@ -406,6 +407,7 @@ def report(result: MonteCarloResult) -> dict[str, Any]:
             "accel_bias_states": s.accel_bias_states,
             "subtract_accel_bias": s.subtract_accel_bias,
             "gravity_in_motion": s.gravity_in_motion,
+            "imu_response": s.imu_response.to_json(),  # as the launches were reconstructed
         },
         "by_onset": result.grouped("onset"),
         "by_rate_hz": result.grouped("rate_hz"),
@@ -434,9 +436,12 @@ def format_table(result: MonteCarloResult) -> str:
         return "    -" if x is None else f"{x:9.4g}"
 
     n = len(result.draws)
+    read = result.settings.imu_response
     lines = [
         f"{n} launches ({'smoothed' if result.settings.smoothed else 'filtered'}, "
-        f"{'10' if result.settings.accel_bias_states else '7'}-state attitude block)",
+        f"{'10' if result.settings.accel_bias_states else '7'}-state attitude block"
+        + ("" if read == SampleResponse() else f", the IMU read as {read.describe()}")
+        + ")",
         f"{'quantity':24s} {'unit':4s} {'n':>4s} {'median|e|':>9s} {'p95|e|':>9s} "
         f"{'mean e':>9s} {'in 1σ':>6s} {'in 2σ':>6s}",
     ]

@@ -90,17 +90,18 @@ class SampleResponse(NamedTuple):
             "lowpass_order": self.lowpass_order,
         }
 
-    def describe(self, rate_hz: float) -> str:
+    def describe(self, rate_hz: float | None = None) -> str:
         """How the samples are read, in words: "interval means", "point values", "point
-        values of a 2nd-order 20 Hz low-pass (0.2 of the 100 Hz rate)"."""
+        values of a 2nd-order 20 Hz low-pass (0.2 of the 100 Hz rate)" (the rate's share
+        only where ``rate_hz`` is given)."""
         what = "interval means" if self.sampling == "mean" else "point values"
         if math.isinf(self.lowpass_hz):
             return what
         order = {1: "1st", 2: "2nd", 3: "3rd"}.get(int(self.lowpass_order), "4th")
-        return (
-            f"{what} of a {order}-order {self.lowpass_hz:g} Hz low-pass "
-            f"({self.lowpass_hz / rate_hz:.2g} of the {rate_hz:g} Hz rate)"
-        )
+        text = f"{what} of a {order}-order {self.lowpass_hz:g} Hz low-pass"
+        if rate_hz is None:
+            return text
+        return f"{text} ({self.lowpass_hz / rate_hz:.2g} of the {rate_hz:g} Hz rate)"
 
     @property
     def unresolved_steps(self) -> bool:
