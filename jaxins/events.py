@@ -113,14 +113,7 @@ class LaunchEvents:
         the stop, apart (all False where that rest was not found)."""
         t = np.asarray(t, dtype=float)
         rel = t - t[0]
-        start = np.concatenate([[rel[0]], rel[:-1]])  # interval (start, rel]
-
-        def inside(span: tuple[float, float] | None) -> np.ndarray:
-            if span is None:
-                return np.zeros(t.shape[0], dtype=bool)
-            return (start >= span[0] - 1e-12) & (rel <= span[1] + 1e-12)
-
-        return inside(self.rest_before), inside(self.rest_after)
+        return _span_rows(rel, self.rest_before), _span_rows(rel, self.rest_after)
 
     def motion_mask(self, t: Float[ArrayLike, " n"]) -> Bool[np.ndarray, " n"]:
         """Samples whose interval overlaps the launch, from release (or the record's start)
@@ -135,6 +128,15 @@ class LaunchEvents:
             begin = -math.inf
         end = self.stop_time if math.isfinite(self.stop_time) else math.inf
         return (rel > begin) & (start < end)
+
+
+def _span_rows(rel: np.ndarray, span: tuple[float, float] | None) -> Bool[np.ndarray, " n"]:
+    """The samples whose whole interval ``(rel[k-1], rel[k]]`` lies in ``span`` (s from the
+    first stamp); all False for None."""
+    if span is None:
+        return np.zeros(rel.shape[0], dtype=bool)
+    start = np.concatenate([[rel[0]], rel[:-1]])
+    return (start >= span[0] - 1e-12) & (rel <= span[1] + 1e-12)
 
 
 def axial_specific_force(
@@ -521,7 +523,7 @@ def detect_events(
         and quiet is not None
         and (response is None or math.isinf(response.lowpass_hz))
     ):
-        rho = sampling.noise_correlation(f[(rel >= quiet[0]) & (rel <= quiet[1])])
+        rho = sampling.noise_correlation(f[_span_rows(rel, quiet)])
         if rho > sampling.CORRELATED_NOISE:
             notes.append(
                 f"The accelerometer's noise at rest is correlated from one sample to the "

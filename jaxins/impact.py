@@ -377,7 +377,7 @@ def _locate(
     weights = {m: e / total for m, e in evidence.items()}
     mixture = sum(post.values())
     k = int(np.argmax(mixture))
-    if response.sampling == "point" and math.isinf(response.lowpass_hz):
+    if response.unresolved_steps:
         # read as values at the stamps, a jump anywhere before the first sample that shows it
         # reads the same, and so does a jump and a slope for any ramp: the mode sits at an
         # end of that spread, its mean does not

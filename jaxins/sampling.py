@@ -105,9 +105,9 @@ class SampleResponse(NamedTuple):
 
     @property
     def unresolved_steps(self) -> bool:
-        """Point values of an unfiltered signal: a rate that changes inside an interval is
-        read at its stamp only, so the rotation over the interval is not known
-        (:func:`step_noise`)."""
+        """Point values of an unfiltered signal: a change inside an interval is read at its
+        stamp only, so neither where in the interval it fell (the impact onset) nor, for a
+        rate, the rotation over the interval is known (:func:`step_noise`)."""
         return self.sampling == "point" and math.isinf(self.lowpass_hz)
 
     def lowpass_delay(self) -> float:
