@@ -18,7 +18,9 @@ count from 1, the header row and blank rows above it included).  Rows are never 
 Repeated time stamps (``dt = 0``) are kept as samples with a zero step: integrating over a
 zero step changes nothing, while the measurement updates of such a sample (tilt from gravity,
 depth) still happen.  Gaps and irregular sampling are carried as per-step ``dt``; gaps longer
-than ``gap_factor`` nominal steps are reported in :attr:`ImuRecord.warnings`.
+than ``gap_factor`` nominal steps are reported in :attr:`ImuRecord.warnings`.  Stamps that
+scatter about a regular clock (taken when each sample arrives, or rounded to a coarse tick)
+are replaced by that clock, with a warning (``stamps``; :mod:`jaxins.stamps`).
 :func:`describe` returns the facts the ``jaxins summary`` command prints.
 """
 
@@ -42,6 +44,7 @@ from jaxtyping import Float
 
 from jaxins._errors import RecordError
 from jaxins.record import LONG_AXES, ImuRecord
+from jaxins.stamps import STAMP_MODES, stamp_clock
 
 __all__ = [
     "ACCEL_UNITS",
@@ -308,6 +311,7 @@ def read_record(
     p_atm: float = 101325.0,
     g: float = 9.80665,
     gap_factor: float = 5.0,
+    stamps: str = "auto",
 ) -> ImuRecord:
     """Read, convert and validate an IMU record (CSV with a header row, or ``.npz``).
 
@@ -329,6 +333,12 @@ def read_record(
         p_atm: atmospheric pressure at the surface, Pa.
         g: gravity, m/s^2 (accelerometer unit ``"g"`` and pressure -> depth).
         gap_factor: steps longer than this many nominal (median) steps are reported as gaps.
+        stamps: how the time stamps are taken (:data:`jaxins.stamps.STAMP_MODES`):
+            ``"auto"`` reads the samples on the regular clock the stamps scatter about,
+            where they do (stamps taken on arrival or rounded to a coarse tick:
+            :attr:`jaxins.stamps.StampClock.jittered`), and says so in a warning;
+            ``"recorded"`` takes them as they are (and warns where they scatter);
+            ``"regular"`` reads every stretch between gaps on its regular clock.
 
     Returns:
         An :class:`ImuRecord` (SI units, body axes).  ``depth = (p - p_atm) / (rho g)`` when
@@ -372,6 +382,8 @@ def read_record(
         raise RecordError(f"p_atm must be a finite number, got {p_atm!r}.")
     if not (math.isfinite(gap_factor) and gap_factor > 1):
         raise RecordError(f"gap_factor must be a number above 1, got {gap_factor!r}.")
+    if stamps not in STAMP_MODES:
+        raise RecordError(f"stamps must be one of {', '.join(STAMP_MODES)}, not {stamps!r}.")
     mapping = dict(columns or {})
     unknown = sorted(set(mapping) - set(CANONICAL_COLUMNS))
     if unknown:
@@ -400,6 +412,7 @@ def read_record(
         p_atm=p_atm,
         g=g,
         gap_factor=gap_factor,
+        stamps=stamps,
     )
 
 
@@ -812,6 +825,7 @@ def _build(
     p_atm: float,
     g: float,
     gap_factor: float,
+    stamps: str,
 ) -> ImuRecord:
     cols, labels, where, source = table.columns, table.labels, table.where, table.source
     t = cols["t"]
@@ -904,6 +918,10 @@ def _build(
     temp = cols["temp"].copy() if "temp" in cols else None
     mag = _magnetometer(cols, labels, where, source, mag_units)
 
+    t, note = _clock(t, cols, stamps, gap_factor)
+    if note:
+        warnings.append(note)
+    steps = np.diff(t)
     repeated = np.flatnonzero(steps == 0)
     if repeated.size:
         warnings.append(
@@ -929,6 +947,36 @@ def _build(
         mag=mag,
         source=str(source.removeprefix("record ")),
         warnings=tuple(warnings),
+    )
+
+
+def _clock(
+    t: np.ndarray, cols: dict[str, np.ndarray], stamps: str, gap_factor: float
+) -> tuple[np.ndarray, str]:
+    """The stamps the record is read on (see :mod:`jaxins.stamps`), and a warning or ``""``."""
+    if stamps == "recorded" and t.size < 3:
+        return t, ""
+    values = np.column_stack([cols[name] for name in CANONICAL_COLUMNS if name in cols])
+    same = (values[1:] == values[:-1]) | (np.isnan(values[1:]) & np.isnan(values[:-1]))
+    repeats = np.concatenate(([False], np.all(same, axis=1)))
+    found = stamp_clock(t, repeats=repeats, gap_factor=gap_factor)
+    if stamps == "regular":
+        return found.clock, (
+            f"the samples are read on the regular clock of each stretch between gaps "
+            f"({found.rate_hz:.6g} Hz; the stamps moved by {1e3 * found.scatter_rms:.3g} ms "
+            f"RMS, {1e3 * found.scatter_max:.3g} ms at most)."
+        )
+    if not found.jittered:
+        return t, ""
+    if stamps == "recorded":
+        return t, (
+            f"{found.describe()}; they are taken as recorded, so each sample's interval, and "
+            "the impact onset fitted to the intervals, moves with the stamps' error "
+            "(--stamps auto reads the samples on the regular clock)."
+        )
+    return found.clock, (
+        f"{found.describe()}: the samples are read on that clock (--stamps recorded takes "
+        "them as they are)."
     )
 
 

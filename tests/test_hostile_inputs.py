@@ -326,9 +326,15 @@ ACCEPTED = {
         [],
         "gap",
     ),
+    # two distinct samples on each stamp: read on the regular clock the stamps scatter about
     "every other stamp repeated": (
         lambda r, d: _csv(replace(r, t=r.t[np.arange(r.n) // 2 * 2]), d / "rep.csv"),
         [],
+        "the samples are read on that clock",
+    ),
+    "every other stamp repeated, as recorded": (
+        lambda r, d: _csv(replace(r, t=r.t[np.arange(r.n) // 2 * 2]), d / "rep.csv"),
+        ["--stamps", "recorded"],
         "repeat the previous time stamp",
     ),
     "gzip'd record": (lambda r, d: _gz(r, d / "r.csv.gz"), [], None),

@@ -19,6 +19,7 @@ from jaxins.records import (
     TIME_UNITS,
     read_record,
 )
+from jaxins.stamps import STAMP_MODES
 
 __all__ = [
     "add_long_axis_option",
@@ -89,6 +90,14 @@ def add_record_options(parser: argparse.ArgumentParser, *, positional: bool = Tr
         type=float,
         default=5.0,
         help="warn about steps longer than this many nominal steps",
+    )
+    group.add_argument(
+        "--stamps",
+        choices=STAMP_MODES,
+        default="auto",
+        help="time stamps that scatter about a regular clock (taken when each sample "
+        "arrived, or rounded to a coarse tick) are read on that clock (auto, the default), "
+        "as recorded, or every record on its regular clock (regular)",
     )
     group.add_argument(
         "--interval",
@@ -184,6 +193,7 @@ def record_from_args(args: argparse.Namespace) -> ImuRecord:
         p_atm=args.p_atm,
         g=args.g,
         gap_factor=args.gap_factor,
+        stamps=args.stamps,
     )
     if interval is None:
         return record
