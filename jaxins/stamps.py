@@ -26,6 +26,7 @@ drift and averages the scatter away.
 
 from __future__ import annotations
 
+from itertools import pairwise
 from typing import NamedTuple
 
 import numpy as np
@@ -98,7 +99,7 @@ class StampClock(NamedTuple):
 def _stretches(t: np.ndarray, gap: float) -> list[slice]:
     breaks = np.flatnonzero(np.diff(t) > gap) + 1
     edges = [0, *breaks.tolist(), t.size]
-    return [slice(a, b) for a, b in zip(edges[:-1], edges[1:], strict=True) if b > a]
+    return [slice(a, b) for a, b in pairwise(edges) if b > a]
 
 
 def _regular(t: np.ndarray, window: int) -> np.ndarray:
