@@ -138,7 +138,8 @@ def stamp_clock(
         t: time stamps, s, non-decreasing.
         repeats: True for a row that repeats the row before it exactly (the same stamp and
             values: a packet delivered twice), left out of the count of distinct samples.
-        gap_factor: a step longer than this many median positive steps ends a stretch; each
+        gap_factor: a step longer than this many typical steps (the median step over 16
+            samples, or the median positive step where that is longer) ends a stretch; each
             stretch has its own clock (samples may be lost in a gap).
 
     Returns:
@@ -156,9 +157,13 @@ def stamp_clock(
     distinct = t.size - (0 if repeats is None else int(np.count_nonzero(repeats)))
     crowded = distinct > 1.02 * ((t[-1] - t[0]) / nominal + 1)
 
+    # the step of stretches of 16 samples: steps within a burst, or a repeated stamp, are not
+    # the clock's step
+    m = min(16, t.size - 1)
+    typical = float(np.median((t[m:] - t[:-m]) / m))
     clock = np.empty_like(t)
     rates, spread = [], []
-    for part in _stretches(t, gap_factor * nominal):
+    for part in _stretches(t, gap_factor * max(typical, nominal)):
         span = t[part]
         rate = (span.size - 1) / (span[-1] - span[0]) if span[-1] > span[0] else 0.0
         if rate > 0:
