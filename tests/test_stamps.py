@@ -66,6 +66,16 @@ def test_a_coarse_system_timer_is_found():
     assert clock_error(found, TRUE) < 1e-4
 
 
+def test_samples_delivered_in_bursts_are_found():
+    """A link polled every four samples: four samples stamped together on arrival."""
+    rng = np.random.default_rng(10)
+    t = np.maximum.accumulate((np.arange(N) // 4 * 4 + 4) / RATE + rng.normal(0, 3e-4, N))
+    found = stamp_clock(t)
+    assert found.jittered
+    assert clock_error(found, TRUE) < 5e-5
+    assert np.all(np.diff(found.clock) > 0)
+
+
 def test_stamps_rounded_to_the_millisecond_at_400_hz_are_found():
     truth = np.arange(N) / 400.0
     found = stamp_clock(np.round(truth * 1e3) / 1e3)  # steps of 2 and 3 ms
