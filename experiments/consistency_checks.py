@@ -7,7 +7,9 @@
 Simulates launches over the soil-force onsets and IMU rates of 50 to 250 Hz
 (:func:`jaxins.montecarlo.draw_launches`), and runs :func:`jaxins.consistency.check_launch`
 on each record as it is and with one mistake a user makes: the gyro in °/s (read as rad/s),
-the depth negated, in feet, or in km (a pressure in kPa read as Pa), the time stamps in ms.
+the depth negated, in feet, or in km (a pressure in kPa read as Pa), the time stamps in ms,
+an IMU mounted with its x axis along the pile read with the default long axis z, and an
+accelerometer that reads acceleration instead of specific force (negated).
 Prints, per variant and check, how many records fail it (with the binomial standard error),
 the largest ratio measured/allowed (below 1: none refused), how many the reader's gyro limit
 (40 rad/s) refuses before the checks, and how many are refused by one or the other.
@@ -42,6 +44,11 @@ VARIANTS = {
     "depth in feet": lambda r: replace(r, depth=r.depth / 0.3048),
     "pressure kPa as Pa": lambda r: replace(r, depth=r.depth / 1000.0),
     "stamps in ms": lambda r: replace(r, t=r.t * 1000.0),
+    # body x along the pile, read with the default long axis z
+    "mounted along x, read along z": lambda r: replace(
+        r, gyro=r.gyro[:, [2, 0, 1]], accel=r.accel[:, [2, 0, 1]]
+    ),
+    "accelerometer negated": lambda r: replace(r, accel=-r.accel),
 }
 
 
@@ -66,7 +73,7 @@ def main(argv: list[str] | None = None) -> int:
         },
         progress=lambda m: print(m, file=sys.stderr),
     )
-    checks = (cons.GRAVITY, cons.DEPTH, cons.SPEED)
+    checks = (cons.MOUNTING, cons.GRAVITY, cons.DEPTH, cons.SPEED)
     print(f"{args.n} launches, seed {args.seed}; failures per check (± binomial se)")
     print(
         f"| variant | any check | {' | '.join(checks)} | worst measured/allowed "
@@ -83,7 +90,7 @@ def main(argv: list[str] | None = None) -> int:
             over = int((np.abs(r.gyro) > 40.0).any(axis=1).sum()) >= max(3, 1e-3 * r.n)
             reader += over
             ev = ev_mod.detect_events(r.t, r.gyro, r.accel, long_axis="z", g=G)
-            findings = cons.check_launch(r, ev, g=G)
+            findings = cons.check_launch(r, ev, g=G, long_axis="z")
             for f in findings:
                 ran[f.check] += 1
                 fails[f.check] += not f.passed

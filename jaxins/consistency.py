@@ -22,6 +22,14 @@ the two must agree:
 * **a possible fall** (:data:`SPEED`): the speed integrated through the fall must stay below
   what any body reaches in water (:data:`MAX_FALL_SPEED_M_S`); time stamps in ms give
   thousands of m/s.
+* **the long axis against gravity** (:data:`MOUNTING`): a pile hangs from its head on the
+  wire before release, near vertical, so the long axis the record is read with must be
+  within :data:`MAX_HANGING_TILT_DEG` of the up direction the accelerometer reads there (at
+  the rest before release, the second before the release, or, where no release was found,
+  the record's longest rest).  A wrong ``--long-axis`` (the IMU mounted with another axis
+  along the pile) or a reversed accelerometer fails it by 90° or 180°, and then no release
+  is found at all; the sentence names the body axis nearest to up.  A static record (a bench
+  test) is not checked.
 
 :func:`check_launch` returns one :class:`Finding` per check that could run; a failed one
 carries a sentence naming the likely cause and the option that fixes it.
@@ -43,6 +51,7 @@ from jaxtyping import Array
 from jaxins import attitude as att
 from jaxins import clipping
 from jaxins import quaternion as quat
+from jaxins import rest as rest_mod
 from jaxins._errors import RecordError
 from jaxins.events import LaunchEvents
 from jaxins.record import ImuRecord
@@ -52,6 +61,8 @@ __all__ = [
     "DEPTH",
     "GRAVITY",
     "MAX_FALL_SPEED_M_S",
+    "MAX_HANGING_TILT_DEG",
+    "MOUNTING",
     "SPEED",
     "Finding",
     "InconsistentRecordError",
@@ -62,6 +73,11 @@ __all__ = [
 GRAVITY = "gyro against gravity"
 DEPTH = "accelerometer against depth gauge"
 SPEED = "fall speed"
+MOUNTING = "long axis against gravity"
+
+#: a pile hanging on its wire before release is within this of the vertical (its tilt there
+#: is a few degrees; a wrong long axis reads 90° or 180°)
+MAX_HANGING_TILT_DEG = 45.0
 
 #: no pile falls through water faster than this (terminal speeds are 20–35 m/s); with
 #: time stamps in ms the integrated speed is a thousand times the real one
@@ -96,7 +112,7 @@ class Finding(NamedTuple):
     """The outcome of one check.
 
     Attributes:
-        check: :data:`GRAVITY`, :data:`DEPTH` or :data:`SPEED`.
+        check: :data:`GRAVITY`, :data:`DEPTH`, :data:`SPEED` or :data:`MOUNTING`.
         passed: the channels agree within the budget.
         measured: the disagreement (deg, m, or m/s for the speed).
         allowed: the largest disagreement the budget allows, same unit.
@@ -116,22 +132,27 @@ def check_launch(
     *,
     g: float,
     gyro_clip: clipping.ClipLevels | None = None,
+    long_axis: str | None = None,
 ) -> tuple[Finding, ...]:
     """Check that the gyro, the accelerometer and the depth gauge describe one launch.
 
     Args:
         record: the record (SI units, body axes).
-        events: its events; the checks need both rests (none runs without them).
+        events: its events; the checks but :data:`MOUNTING` need both rests.
         g: gravity, m/s².
         gyro_clip: where the gyro clipped at its range (:func:`jaxins.clipping.clip_levels`),
             or None: nowhere.
+        long_axis: the body axis the record is read with along the pile, tip to head; None
+            leaves out :data:`MOUNTING`.
 
     Returns:
-        One :class:`Finding` per check that could run: :data:`GRAVITY` and :data:`SPEED`
-        with both rests, :data:`DEPTH` also needs gauge samples in both rests.
+        One :class:`Finding` per check that could run: :data:`MOUNTING` unless the record is
+        static, :data:`GRAVITY` and :data:`SPEED` with both rests, :data:`DEPTH` also needs
+        gauge samples in both rests.
     """
+    mounting = () if long_axis is None else _mounting(record, events, long_axis, g)
     if events.rest_before is None or events.rest_after is None:
-        return ()
+        return mounting
     t = np.asarray(record.t, dtype=float)
     before, after = events.rest_masks(t)
     if before.sum() < 2 or after.sum() < 2:
@@ -164,7 +185,7 @@ def check_launch(
         if (before & have).any() and (after & have).any():
             gauge = float(depth[after & have].mean() - depth[before & have].mean())
             findings.append(_depth(path, gauge, duration, g))
-    return tuple(findings)
+    return (*mounting, *findings)
 
 
 def require_consistent(
@@ -174,10 +195,11 @@ def require_consistent(
     g: float,
     accept: bool = False,
     gyro_clip: clipping.ClipLevels | None = None,
+    long_axis: str | None = None,
 ) -> tuple[Finding, ...]:
     """:func:`check_launch`, raising :class:`InconsistentRecordError` (one sentence naming
     each failed check's likely cause and fix) unless ``accept``."""
-    findings = check_launch(record, events, g=g, gyro_clip=gyro_clip)
+    findings = check_launch(record, events, g=g, gyro_clip=gyro_clip, long_axis=long_axis)
     failed = [f.message.rstrip(".") for f in findings if not f.passed]
     if failed and not accept:
         raise InconsistentRecordError(
@@ -186,6 +208,64 @@ def require_consistent(
             + " (--accept-inconsistent runs it anyway, with the result marked not trustworthy)."
         )
     return findings
+
+
+def _mounting(
+    record: ImuRecord, events: LaunchEvents, long_axis: str, g: float
+) -> tuple[Finding, ...]:
+    if events.static:
+        return ()
+    t = np.asarray(record.t, dtype=float)
+    accel = np.asarray(record.accel, dtype=float)
+    before, _ = events.rest_masks(t)
+    if before.any():
+        rows, where = before, "at the rest before release"
+    elif math.isfinite(events.release_time):
+        rel = t - t[0]
+        rows = (rel >= events.release_time - 1.0) & (rel < events.release_time)
+        where = "over the second before release"
+    else:
+        quiet = rest_mod.detect_rest(t, record.gyro, accel, g=g)
+        runs = rest_mod.intervals(quiet)
+        if not runs:
+            return ()
+        a, b = max(runs, key=lambda r: r[1] - r[0])
+        rows = np.zeros(t.size, dtype=bool)
+        rows[a:b] = True
+        where = (
+            f"over the record's longest rest ({t[a] - t[0]:.4g} to {t[b - 1] - t[0]:.4g} s; no "
+            "release was found)"
+        )
+    if rows.sum() < 2:
+        return ()
+    f = accel[rows].mean(axis=0)
+    up = f / np.linalg.norm(f)
+    e_long = quat.long_axis_matrix(long_axis)[:, 2]
+    angle = math.degrees(math.acos(float(np.clip(up @ e_long, -1.0, 1.0))))
+    passed = bool(angle <= MAX_HANGING_TILT_DEG)
+    k = int(np.argmax(np.abs(up)))
+    nearest = ("-" if up[k] < 0 else "") + "xyz"[k]
+    if passed:
+        message = (
+            f"the long axis {long_axis} is {angle:.3g}° from the vertical {where}, as a pile "
+            "hanging before release is."
+        )
+    else:
+        flipped = nearest == ("-" + long_axis).replace("--", "")
+        message = (
+            f"the accelerometer reads gravity {angle:.3g}° from the long axis {long_axis} "
+            f"{where}, where a pile hangs within {MAX_HANGING_TILT_DEG:g}° of the vertical, "
+            f"and body {nearest} is the axis nearest to up: if the IMU is mounted with "
+            f"{nearest} along the pile, tip to head, read it with --long-axis={nearest}"
+            + (
+                f"; if {long_axis} is, the accelerometer's signs are reversed (it must read "
+                "+g up at rest)"
+                if flipped
+                else ""
+            )
+            + "."
+        )
+    return (Finding(MOUNTING, passed, angle, MAX_HANGING_TILT_DEG, message),)
 
 
 @jax.jit

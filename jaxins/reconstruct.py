@@ -1453,7 +1453,7 @@ def prepare(record: ImuRecord, settings: ReconstructSettings | None = None) -> P
     check_gaps(t, ev)
     clip = gyro_clip_levels(record, s)
     findings = consistency.require_consistent(
-        record, ev, g=s.g, accept=s.accept_inconsistent, gyro_clip=clip
+        record, ev, g=s.g, accept=s.accept_inconsistent, gyro_clip=clip, long_axis=s.long_axis
     )
     before, after = ev.rest_masks(t)
     rest = before | after

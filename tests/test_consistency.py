@@ -111,3 +111,55 @@ def test_a_gyro_clipped_by_a_fast_spin_is_not_taken_for_a_unit_mistake():
     seen = {f.check: f for f in cons.check_launch(record, ev, g=G, gyro_clip=clip)}
     assert seen[cons.GRAVITY].passed
     assert seen[cons.GRAVITY].allowed == pytest.approx(blind.allowed + 5.0, abs=0.6)
+
+
+def test_the_long_axis_must_be_near_vertical_before_release(genuine):
+    """A pile hangs near vertical before release: a wrong --long-axis reads 90° there, and a
+    reversed accelerometer 180°; the sentence names the axis nearest to up."""
+    record = genuine[0]
+    for axis in ("x", "y", "z", "-x", "-y", "-z"):
+        moved = cons.MOUNTING  # the same record, mounted with `axis` along the pile
+        k = "xyz".index(axis[-1])
+        sign = -1.0 if axis.startswith("-") else 1.0
+        # body axis k reads what z read (times the sign); a right-handed cyclic permutation
+        order = [(k + 1) % 3, (k + 2) % 3, k]
+        gyro = np.empty_like(record.gyro)
+        accel = np.empty_like(record.accel)
+        gyro[:, order], accel[:, order] = record.gyro, record.accel
+        if sign < 0:  # turned 180° about the pile's x axis
+            gyro[:, order[1:]] *= -1
+            accel[:, order[1:]] *= -1
+        mounted = replace(record, gyro=gyro, accel=accel)
+        ev = ev_mod.detect_events(mounted.t, mounted.gyro, mounted.accel, long_axis=axis, g=G)
+        right = {f.check: f for f in cons.check_launch(mounted, ev, g=G, long_axis=axis)}
+        assert right[moved].passed and right[moved].measured < 5.0, right[moved]
+        if axis == "z":
+            continue
+        ev = ev_mod.detect_events(mounted.t, mounted.gyro, mounted.accel, long_axis="z", g=G)
+        (wrong,) = (
+            f for f in cons.check_launch(mounted, ev, g=G, long_axis="z") if f.check == moved
+        )
+        assert not wrong.passed and wrong.measured > 80.0
+        assert f"--long-axis={axis}" in wrong.message, wrong.message
+    flipped = replace(record, accel=-record.accel)
+    ev = ev_mod.detect_events(flipped.t, flipped.gyro, flipped.accel, long_axis="z", g=G)
+    (wrong,) = (f for f in cons.check_launch(flipped, ev, g=G, long_axis="z") if f.check == moved)
+    assert not wrong.passed and wrong.measured > 170.0
+    assert "--long-axis=-z; if z is, the accelerometer's signs are reversed" in wrong.message
+
+
+def test_a_wrong_long_axis_is_refused_in_one_sentence(genuine):
+    record = genuine[1]
+    mounted = replace(
+        record, gyro=record.gyro[:, [2, 0, 1]], accel=record.accel[:, [2, 0, 1]]
+    )  # body x along the pile
+    with pytest.raises(cons.InconsistentRecordError, match=r"--long-axis=x.*--accept-inconsistent"):
+        reconstruct(mounted)
+    assert reconstruct(mounted, ReconstructSettings(long_axis="x")).verdict != "untrustworthy"
+
+
+def test_a_static_record_is_not_held_to_a_hanging_pile(make_record):
+    record = make_record(n=400, tilt_deg=90.0)  # a bench test, lying on its side
+    ev = ev_mod.detect_events(record.t, record.gyro, record.accel, long_axis="z", g=G)
+    assert ev.static
+    assert cons.check_launch(record, ev, g=G, long_axis="z") == ()
