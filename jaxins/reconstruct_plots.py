@@ -259,11 +259,17 @@ def _innovations(drawn: _Drawn) -> Figure:
     for i, ax in enumerate(axes):
         mark_events(ax, recon, label=i == 0)
         ax.grid(alpha=0.3)
-    axes[0].legend(loc="upper right", fontsize=8)
+    _legend(axes[0], loc="upper right")
     _title(
         fig, drawn, "Innovations (residues, eq. 25) of the forward filters, ±2σ bands", mode=False
     )
     return fig
+
+
+def _legend(ax, *, loc: str) -> None:
+    """A legend where something is labelled (a record without events marks nothing)."""
+    if ax.get_legend_handles_labels()[0]:
+        ax.legend(loc=loc, fontsize=8)
 
 
 def _gain(drawn: _Drawn) -> Figure:
@@ -279,7 +285,7 @@ def _gain(drawn: _Drawn) -> Figure:
         ax.set_ylabel(f"|K| {label} (SI)")
         mark_events(ax, recon, label=ax is axes[0])
         ax.grid(alpha=0.3)
-    axes[0].legend(loc="upper right", fontsize=8)
+    _legend(axes[0], loc="upper right")
     axes[2].set_xlabel("t (s)")
     _title(fig, drawn, "Norm of the Kalman gain of each forward update", mode=False)
     return fig

@@ -113,3 +113,15 @@ def test_every_allan_and_montecarlo_figure_is_fit_to_send(saved, tmp_path, capsy
     capsys.readouterr()
     for fig in saved:
         assert problems(fig) == [], fig.get_suptitle() or fig.get_axes()[0].get_title()
+
+
+def test_a_record_without_events_is_drawn_without_warnings(make_record):
+    """A static record marks no events: no figure asks matplotlib for an empty legend (which
+    printed a UserWarning on the command line)."""
+    import warnings
+
+    recon = rc.reconstruct(make_record(n=600))
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        made = figures(recon)
+    assert set(made) == set(FIGURES)
