@@ -2,7 +2,7 @@
 at impact against their σ, with the gauge's lag as a state (the default), with the depth
 update's timing allowance alone, and with neither.
 
-Run from the repository root (8 launches, 4 gauges, 3 models: about 5 minutes on the 2-core
+Run from the repository root (8 launches, 5 gauges, 3 models: about 8 minutes on the 2-core
 machine)::
 
     python experiments/gauge_timing.py [--n 8] [--seed 0]
@@ -13,8 +13,8 @@ truth as one of four gauges would: at its stamp (the simulator's), the mean over
 interval (as the IMU's samples are), or behind a first-order lag of 0.2 or 0.5 s.  Each is
 reconstructed with the default ``depth_timing`` (the larger of 0.25 s and half the gauge's
 interval, :class:`jaxins.translation.DepthMeasurement`) and the gauge's lag as a state (prior
-σ ``gauge_lag_sigma0`` = 0.5 s): the defaults; with the allowance alone (no lag state, as
-before stop 35); and with neither (each sample exact at its stamp).  Printed: z RMS of
+σ ``gauge_lag_sigma0`` = 0.5 s) and its transient: the defaults; with the allowance alone (no
+lag state, as before stop 35); and with neither (each sample exact at its stamp).  Printed: z RMS of
 (estimate - truth) / σ for the final depth and the depth at impact, the mean σ, and the lag
 estimated.  See the README's "A depth gauge that reads at another instant".
 """
@@ -33,7 +33,7 @@ from jaxins import simulate as sim
 
 jaxins.enable_float64()
 
-GAUGES = ("stamp", "interval mean", "lag 0.2 s", "lag 0.5 s")
+GAUGES = ("stamp", "interval mean", "lag 0.2 s", "lag 0.5 s", "lag 1.0 s")
 KEYS = ("final_depth_m", "impact_depth_m")
 
 

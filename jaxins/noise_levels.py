@@ -263,11 +263,12 @@ def apply_translation_levels(translation, levels: TranslationNoise):
 
     walks = (levels.position_noise, levels.accel_noise_density, levels.accel_bias_walk)
     q = jnp.concatenate([jnp.asarray(w) for w in walks])
-    # the gauge's lag, where it is a state, is a constant
-    q = jnp.pad(q, (0, translation.x0.shape[-1] - q.shape[0]))
+    # the gauge's lag and transient, where they are states, keep their own (a constant and
+    # jaxins.translation.GAUGE_TRANSIENT_NOISE)
+    variance = jnp.concatenate([q**2, jnp.diagonal(translation.Q)[q.shape[0] :]])
     depth, zupt = translation.measurements
     return translation._replace(
-        Q=jnp.diag(q**2),
+        Q=jnp.diag(variance),
         measurements=(
             depth._replace(R=jnp.diag(jnp.asarray(levels.depth_sigma) ** 2)),
             zupt._replace(R=jnp.diag(jnp.asarray(levels.zupt_sigma) ** 2)),

@@ -372,9 +372,10 @@ class CoreResult(NamedTuple):
     :func:`jaxins.quaternion.quaternion_covariance` of it).
 
     Translation block: ``translation_x`` (position nav m, body velocity m/s, residual
-    accelerometer bias m/s² [, the depth gauge's lag s]), ``translation_variance`` (its
-    covariance's diagonal), ``velocity_variance`` (m²/s², the navigation-frame velocity's,
-    with the attitude taken as exact), ``speed_variance`` (of ``|v|``),
+    accelerometer bias m/s² [, the depth gauge's lag s and its transient m]),
+    ``translation_variance`` (its covariance's diagonal), ``velocity_variance`` (m²/s², the
+    navigation-frame velocity's, with the attitude taken as exact), ``speed_variance`` (of
+    ``|v|``),
     ``depth_cross_final[k] = Cov(z_k, z_N)`` (m²; zero for the forward filter) and at the two
     ends the full covariances
     ``translation_P_first``, ``translation_P_final`` and ``cross_first = Cov(x_0, x_N)``.

@@ -3,8 +3,9 @@
 State ``x = [x, y, z, u, v, w, bias_ax, bias_ay, bias_az]`` (eq. 10; the paper labels the last
 three gyro biases by mistake, PAPER-NOTES item 3): position in the navigation frame (m, z
 up), velocity in body axes (m/s), accelerometer biases in body axes (m/s²).  With a depth
-gauge whose lag is not known, a tenth state, the gauge's lag behind the IMU (s, constant),
-which the depth update reads (:class:`DepthMeasurement`).
+gauge whose lag is not known, two more: the gauge's lag behind the IMU (s, constant) and the
+gauge's transient (m), its departure from the steady lag while the pile's vertical
+acceleration changes, which the depth update reads (:class:`DepthMeasurement`).
 
 Inputs per interval (:class:`TranslationInput`): the accelerometer reading, the bias-corrected
 body rate and the attitude at both ends of the interval, all from the attitude block (open
@@ -44,6 +45,10 @@ __all__ = [
 
 STANDARD_GRAVITY = 9.80665
 
+#: the gauge's transient relaxes at least this slowly, s: it keeps RK4 stable at every IMU
+#: rate above 10 Hz, and below it the transient is second order in the lag (< 3 cm)
+GAUGE_LAG_FLOOR_S = 0.05
+
 
 class TranslationLayout(NamedTuple):
     """Where each part of the translation block's state lies: position (navigation frame,
@@ -54,8 +59,9 @@ class TranslationLayout(NamedTuple):
     velocity: slice = slice(3, 6)
     accel_bias: slice = slice(6, 9)
     depth: int = 2
-    #: the depth gauge's lag behind the IMU, s (the 10-state block only)
+    #: the depth gauge's lag behind the IMU, s, and its transient, m (the 11-state block)
     gauge_lag: int = 9
+    gauge_transient: int = 10
 
     def has_gauge_lag(self, x: Array) -> bool:
         """Whether the state ``x`` (or a batch of them) carries the gauge's lag."""
@@ -132,11 +138,21 @@ class TranslationDynamics:
         else:
             velocity_dot = u.accel - x[6:9] - g * R[2, :] - jnp.cross(u.omega, v)
         rest = jnp.zeros(x.shape[0] - 6, dtype=x.dtype)
+        if x.shape[0] > TRANSLATION_STATE.gauge_transient:
+            # a first-order lag τ reads r = d - τ ḋ + ε with ε̇ = -ε/τ - τ z̈ (exactly:
+            # e = r - d obeys ė = ż - e/τ and ε = e - τ ż), z̈ the vertical acceleration
+            lag = x[TRANSLATION_STATE.gauge_lag]
+            eps = x[TRANSLATION_STATE.gauge_transient]
+            z_acc = R[2, :] @ (u.accel - x[6:9]) - g
+            relax = jnp.sqrt(lag * lag + GAUGE_LAG_FLOOR_S**2)
+            rest = rest.at[-1].set(-eps / relax - lag * z_acc)
         return jnp.concatenate([position_dot, velocity_dot, rest])
 
-    #: the accelerometer biases are random walks and the gauge's lag a constant: their rows
-    #: of ``F`` are zero
-    coupled_states = 6
+    @staticmethod
+    def coupled_states(d: int) -> int:
+        """The rows of ``F`` that are not zero: position and velocity, and the gauge's
+        transient where it is a state (the biases are random walks, the lag a constant)."""
+        return d if d > TRANSLATION_STATE.gauge_transient else 6
 
     def noise_input(
         self, x: Array, u: TranslationInput, s: Array, theta: TranslationTheta
@@ -168,10 +184,13 @@ class DepthMeasurement:
 
     A gauge may read at its stamp, or average over its interval as the IMU does (its depth
     then stands for the interval's middle), or lag behind an oil-filled port or its own
-    filter.  In the 10-state block the lag ``δ`` (s) is a state, one constant for the
-    record, and the gauge reads the depth ``δ`` earlier: ``h(x) = -z + v_z δ`` to first order,
-    with ``v_z`` the navigation-frame vertical velocity (30 m/s in a fall: a lag of 0.2 s is
-    6 m).  ``theta``: the σ of the instant each sample stands for beyond that, s (0, or
+    filter.  In the 11-state block the lag ``δ`` (s) is a state, one constant for the
+    record, and the gauge reads the depth ``δ`` earlier, ``h(x) = -z + v_z δ + ε``, with
+    ``v_z`` the navigation-frame vertical velocity (30 m/s in a fall: a lag of 0.2 s is 6 m)
+    and ``ε`` the transient state, a first-order lag's memory of a change of the vertical
+    acceleration (its catching up over a few ``δ`` after the stop: 12 m for a lag of 1 s
+    behind a deceleration of 12 m/s², which the first-order term alone left in the final
+    depth).  ``theta``: the σ of the instant each sample stands for beyond that, s (0, or
     None: none); the sample's noise grows by ``(v_z σ_t)²``.
     """
 
@@ -183,7 +202,8 @@ class DepthMeasurement:
     def h(self, x: Array, u: TranslationInput, theta: Array | None) -> Array:
         if not TRANSLATION_STATE.has_gauge_lag(x):
             return -x[2:3]
-        return -x[2:3] + self._vertical_velocity(x, u) * x[TRANSLATION_STATE.gauge_lag]
+        lag, eps = x[TRANSLATION_STATE.gauge_lag], x[TRANSLATION_STATE.gauge_transient]
+        return -x[2:3] + self._vertical_velocity(x, u) * lag + eps
 
     def valid(self, z: Array, u: TranslationInput, theta: Array | None) -> Bool[Array, ""]:
         return jnp.asarray(True)
@@ -252,7 +272,8 @@ def translation_params(
         depth_timing: σ of the instant a gauge sample stands for, s
             (:class:`DepthMeasurement`).
         gauge_lag_sigma0: prior 1σ of the gauge's lag behind the IMU, s (its prior mean 0);
-            above 0 the lag is a tenth state (:class:`DepthMeasurement`), 0 leaves it out.
+            above 0 the lag and its transient are a tenth and an eleventh state
+            (:class:`DepthMeasurement`), 0 leaves them out.
         zupt, depth: which measurement models the parameters are for, in the order depth
             then ZUPT (see :func:`jaxins.cascade.translation_models`).
     """
@@ -284,13 +305,24 @@ def translation_params(
     return with_gauge_lag(params, gauge_lag_sigma0) if gauge_lag_sigma0 > 0 else params
 
 
+#: the gauge transient's prior 1σ, m, and its process noise, m/√s: small, the gauge's own
+#: unmodelled dynamics; without it the transient's variance decays to 0 at a rest (its
+#: relaxation is exact), and the smoother's predicted covariance became singular
+GAUGE_TRANSIENT_SIGMA0 = 0.1
+GAUGE_TRANSIENT_NOISE = 0.05
+
+
 def with_gauge_lag(params: EKFParams, sigma0: Float[ArrayLike, ""]) -> EKFParams:
-    """The 9-state block's ``params`` with the gauge's lag as a tenth state: prior mean 0 and
-    1σ ``sigma0`` (s), constant (no process noise).  ``sigma0`` may be traced."""
+    """The 9-state block's ``params`` with the gauge's lag (prior mean 0 and 1σ ``sigma0``,
+    s, constant) and its transient (prior 0 ± :data:`GAUGE_TRANSIENT_SIGMA0` m, driven by
+    the vertical acceleration, :data:`GAUGE_TRANSIENT_NOISE`) as a tenth and an eleventh
+    state.  ``sigma0`` may be traced."""
     x0, P0, Q = params.x0, params.P0, params.Q
     n = x0.shape[0]
-    P = jnp.zeros((n + 1, n + 1), dtype=P0.dtype).at[:n, :n].set(P0)
+    P = jnp.zeros((n + 2, n + 2), dtype=P0.dtype).at[:n, :n].set(P0)
     P = P.at[n, n].set(jnp.asarray(sigma0, dtype=P0.dtype) ** 2)
-    Q1 = jnp.zeros((n + 1, n + 1), dtype=Q.dtype).at[:n, :n].set(Q)
-    x = jnp.concatenate([x0, jnp.zeros(1, dtype=x0.dtype)])
+    P = P.at[n + 1, n + 1].set(GAUGE_TRANSIENT_SIGMA0**2)
+    Q1 = jnp.zeros((n + 2, n + 2), dtype=Q.dtype).at[:n, :n].set(Q)
+    Q1 = Q1.at[n + 1, n + 1].set(GAUGE_TRANSIENT_NOISE**2)
+    x = jnp.concatenate([x0, jnp.zeros(2, dtype=x0.dtype)])
     return params._replace(x0=x, P0=P, Q=Q1)

@@ -142,15 +142,19 @@ def test_a_pile_heaving_on_its_wire_before_release(seed, amplitude, period, phas
 
 
 @pytest.mark.parametrize(
-    ("kind", "lag"), [("interval mean", 0.05), ("lag 0.2 s", 0.2), ("lag 0.5 s", 0.5)]
+    ("kind", "lag"),
+    [("interval mean", 0.05), ("lag 0.2 s", 0.2), ("lag 0.5 s", 0.5), ("lag 1.0 s", 1.0)],
 )
 def test_a_gauge_read_at_another_instant_than_its_stamp(kind, lag):
-    """A pressure gauge that averages over its interval, or lags 0.2 or 0.5 s behind a
-    first-order filter: in the fall (25-33 m/s) its samples read 1.5 to 15 m shallow.  Read at
+    """A pressure gauge that averages over its interval, or lags 0.2, 0.5 or 1 s behind a
+    first-order filter: in the fall (25-33 m/s) its samples read 1.5 to 30 m shallow.  Read at
     their stamps as exact (no timing allowance, no lag state) the lagging gauges put the
     final depth and the depth at impact 5 to 9.5σ off, the averaging one up to 2.2σ; with the
-    lag a state of the translation block all are within 3σ, the lag is found (the interval
-    mean's stands for half its 0.1 s), and the σ grows by a few per cent."""
+    lag and its transient states of the translation block all are within 3σ, the lag is
+    found (the interval mean's stands for half its 0.1 s), and the σ grows by a few per cent
+    (up to 14 % behind the 1 s lag).
+    (With the lag alone, a 1 s lag left the final depth up to 4.5σ shallow: the gauge still
+    catching up after the stop.)"""
     gauge_reading = load_experiment("gauge_timing").gauge_reading
     exact_model = rc.ReconstructSettings(translation={"depth_timing": 0.0, "gauge_lag_sigma0": 0.0})
     for seed in (5, 23):
@@ -163,7 +167,8 @@ def test_a_gauge_read_at_another_instant_than_its_stamp(kind, lag):
         for key in ("final_depth_m", "impact_depth_m", "penetration_m"):
             error = r.values[key] - getattr(truth, key)
             assert abs(error) < 3 * r.sigma[key], (seed, key, error, r.sigma[key])
-            assert r.sigma[key] < 1.1 * still.sigma[key]
+            # a 1 s lag blurs the fall's gauge samples: the depth at impact's σ grows 14 %
+            assert r.sigma[key] < (1.25 if lag >= 1.0 else 1.1) * still.sigma[key]
             worst = max(worst, abs(exact.values[key] - getattr(truth, key)) / exact.sigma[key])
         if kind != "interval mean":
             assert worst > 4.0, worst  # the lag is what the model must hold
