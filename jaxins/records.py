@@ -954,11 +954,14 @@ def _clock(
     t: np.ndarray, cols: dict[str, np.ndarray], stamps: str, gap_factor: float
 ) -> tuple[np.ndarray, str]:
     """The stamps the record is read on (see :mod:`jaxins.stamps`), and a warning or ``""``."""
-    if stamps == "recorded" and t.size < 3:
+    if t.size < 3:
         return t, ""
-    values = np.column_stack([cols[name] for name in CANONICAL_COLUMNS if name in cols])
-    same = (values[1:] == values[:-1]) | (np.isnan(values[1:]) & np.isnan(values[:-1]))
-    repeats = np.concatenate(([False], np.all(same, axis=1)))
+    repeats = np.zeros(t.size, dtype=bool)  # a row that repeats the row before it exactly
+    repeats[1:] = True
+    for name in CANONICAL_COLUMNS:  # column by column: a long record's copy is not made
+        if name in cols:
+            c = cols[name]
+            repeats[1:] &= (c[1:] == c[:-1]) | (np.isnan(c[1:]) & np.isnan(c[:-1]))
     found = stamp_clock(t, repeats=repeats, gap_factor=gap_factor)
     if stamps == "regular":
         return found.clock, (
