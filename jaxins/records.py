@@ -915,6 +915,9 @@ def _build(
                 )
         if not np.isfinite(depth).any():
             warnings.append(f"the {use} column has no measurements (every cell is empty).")
+        above = _above_surface(depth, t, use, p_atm / (rho * g))
+        if above:
+            warnings.append(above)
     temp = cols["temp"].copy() if "temp" in cols else None
     mag = _magnetometer(cols, labels, where, source, mag_units)
 
@@ -947,6 +950,40 @@ def _build(
         mag=mag,
         source=str(source.removeprefix("record ")),
         warnings=tuple(warnings),
+    )
+
+
+#: a depth more than this above the surface (m; about 2σ of a 0.1 %-of-scale gauge) is not
+#: a gauge's noise
+ABOVE_SURFACE_M = 3.0
+
+
+def _above_surface(depth: np.ndarray, t: np.ndarray, use: str, atmosphere_m: float) -> str:
+    """A warning where the depth stays above the surface: a gauge (relative) pressure read as
+    absolute reads one atmosphere (about 10 m) above it on deck; ``""`` otherwise."""
+    # medians of blocks of 11 gauge samples: a gauge's noise at the surface (1.6 m) does not
+    # put a block's median 3 m above it
+    k = np.flatnonzero(np.isfinite(depth))
+    blocks = k[: k.size // 11 * 11].reshape(-1, 11)
+    if blocks.size == 0:
+        return ""
+    high = np.median(depth[blocks], axis=1) < -ABOVE_SURFACE_M
+    if high.sum() < 2:
+        return ""
+    k = blocks[high].ravel()
+    above = np.zeros(depth.shape, dtype=bool)
+    above[k] = True
+    median = float(np.median(depth[k]))
+    cause = (
+        f"one atmosphere ({atmosphere_m:.3g} m) is what a gauge (relative) pressure read as "
+        "absolute gives: if the pressure is relative to the atmosphere, read it with --p-atm 0"
+        if use == "pressure" and abs(median + atmosphere_m) < 0.2 * atmosphere_m
+        else f"a depth is positive down from the surface: check the {use} column's offset"
+    )
+    return (
+        f"{above.sum()} depth samples read more than {ABOVE_SURFACE_M:g} m above the surface "
+        f"(median {median:.3g} m, between t = {t[k[0]] - t[0]:.6g} and {t[k[-1]] - t[0]:.6g} s "
+        f"from the first stamp); {cause}."
     )
 
 

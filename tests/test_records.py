@@ -858,3 +858,27 @@ def test_magnetometer_needs_all_three_columns(tmp_path):
     path.write_text("\n".join(",".join(line.split(",")[i] for i in keep) for line in lines))
     with pytest.raises(RecordError, match="give all three"):
         read_record(path)
+
+
+def test_a_relative_pressure_read_as_absolute_is_noted(tmp_path):
+    """On deck a gauge (relative) pressure read as absolute puts the depth one atmosphere
+    (10.1 m) above the surface: a warning names --p-atm 0.  A gauge's noise at the surface
+    and a record that never reaches it are not taken for it."""
+    rng = np.random.default_rng(3)
+    n = 600
+    deck = np.arange(n) < 200
+    true_depth = np.where(deck, 0.0, 50.0)
+    rel = 1025 * G * (true_depth + 1.6 * rng.normal(size=n))  # relative, 1.6 m of noise
+    header = HEADER + ",pressure"
+    rows = [f"{r},{p:.1f}" for r, p in zip(rest_rows(n), rel, strict=True)]
+    path = write_csv(tmp_path / "rel.csv", header, rows)
+    (warning,) = read_record(path).warnings
+    assert "above the surface (median -10" in warning and "--p-atm 0" in warning
+    back = read_record(path, p_atm=0.0)
+    assert back.warnings == ()
+    assert np.nanmedian(back.depth[~deck]) == pytest.approx(50.0, abs=0.5)
+    offset = [f"{r},{d:.2f}" for r, d in zip(rest_rows(n), true_depth - 20.0, strict=True)]
+    (warning,) = read_record(write_csv(tmp_path / "off.csv", HEADER + ",depth", offset)).warnings
+    assert "check the depth column's offset" in warning
+    surface = [f"{r},{d:.2f}" for r, d in zip(rest_rows(n), 1.6 * rng.normal(size=n), strict=True)]
+    assert read_record(write_csv(tmp_path / "s.csv", HEADER + ",depth", surface)).warnings == ()
