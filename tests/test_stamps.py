@@ -11,6 +11,7 @@ from conftest import XIO_WALK
 from jaxins import reconstruct as rc
 from jaxins import simulate as sim
 from jaxins._errors import RecordError
+from jaxins.record import ImuRecord
 from jaxins.records import read_record, write_record
 from jaxins.stamps import JITTER_FRACTION, stamp_clock
 
@@ -133,7 +134,7 @@ def _written(tmp_path, t: np.ndarray) -> str:
     gyro = 0.01 + 1e-3 * rng.normal(size=(n, 3))
     accel = np.array([0.0, 0.0, 9.80665]) + 0.01 * rng.normal(size=(n, 3))
     path = tmp_path / "r.csv"
-    write_record(path, sim.ImuRecord(t=t, gyro=gyro, accel=accel))
+    write_record(path, ImuRecord(t=t, gyro=gyro, accel=accel))
     return str(path)
 
 
