@@ -40,7 +40,9 @@ _SUBMODULES = (
     "reconstruct",
     "records",
     "rest",
+    "sampling",
     "simulate",
+    "stamps",
     "strapdown",
     "translation",
 )
