@@ -6,6 +6,7 @@ import dataclasses
 
 import numpy as np
 import pytest
+from _scripts import load_experiment
 from conftest import XIO_WALK
 
 from jaxins import reconstruct as rc
@@ -201,3 +202,17 @@ def test_a_launch_stamped_on_arrival_is_located_on_its_clock(tmp_path):
         z[mode] = (events.impact_time - truth.impact_time) / events.impact_time_sigma
     assert abs(z["auto"]) < 3.0, z
     assert abs(z["recorded"]) > 3.0, z
+
+
+@pytest.mark.parametrize("rate", [100.0, 400.0])
+def test_every_logger_of_the_experiment_is_found_where_it_matters(rate):
+    """experiments/stamp_jitter.py's loggers: each one's stamps are read on their clock,
+    except the exact ones and 1 ms rounding of a rate whose step is a whole number of ms."""
+    experiment = load_experiment("stamp_jitter")
+    truth = np.arange(N) / rate
+    for kind in experiment.KINDS:
+        found = stamp_clock(experiment.logged(kind, truth, np.random.default_rng(12)))
+        exact = kind == "exact" or (kind == "round1" and rate == 100.0)
+        assert found.jittered is not exact, (kind, rate, found)
+        if not exact:
+            assert clock_error(found, truth) < 0.1 * found.scatter_rms, (kind, rate)
