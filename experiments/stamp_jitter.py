@@ -75,19 +75,16 @@ def logged(kind: str, t: np.ndarray, rng: np.random.Generator) -> np.ndarray:
 
 
 def _stats(result: mc.MonteCarloResult, key: str) -> dict:
-    e = result.errors(key)
-    z = e / result.sigma[key]
-    ok = np.isfinite(z)
-    n = int(ok.sum())
-    w2 = float(np.mean(np.abs(z[ok]) <= 2.0)) if n else math.nan
-    return {
-        "n": n,
-        "mean": float(np.mean(e[ok])) if n else math.nan,
-        "p95_abs": float(np.percentile(np.abs(e[ok]), 95)) if n else math.nan,
-        "within_2sigma": w2,
-        "within_2sigma_se": math.sqrt(max(w2 * (1 - w2), 0.95 * 0.05) / n) if n else math.nan,
-        "z_rms": float(np.sqrt(np.mean(z[ok] ** 2))) if n else math.nan,
-    }
+    """:func:`jaxins.montecarlo.error_statistics` of ``key`` (as the Monte Carlo reduced it),
+    with the binomial standard error of its 2σ rate (at that rate, at least that of 95 %)
+    and the z RMS."""
+    st = dict(result.statistics[key])
+    z = result.errors(key) / result.sigma[key]
+    z = z[np.isfinite(z)]
+    w2 = st["within_2sigma"]
+    st["within_2sigma_se"] = math.sqrt(max(w2 * (1 - w2), 0.95 * 0.05) / z.size)
+    st["z_rms"] = float(np.sqrt(np.mean(z**2)))
+    return st
 
 
 def main(argv: list[str] | None = None) -> int:
