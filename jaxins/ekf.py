@@ -510,12 +510,16 @@ def _rts(
     """One Rauch-Tung-Striebel step back from sample ``k + 1`` to ``k``: the smoothed mean
     and covariance at ``k`` and the gain ``C_k`` (see :func:`smooth`)."""
     N = dynamics.null_space(x_prior_next)
-    # a jitter at round-off level keeps the solve defined where P⁻ is singular beyond the
-    # null space (a repeated stamp, dt = 0, right after an exact prior): there P⁺ is
-    # singular in the same directions and their gain is 0 either way
+    # the null space is filled with P⁻'s largest variance, not a unit one: any positive value
+    # leaves the gain on the other directions unchanged, and a unit one next to variances of
+    # 1e-9 (a gyro bias fixed by a long rest) conditioned the solve past float32's reach.
+    # A jitter at round-off level keeps it defined where P⁻ is singular beyond the null space
+    # (a repeated stamp, dt = 0, right after an exact prior): there P⁺ is singular in the
+    # same directions and their gain is 0 either way
     d = P_prior_next.shape[-1]
-    jitter = 16 * d * jnp.finfo(P_prior_next.dtype).eps * jnp.max(jnp.diag(P_prior_next))
-    S = P_prior_next + matmul(N, N.T) + jitter * jnp.eye(d, dtype=N.dtype)
+    scale = jnp.max(jnp.diag(P_prior_next))
+    jitter = 16 * d * jnp.finfo(P_prior_next.dtype).eps * scale
+    S = P_prior_next + scale * matmul(N, N.T) + jitter * jnp.eye(d, dtype=N.dtype)
     limit = state_unroll_limit(S.dtype)
     L = cholesky(S, limit=limit)
     # C = P⁺ Φᵀ (P⁻)⁻¹, i.e. Cᵀ = (P⁻)⁻¹ Φ P⁺
@@ -532,8 +536,8 @@ def smooth(dynamics: DynamicsModel, result: FilterResult) -> SmootherResult:
     ``C_k = P⁺_k Φᵀ_{k+1} (P⁻_{k+1})⁻¹``, ``x^s_k = x⁺_k + C_k (x^s_{k+1} - x⁻_{k+1})``,
     ``P^s_k = P⁺_k + C_k (P^s_{k+1} - P⁻_{k+1}) C_kᵀ``, with the inverse applied by a
     Cholesky solve.  Directions the model declares covariance-free (its ``null_space``) are
-    filled with unit variance for the solve, which leaves the gain on every other direction
-    unchanged, and a jitter of ``16 d ε max diag(P⁻)`` keeps it defined where ``P⁻`` is
+    filled with ``P⁻``'s largest variance for the solve, which leaves the gain on every other
+    direction unchanged, and a jitter of ``16 d ε max diag(P⁻)`` keeps it defined where ``P⁻`` is
     singular otherwise; the smoothed states are put back on their manifold.
     """
     if result.transition is None or result.P_post.ndim != 3:

@@ -37,6 +37,7 @@ from typing import Any, NamedTuple
 from jaxins.parameter_properties import PROPERTIES
 
 __all__ = [
+    "ACCEL_BIAS_WALK",
     "BLOCKS",
     "DECADE",
     "NOISE_PROPERTIES",
@@ -114,11 +115,19 @@ class NoiseProperties(NamedTuple):
     needs: str | None = None
 
 
+#: a MEMS accelerometer's bias random walk, m/s²/√s (0.1 mg/√s): over the minute of a launch
+#: its bias wanders by about its Allan floor.  The one real unit here, the ADIS16405's 10,000 s
+#: at rest (``../shared/data/real/static``), has an Allan deviation of 2.2e-3 to 3.2e-3 m/s² at
+#: 10 to 80 s, that of a walk of 1.2e-3 to 1.6e-3 at 10 s and 0.45e-3 to 0.6e-3 at 80 s.
+#: Carried as nearly constant (1e-5, before stop 38), its wander made the final inclination's
+#: σ too small on launches with its noise (``experiments/real_noise.py``)
+ACCEL_BIAS_WALK = 1e-3
+
 NOISE_PROPERTIES = NoiseLevels(
     attitude=AttitudeNoise(
         gyro_noise_density=NoiseProperties(math.radians(0.5) / 60.0, measured="gyro", free=True),
         gyro_bias_walk=NoiseProperties(1e-5, free=True),
-        accel_bias_walk=NoiseProperties(1e-5, needs="accel_bias_states"),
+        accel_bias_walk=NoiseProperties(ACCEL_BIAS_WALK, needs="accel_bias_states"),
         accel_sigma=NoiseProperties(
             0.0006 * STANDARD_GRAVITY * math.sqrt(100.0), measured="accel", free=True
         ),
@@ -126,7 +135,7 @@ NOISE_PROPERTIES = NoiseLevels(
     translation=TranslationNoise(
         position_noise=NoiseProperties(1e-3),
         accel_noise_density=NoiseProperties(0.0006 * STANDARD_GRAVITY, measured="accel", free=True),
-        accel_bias_walk=NoiseProperties(1e-5, free=True),
+        accel_bias_walk=NoiseProperties(ACCEL_BIAS_WALK, free=True),
         depth_sigma=NoiseProperties(1.6, axes=1, measured="depth", free=True, needs="depth"),
         zupt_sigma=NoiseProperties(0.01, free=True, needs="rest"),
     ),

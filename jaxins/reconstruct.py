@@ -73,6 +73,7 @@ from jaxins.sampling import SampleResponse, step_noise
 
 __all__ = [
     "ATTITUDE_TUNABLE",
+    "NOISE_TAUS_S",
     "RESULT_KEYS",
     "TIP_KEYS",
     "TRANSLATION_TUNABLE",
@@ -981,20 +982,62 @@ def _levels(
     return noise_levels.levels_from_mapping(values), sources
 
 
-def rest_noise(x: np.ndarray, rows: np.ndarray, floor: float) -> float:
+#: the averaging times (s) over which :func:`rest_noise` also measures the noise: a sensor's
+#: own filter correlates neighbouring samples, and its noise over the fractions of a second
+#: the filters integrate is then larger than consecutive samples show
+NOISE_TAUS_S = (0.1, 0.5)
+
+
+def _allan_sigma(x: np.ndarray, rows: np.ndarray, m: int) -> float | None:
+    """The per-sample σ of white noise with ``x``'s Allan variance at ``m`` samples
+    (overlapping estimator within each run of ``rows``, pooled over runs and columns), or
+    None where the runs hold fewer than 20 independent pairs of ``m``-sample means."""
+    total, count, independent = 0.0, 0, 0
+    for a, b in rest_mod.intervals(rows):
+        if b - a < 2 * m:
+            continue
+        c = np.concatenate([np.zeros((1, x.shape[1])), np.cumsum(x[a:b], axis=0)])
+        means = (c[m:] - c[:-m]) / m
+        d = means[m:] - means[:-m]
+        total += float(np.sum(np.square(d - d.mean(axis=0))))
+        count += d.size
+        independent += ((b - a) // m - 1) * x.shape[1]
+    if independent < 20:
+        return None
+    return math.sqrt(0.5 * total / count * m)
+
+
+def rest_noise(
+    x: np.ndarray,
+    rows: np.ndarray,
+    floor: float,
+    *,
+    rate: float | None = None,
+    taus: tuple[float, ...] = NOISE_TAUS_S,
+) -> float:
     """Per-sample white-noise σ of ``x`` (one or more columns), at least ``floor``.
 
     Over the rests (``rows``, when at least 20 pairs of consecutive samples are there) it is
     the standard deviation of the differences of consecutive samples over √2, which ignores
-    a constant level and is efficient; otherwise the robust estimate of
+    a constant level and is efficient; with the sample ``rate`` (Hz) it is at least the σ
+    whose white noise has the Allan variance measured over each averaging time of ``taus``
+    (s, :data:`NOISE_TAUS_S`) that the rests hold (a unit that low-passes its signal, or has a
+    hump in its spectrum, is noisier at the time scales the filters integrate over than
+    from one sample to the next: the real ADIS16405 by 1.3 times for its gyros and 1.6 to
+    1.8 times for its accelerometers at 0.5 s).  Otherwise the robust estimate of
     :func:`jaxins.rest.robust_noise` over the whole series.  Never below the quantisation
     step's σ (``lsb / √12``).
     """
     x = np.asarray(x, dtype=float).reshape(x.shape[0], -1)
+    rows = np.asarray(rows, dtype=bool)
     pairs = rows[1:] & rows[:-1]
     d = np.diff(x, axis=0)
     if pairs.sum() >= 20:
         sigma = float(np.sqrt(np.mean(np.square(d[pairs] - d[pairs].mean(axis=0)))) / math.sqrt(2))
+        for tau in taus if rate else ():
+            m = round(tau * rate)
+            s_m = _allan_sigma(x, rows, m) if m >= 2 else None
+            sigma = sigma if s_m is None else max(sigma, s_m)
     else:
         sigma = rest_mod.robust_noise(x)
     steps = np.abs(d).ravel()
@@ -1126,17 +1169,22 @@ def check_gaps(t: np.ndarray, ev: events_mod.LaunchEvents) -> None:
 
 
 def measure_noise(
-    gyro: np.ndarray, accel: np.ndarray, depth: np.ndarray, rest: np.ndarray
+    gyro: np.ndarray,
+    accel: np.ndarray,
+    depth: np.ndarray,
+    rest: np.ndarray,
+    *,
+    rate: float | None = None,
+    taus: tuple[float, ...] = NOISE_TAUS_S,
 ) -> dict[str, float | None]:
     """The record's own white noise per sample at the rests, per channel: ``"gyro"`` (rad/s),
     ``"accel"`` (m/s²), ``"depth"`` (m; None with fewer than 10 gauge samples): the
-    measured levels and the priors.  Over the rests (``rest``, with at least 20 pairs of
-    consecutive samples) it is the σ of consecutive differences over √2, elsewhere a robust
-    estimate over the whole series, never below the quantisation step's σ."""
+    measured levels and the priors (:func:`rest_noise`; with the IMU's sample ``rate``, Hz,
+    its gyro and accelerometer also over the averaging times ``taus``, s)."""
     finite = np.isfinite(depth)
     measured: dict[str, float | None] = {
-        "gyro": rest_noise(gyro, rest, 1e-7),
-        "accel": rest_noise(accel, rest, 1e-4),
+        "gyro": rest_noise(gyro, rest, 1e-7, rate=rate, taus=taus),
+        "accel": rest_noise(accel, rest, 1e-4, rate=rate, taus=taus),
         "depth": None,
     }
     if np.count_nonzero(finite) >= 10:  # consecutive gauge samples, both at rest
@@ -1243,6 +1291,7 @@ def build_problem(
     gravity_scale: Float[np.ndarray, " n"] | None = None,
     gyro_clip: clipping.ClipLevels | None = None,
     gyro_shortfall: Float[np.ndarray, " 3"] | None = None,
+    noise_taus: tuple[float, ...] = NOISE_TAUS_S,
 ) -> Problem:
     """The one builder of the cascade for any record, given where it is at rest.
 
@@ -1255,7 +1304,9 @@ def build_problem(
     ``rest``); ``heading``: the magnetometer's heading aid (:class:`HeadingAid`), or None;
     ``gravity_scale``: :attr:`CoreInputs.gravity_scale` (default 1); ``gyro_clip``: where the
     gyro clipped (default: :func:`gyro_clip_levels` of the record), and ``gyro_shortfall``
-    what was filled in there (rad/s per axis, or None: nothing).
+    what was filled in there (rad/s per axis, or None: nothing); ``noise_taus``: the
+    averaging times over which the rests' noise is also measured (:func:`measure_noise`;
+    ``()``: consecutive samples only).
     :func:`prepare` (launches) and :func:`jaxins.track.track` (any record) call it.
     """
     s = settings
@@ -1265,7 +1316,7 @@ def build_problem(
     n = t.shape[0]
     depth = np.full(n, np.nan) if record.depth is None else np.asarray(record.depth, dtype=float)
     rate = record.sample_rate
-    measured = measure_noise(gyro, accel, depth, rest)
+    measured = measure_noise(gyro, accel, depth, rest, rate=rate, taus=noise_taus)
     levels, level_sources = _levels(s, measured, rate)
     a_kw, t_kw = _model_options(s, measured)
     clip = gyro_clip_levels(record, s) if gyro_clip is None else gyro_clip

@@ -88,6 +88,13 @@ STANDARD_GRAVITY = 9.80665
 _DEG = 180.0 / math.pi
 #: χ²₃ at 1 − 1e-3: a gravity reading further than this from the prediction is refused
 GRAVITY_NIS_GATE = 16.27
+#: the averaging times over which the rests' noise is measured beyond consecutive samples
+#: (:func:`jaxins.reconstruct.rest_noise`): none.  A launch's rests are a hanging pile's and
+#: an embedded one's; a body's rests are not that still: at the first 10 s of x-io's walk,
+#: the gyro's Allan variance at 0.1 to 0.25 s is that of white noise 8 to 10 times what
+#: consecutive samples show, a standing person's sway, not the sensor.  The motion
+#: allowances (gyro noise ×3, 1 m/s² on each gravity reading) stand for the rest
+REST_NOISE_TAUS: tuple[float, ...] = ()
 
 
 @dataclass(frozen=True)
@@ -355,7 +362,7 @@ def _motion_levels(
     from jaxins.reconstruct import measure_noise
 
     depth = np.full(record.n, np.nan) if record.depth is None else record.depth
-    measured = measure_noise(record.gyro, record.accel, depth, rest)
+    measured = measure_noise(record.gyro, record.accel, depth, rest, taus=REST_NOISE_TAUS)
     # a correlation time of readings counts as one (the NIS gate stays on the scaled
     # innovation: testing each reading against its own σ, as the heading's gate does, changed
     # the BROAD trials by at most 0.16° and not for the better)
@@ -559,6 +566,7 @@ def track_problem(
         rest=rest,
         level_rows=level_rows,
         at_rest_start=bool(runs) and runs[0][0] == 0,
+        noise_taus=REST_NOISE_TAUS,
     )
     gravity, zupt_rows = gravity_rows(record, rest, s), rest if zupt else np.zeros(record.n, bool)
 

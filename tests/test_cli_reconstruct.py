@@ -256,8 +256,9 @@ def test_bad_seabed_and_tip_options_exit_two(tmp_path, capsys, extra, message):
 
 def test_float32_on_the_600_s_bench_record_matches_float64(tmp_path, capsys):
     """``JAXINS_X64=0`` (float32 everywhere, time stamps included) on the bundled 600 s bench
-    record: healthy since the heading cap, and within 1e-3° and 1 mm of float64 (measured:
-    2.4e-4° and 0.05 mm)."""
+    record: healthy since the heading cap, and within 1 % of the inclination's σ and 1 mm of
+    float64 (measured: 1.1e-3°, 0.35 % of its 0.32°; 2.4e-4° before the accelerometer-bias
+    walk of stop 38 widened the tilt's ambiguity with the bias over the 600 s)."""
     from pathlib import Path
 
     from _scripts import run_cli
@@ -270,7 +271,8 @@ def test_float32_on_the_600_s_bench_record_matches_float64(tmp_path, capsys):
     code, out, _ = run(capsys, *args[1:], tmp_path / "f64")
     f64 = json.loads(out)
     assert code == 0
-    assert abs(f32["final_inclination_deg"] - f64["final_inclination_deg"]) < 1e-3
+    sigma = f64["sigma"]["final_inclination_deg"]
+    assert abs(f32["final_inclination_deg"] - f64["final_inclination_deg"]) < 0.01 * sigma
     assert abs(f32["sigma"]["final_inclination_deg"] - f64["sigma"]["final_inclination_deg"]) < 1e-4
     assert abs(f32["final_depth_m"] - f64["final_depth_m"]) < 1e-3
 

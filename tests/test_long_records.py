@@ -66,9 +66,11 @@ def _forward_final(params, t, gyro, gravity):
     return r.x_final, r.P_final
 
 
-def _forward(record: ImuRecord, cap: float | None = CAP):
-    """The attitude block of ``reconstruct.prepare``, forward, with the heading cap."""
-    prep = rc.prepare(record)
+def _forward(record: ImuRecord, cap: float | None = CAP, *, accel_bias_walk: float | None = None):
+    """The attitude block of ``reconstruct.prepare``, forward, with the heading cap (and the
+    accelerometer-bias walk, m/s²/√s, where given)."""
+    given = {} if accel_bias_walk is None else {"accel_bias_walk": accel_bias_walk}
+    prep = rc.prepare(record, rc.ReconstructSettings(attitude=given))
     x, P = _forward_final(_capped(prep.attitude, cap), *_inputs(prep))
     return np.asarray(x), np.asarray(P)
 
@@ -219,14 +221,16 @@ def test_static_record_tilt_within_3_sigma(seed):
 
 def test_static_record_of_1e6_samples_with_and_without_the_cap():
     """1e6 samples at rest.  With the cap: as above (σ measured 0.94 of the bias prior's).
-    Without it, the failure the cap fixes: the heading σ reaches 330°, the condition number
-    2e10, the tilt σ collapses below 0.3 of the bias prior's (0.073°) and the estimate leaves
-    the visible tilt by more than 3σ (0.566°, z = 5 against the truth)."""
+    Without it, for an accelerometer bias held nearly constant (a walk of 1e-5 m/s²/√s, the
+    default before stop 38), the failure the cap fixes: the heading σ reaches 330°, the
+    condition number 2e10, the tilt σ collapses below 0.3 of the bias prior's (0.073°) and
+    the estimate leaves the visible tilt by more than 3σ (0.566°, z = 5 against the truth).
+    (With the declared walk, 1e-3, the bias's own wander keeps the uncapped tilt σ at 0.136°.)"""
     record = _static(1_000_000, 0)
     x, P = _forward(record)
     _check_healthy(x, P)
     _check_tilt(x, P, min_sigma=0.85)
-    x, P = _forward(record, cap=None)
+    x, P = _forward(record, cap=None, accel_bias_walk=1e-5)
     tilt, sigma = _tilt(x, P)
     assert math.sqrt(_tangent_covariance(x, P)[2, 2]) > 3.0
     assert sigma < 0.3 * SPLIT_SIGMA_DEG
@@ -288,7 +292,10 @@ def test_cap_leaves_a_launch_alone():
 
 def test_launch_followed_by_a_long_rest():
     """The default simulated launch followed by the same sensor at rest up to 1e5 samples:
-    the final tilt is within 3σ of the truth (the spin has separated bias and tilt)."""
+    the final tilt is within 3σ of the truth.  The spin separated bias and tilt, and the
+    accelerometer bias's declared walk (1e-3 m/s²/√s) mixes them again over the 940 s of rest:
+    3 mg, so a σ of 0.18° at the end, between the 0.03° at the stop and the 0.29° of the
+    bias prior (0.027° with the nearly constant bias before stop 38)."""
     from jaxins import simulate as sim
 
     sensor = sim.SensorConfig()
@@ -308,7 +315,7 @@ def test_launch_followed_by_a_long_rest():
     _check_healthy(x, P)
     tilt, sigma = _tilt(x, P)
     assert abs(tilt - truth.final_inclination_deg) < 3 * sigma
-    assert sigma < 0.05  # the launch made the tilt observable (measured 0.027°)
+    assert sigma < 0.8 * SPLIT_SIGMA_DEG  # the launch's separation is not all lost (0.18°)
 
 
 def test_float32_static_record_is_healthy_with_the_cap():

@@ -299,7 +299,7 @@ def test_cli_report_json_html_and_progress(launch_csv, params_file, tmp_path, ca
 @pytest.mark.parametrize(
     ("extra", "message"),
     [
-        (["--walkers", "4"], "at least 6 walkers"),
+        (["--walkers", "1"], "free levels: give at least"),
         (["--steps", "0"], "--steps must be at least 1"),
         (["--min-tau", "nan"], "--min-tau must be a positive number"),
         (["--tolerance", "-1"], "--tolerance must be a positive angle"),

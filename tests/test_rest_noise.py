@@ -1,0 +1,96 @@
+"""The noise levels measured at the rests (``jaxins.reconstruct.rest_noise``), against noise
+of known spectrum, and a real unit's noise carried by simulated launches."""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+
+import numpy as np
+import pytest
+from _scripts import load_experiment
+
+from jaxins import montecarlo as mc
+from jaxins import reconstruct as rc
+
+RATE = 100.0
+
+
+def _two_rests(n: int = 6000) -> np.ndarray:
+    """A record of 60 s at 100 Hz whose first and last 15 s are at rest."""
+    rows = np.zeros(n, dtype=bool)
+    rows[:1500] = rows[-1500:] = True
+    return rows
+
+
+def test_white_noise_is_measured_at_its_level():
+    """White noise: every averaging time gives the same σ, the per-sample one (within the
+    estimator's scatter)."""
+    rng = np.random.default_rng(1)
+    x = 0.05 * rng.standard_normal((6000, 3))
+    rows = _two_rests()
+    assert rc.rest_noise(x, rows, 0.0) == pytest.approx(0.05, rel=0.03)
+    assert rc.rest_noise(x, rows, 0.0, rate=RATE) == pytest.approx(0.05, rel=0.06)
+
+
+def test_a_low_passed_unit_is_measured_by_what_it_integrates_to():
+    """A unit that averages 5 raw readings into each sample (a 5-tap moving average of white
+    noise σ_w): consecutive samples share 4 of their 5 readings, so their differences show
+    σ_w / 5, while the noise the filters integrate over a fraction of a second has the
+    density of σ_w per sample (the moving average leaves the spectrum at low frequency)."""
+    rng = np.random.default_rng(2)
+    w = 0.05 * rng.standard_normal((6004, 3))
+    x = sum(w[k : k + 6000] for k in range(5)) / 5.0
+    rows = _two_rests()
+    assert rc.rest_noise(x, rows, 0.0) == pytest.approx(0.05 / 5, rel=0.05)
+    assert rc.rest_noise(x, rows, 0.0, rate=RATE) == pytest.approx(0.05, rel=0.08)
+
+
+def test_a_rest_too_short_for_an_averaging_time_keeps_the_sample_estimate():
+    """Rests of 1 s hold too few pairs of 0.5 s means: that averaging time is left out, and
+    the 0.1 s one (its 18 pairs per axis over two rests) still counts."""
+    rng = np.random.default_rng(3)
+    w = 0.05 * rng.standard_normal((6004, 3))
+    x = sum(w[k : k + 6000] for k in range(5)) / 5.0
+    rows = np.zeros(6000, dtype=bool)
+    rows[:100] = rows[-100:] = True
+    assert rc._allan_sigma(x, rows, 50) is None
+    assert rc._allan_sigma(x, rows, 10) is not None
+    assert rc.rest_noise(x, rows, 0.0, rate=RATE) > 3 * rc.rest_noise(x, rows, 0.0)
+
+
+def test_the_declared_accelerometer_bias_walk_is_what_the_real_unit_shows(shared_dir):
+    """The declared accelerometer-bias walk (``noise_levels.ACCEL_BIAS_WALK``) against the
+    ADIS16405's 10,000 s at rest: a random walk's Allan deviation at τ is K √(τ/3); over the
+    10–80 s of a launch's rests and fall the real unit's lies within a factor 2.5 of it."""
+    from jaxins import allan
+    from jaxins.noise_levels import ACCEL_BIAS_WALK
+
+    data = np.load(shared_dir / "data/real/static/adis16405_imu1/adis_16405_imu1.npz")
+    accel = data["accel_g"] * 9.80665
+    for tau in (10.0, 20.0, 40.0, 80.0):
+        walk = ACCEL_BIAS_WALK * math.sqrt(tau / 3.0)
+        for axis in range(3):
+            adev = allan.allan_variance(accel[:, axis], RATE, taus=[tau]).adev[0]
+            assert walk / 2.5 < adev < walk * 2.5, (tau, axis, adev, walk)
+
+
+def test_launches_with_the_real_units_noise_have_an_honest_final_inclination(shared_dir):
+    """Sixteen simulated launches carrying stretches of the real ADIS16405's errors at rest
+    (``experiments/real_noise.py``: its correlated noise, quantisation and bias wander):
+    the final inclination's error over its σ has an RMS below 1.5 (1.16 measured) and at
+    least 14 of 16 lie within 2σ (15).  With the consecutive-difference noise and a nearly
+    constant accelerometer bias (before stop 38) the same launches gave 1.81 and 13 of 16."""
+    script = load_experiment("real_noise")
+    draws = mc.draw_launches(16, seed=11, sensor_options={"imu_rates_hz": (100.0,), **script.QUIET})
+    draws = script.carried(draws, "ADIS16405", 11)
+    settings = rc.ReconstructSettings()
+    prepared = [
+        rc.prepare(r, dataclasses.replace(settings, long_axis=tr.long_axis)) for _, r, tr in draws
+    ]
+    result = mc.summarise(draws, prepared, mc.reconstruct_batch(prepared), settings)
+    key = "final_inclination_deg"
+    z = result.errors(key) / result.sigma[key]
+    assert np.isfinite(z).all()
+    assert np.sqrt(np.mean(z**2)) < 1.5, z
+    assert np.sum(np.abs(z) <= 2.0) >= 14, z
