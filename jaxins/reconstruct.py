@@ -1023,8 +1023,8 @@ def rest_noise(
     whose white noise has the Allan variance measured over each averaging time of ``taus``
     (s, :data:`NOISE_TAUS_S`) that the rests hold (a unit that low-passes its signal, or has a
     hump in its spectrum, is noisier at the time scales the filters integrate over than
-    from one sample to the next: the real ADIS16405 by 1.3 times for its gyros and 1.6 to
-    1.8 times for its accelerometers at 0.5 s).  Otherwise the robust estimate of
+    from one sample to the next: the real ADIS16405 by up to 1.3 times for its gyros and 1.5
+    to 1.8 times for its accelerometers at 0.5 s).  Otherwise the robust estimate of
     :func:`jaxins.rest.robust_noise` over the whole series.  Never below the quantisation
     step's σ (``lsb / √12``).
     """

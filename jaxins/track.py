@@ -93,7 +93,7 @@ GRAVITY_NIS_GATE = 16.27
 #: an embedded one's; a body's rests are not that still: at the first 10 s of x-io's walk,
 #: the gyro's Allan variance at 0.1 to 0.25 s is that of white noise 8 to 10 times what
 #: consecutive samples show, a standing person's sway, not the sensor.  The motion
-#: allowances (gyro noise ×3, 1 m/s² on each gravity reading) stand for the rest
+#: allowances (gyro noise ×3, 1 m/s² on each gravity reading) cover what the sensor adds
 REST_NOISE_TAUS: tuple[float, ...] = ()
 
 
