@@ -92,6 +92,7 @@ __all__ = [
     "check_memory",
     "format_probability",
     "format_value",
+    "inclination_interval",
     "measure_noise",
     "memory_needed",
     "prepare",
@@ -1771,6 +1772,36 @@ def probability_over(value: float | None, sigma: float | None, limit: float) -> 
     return 0.5 * math.erfc((limit - value) / (sigma * math.sqrt(2.0)))
 
 
+def inclination_interval(
+    value: float, sigma: float, *, probability: float = 0.95
+) -> tuple[float, float]:
+    """The final inclination's confidence interval, degrees (or any angle unit of ``value``).
+
+    The inclination is the size of the long axis's tilt, a 2-D vector estimated with an
+    isotropic Gaussian error of ``sigma`` per axis, so the estimate's size follows a Rice
+    distribution about the true inclination.  Near the vertical ``value ± 1.96σ`` runs below
+    zero and holds the truth in only 85 % of records at a true 0; this is the Neyman
+    interval of that family: the true inclinations under which ``value`` lies in the central
+    ``probability`` of the Rice distribution (from 0 where even a vertical pile would give a
+    size this large; the upper end no lower than at the size below which a vertical pile
+    gives ``(1 - probability) / 2``).  Far from the vertical it is ``value ± 1.96σ``.
+    """
+    from scipy.optimize import brentq
+    from scipy.stats import rice
+
+    tail = 0.5 * (1.0 - probability)
+
+    def cdf(x: float, true: float) -> float:
+        return float(rice.cdf(x, true / sigma, scale=sigma))
+
+    low = 0.0
+    if cdf(value, 0.0) > 1.0 - tail:
+        low = brentq(lambda true: cdf(value, true) - (1.0 - tail), 0.0, value)
+    size = max(value, sigma * math.sqrt(-2.0 * math.log1p(-tail)) * (1.0 + 1e-9))
+    high = brentq(lambda true: cdf(size, true) - tail, 0.0, size + 10.0 * sigma)
+    return float(low), float(high)
+
+
 def _verdict(incl: float | None, sigma: float | None, tolerance: float) -> str:
     if incl is None:
         return "unknown"
@@ -2181,7 +2212,8 @@ def format_value(value: Any, sigma: Any, unit: str, digits: int = 3) -> str:
 
 def _glance(recon: Reconstruction) -> list[str]:
     """The answer in one glance: inclination, penetration (saying of which point) and final
-    depth with 95 % intervals (±1.96σ), and P(inclination > tolerance)."""
+    depth with 95 % intervals (±1.96σ; the inclination's from :func:`inclination_interval`),
+    and P(inclination > tolerance)."""
     v, e, s = recon.values, recon.sigma, recon.prepared.settings
     tip = "tip_penetration_m" in v
     rows = (
@@ -2203,8 +2235,11 @@ def _glance(recon: Reconstruction) -> list[str]:
         d = digits if sigma is None else sigma_decimals(sigma, digits)
         text = format_value(value, None, unit, d)
         interval = ""
-        if sigma is not None:
-            interval = f"{value - 1.96 * sigma:.{d}f} to {value + 1.96 * sigma:.{d}f} {unit}"
+        if sigma is not None and sigma > 0:
+            low, high = value - 1.96 * sigma, value + 1.96 * sigma
+            if key == "final_inclination_deg":
+                low, high = inclination_interval(value, sigma)
+            interval = f"{low:.{d}f} to {high:.{d}f} {unit}"
         out.append(f"| {name} | {text} | {interval} |")
     p = probability_over(v["final_inclination_deg"], e["final_inclination_deg"], s.tolerance_deg)
     if p is not None:

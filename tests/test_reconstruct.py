@@ -483,12 +483,37 @@ def test_the_summary_opens_with_the_answer_and_its_95_percent_intervals(runs):
     for name in ("final inclination", "penetration of the IMU", "final depth of the IMU"):
         assert name in head
     v, e = recon.values["final_inclination_deg"], recon.sigma["final_inclination_deg"]
-    assert f"{v - 1.96 * e:.3f} to {v + 1.96 * e:.3f} °" in head
+    low, high = rc.inclination_interval(v, e)
+    assert f"{low:.3f} to {high:.3f} °" in head
+    assert low == pytest.approx(v - 1.96 * e, abs=0.02 * e)  # far from the vertical
+    assert high == pytest.approx(v + 1.96 * e, abs=0.02 * e)
     p = rc.probability_over(v, e, recon.prepared.settings.tolerance_deg)
     assert p == pytest.approx(0.5 * math.erfc((3.0 - v) / (e * math.sqrt(2))))
     assert f"P(inclination > 3°) {rc.format_probability(p, relation=True)}" in head
     assert rc.probability_over(None, 1.0, 3.0) is None
     assert rc.probability_over(4.0, 0.0, 3.0) == 1.0
+
+
+def test_the_inclination_interval_holds_the_truth_near_the_vertical():
+    """The Neyman interval of :func:`jaxins.reconstruct.inclination_interval`, over tilt
+    vectors drawn with an isotropic Gaussian error about true inclinations from 0 to 5σ:
+    never below 0, and holding the truth in 95 % of the draws within three binomial standard
+    errors at every one (``value ± 1.96σ`` held a true 0 in 85 %: the estimate's size is
+    Rayleigh there)."""
+    rng = np.random.default_rng(5)
+    sigma, n = 0.04, 400
+    for true in (0.0, 0.04, 0.08, 0.2):
+        e = sigma * rng.standard_normal((n, 2))
+        value = np.hypot(true + e[:, 0], e[:, 1])
+        bounds = np.array([rc.inclination_interval(float(x), sigma) for x in value])
+        assert (bounds[:, 0] >= 0).all() and (bounds[:, 0] < bounds[:, 1]).all()
+        held = np.mean((bounds[:, 0] <= true) & (true <= bounds[:, 1]))
+        assert abs(held - 0.95) < 3 * math.sqrt(0.95 * 0.05 / n) + 0.025 * (true == 0), true
+    # a vertical pile: from 0; the same size of the estimate and below gives the same top
+    assert rc.inclination_interval(0.023, 0.042)[0] == 0.0
+    assert rc.inclination_interval(0.001, 0.042)[1] == pytest.approx(
+        rc.inclination_interval(0.0, 0.042)[1]
+    )
 
 
 def test_segmented_smoother_gives_the_same_numbers(runs):
