@@ -1783,13 +1783,17 @@ def inclination_interval(
     zero and holds the truth in only 85 % of records at a true 0; this is the Neyman
     interval of that family: the true inclinations under which ``value`` lies in the central
     ``probability`` of the Rice distribution (from 0 where even a vertical pile would give a
-    size this large; the upper end no lower than at the size below which a vertical pile
-    gives ``(1 - probability) / 2``).  Far from the vertical it is ``value ± 1.96σ``.
+    size this large; below a size of σ, with the upper end it has at σ).  Far from the
+    vertical it is ``value ± 1.96σ``, and from 30σ on it is taken as that (the Rice family's
+    shift there is below σ/60, and its distribution function loses precision further out).
     """
     from scipy.optimize import brentq
-    from scipy.stats import rice
+    from scipy.stats import norm, rice
 
     tail = 0.5 * (1.0 - probability)
+    if value >= 30.0 * sigma:
+        half = float(norm.isf(tail)) * sigma
+        return value - half, value + half
 
     def cdf(x: float, true: float) -> float:
         return float(rice.cdf(x, true / sigma, scale=sigma))
@@ -1797,7 +1801,10 @@ def inclination_interval(
     low = 0.0
     if cdf(value, 0.0) > 1.0 - tail:
         low = brentq(lambda true: cdf(value, true) - (1.0 - tail), 0.0, value)
-    size = max(value, sigma * math.sqrt(-2.0 * math.log1p(-tail)) * (1.0 + 1e-9))
+    # an estimate smaller than σ is unlikely under every inclination (the size of a 2-D
+    # vector seldom comes out near 0), so the central construction's top would shrink to 0
+    # there: from σ down it keeps the top it has at σ (2.64σ)
+    size = max(value, sigma)
     high = brentq(lambda true: cdf(size, true) - tail, 0.0, size + 10.0 * sigma)
     return float(low), float(high)
 

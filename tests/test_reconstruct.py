@@ -497,9 +497,10 @@ def test_the_summary_opens_with_the_answer_and_its_95_percent_intervals(runs):
 def test_the_inclination_interval_holds_the_truth_near_the_vertical():
     """The Neyman interval of :func:`jaxins.reconstruct.inclination_interval`, over tilt
     vectors drawn with an isotropic Gaussian error about true inclinations from 0 to 5σ:
-    never below 0, and holding the truth in 95 % of the draws within three binomial standard
-    errors at every one (``value ± 1.96σ`` held a true 0 in 85 %: the estimate's size is
-    Rayleigh there)."""
+    never below 0, and holding the truth in at least 95 % of the draws, within three binomial
+    standard errors, at every one (measured over 3,000 draws each: 97–98 % up to 2.5σ, where
+    the top is kept from shrinking, 95 % beyond; ``value ± 1.96σ`` held a true 0 in 85 %:
+    the estimate's size is Rayleigh there)."""
     rng = np.random.default_rng(5)
     sigma, n = 0.04, 400
     for true in (0.0, 0.04, 0.08, 0.2):
@@ -508,12 +509,15 @@ def test_the_inclination_interval_holds_the_truth_near_the_vertical():
         bounds = np.array([rc.inclination_interval(float(x), sigma) for x in value])
         assert (bounds[:, 0] >= 0).all() and (bounds[:, 0] < bounds[:, 1]).all()
         held = np.mean((bounds[:, 0] <= true) & (true <= bounds[:, 1]))
-        assert abs(held - 0.95) < 3 * math.sqrt(0.95 * 0.05 / n) + 0.025 * (true == 0), true
-    # a vertical pile: from 0; the same size of the estimate and below gives the same top
+        assert 0.95 - 3 * math.sqrt(0.95 * 0.05 / n) <= held <= 0.995, (true, held)
+    # a vertical pile: from 0, and below an estimate of σ the same top (2.64σ)
     assert rc.inclination_interval(0.023, 0.042)[0] == 0.0
-    assert rc.inclination_interval(0.001, 0.042)[1] == pytest.approx(
-        rc.inclination_interval(0.0, 0.042)[1]
+    assert rc.inclination_interval(0.0, 0.042)[1] == pytest.approx(
+        rc.inclination_interval(0.042, 0.042)[1]
     )
+    assert 2.5 * 0.042 < rc.inclination_interval(0.0, 0.042)[1] < 3.0 * 0.042
+    # far out, ±1.96σ (and no loss of precision at 1e5 σ)
+    assert rc.inclination_interval(1.5, 1e-5) == pytest.approx((1.5 - 1.96e-5, 1.5 + 1.96e-5))
 
 
 def test_segmented_smoother_gives_the_same_numbers(runs):
