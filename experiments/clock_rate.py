@@ -25,7 +25,6 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
-import numpy as np  # noqa: E402
 
 import jaxins  # noqa: E402
 from jaxins import montecarlo as mc  # noqa: E402
@@ -61,11 +60,9 @@ def main(argv: list[str] | None = None) -> int:
         cells = []
         for key in KEYS:
             st = result.statistics[key]
-            z = result.errors(key) / result.sigma[key]
-            z = z[np.isfinite(z)]
             cells.append(
                 f"{st['mean']:+.3f} \\| {st['p95_abs']:.3f} \\| "
-                f"{100 * st['within_2sigma']:.0f} % \\| {np.sqrt(np.mean(z**2)):.2f}"
+                f"{100 * st['within_2sigma']:.0f} % \\| {result.z_rms(key):.2f}"
             )
         print(f"| {100 * error:+.1f} % | " + " | ".join(cells) + " |", flush=True)
     return 0

@@ -32,7 +32,6 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
-import numpy as np  # noqa: E402
 
 import jaxins  # noqa: E402
 from jaxins import montecarlo as mc  # noqa: E402
@@ -51,11 +50,6 @@ def _cell(st: dict) -> str:
     w2, se = st.get("within_2sigma"), st.get("within_2sigma_se")
     cover = "-" if w2 is None else f"{100 * w2:.0f} ± {100 * se:.0f}"
     return f"{st['mean']:+.3f} | {st['p95_abs']:.3f} | {cover}"
-
-
-def _z_rms(result: mc.MonteCarloResult, key: str, mask: np.ndarray) -> float:
-    z = result.errors(key)[mask] / result.sigma[key][mask]
-    return float(np.sqrt(np.mean(z[np.isfinite(z)] ** 2)))
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -129,10 +123,9 @@ def main(argv: list[str] | None = None) -> int:
     for labels in (result.onset, result.rate_hz):
         for label in sorted(set(labels.tolist()), key=str):
             mask = labels == label
-            zs = [_z_rms(result, k, mask) for k in ("penetration_m", "impact_speed_m_s")]
+            zs = [result.z_rms(k, mask) for k in ("penetration_m", "impact_speed_m_s")]
             print(f"  {label}: {zs[0]:.2f} | {zs[1]:.2f}")
-    everything = np.ones(args.n, dtype=bool)
-    zs = [_z_rms(result, k, everything) for k in ("penetration_m", "impact_speed_m_s")]
+    zs = [result.z_rms(k) for k in ("penetration_m", "impact_speed_m_s")]
     print(f"  all: {zs[0]:.2f} | {zs[1]:.2f}")
     overall = {k: result.statistics[k] for k in keys}
     se = math.sqrt(0.95 * 0.05 / args.n)

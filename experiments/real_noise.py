@@ -82,13 +82,12 @@ def row(world: str, result: mc.MonteCarloResult) -> str:
     cells = []
     for key in KEYS:
         st = result.statistics[key]
-        z = result.errors(key) / result.sigma[key]
-        z = z[np.isfinite(z)]
         p = st["within_2sigma"]
-        se = math.sqrt(max(p * (1.0 - p), 0.25 / z.size) / z.size)  # never 0 at p = 1
+        n = int(np.isfinite(result.errors(key) / result.sigma[key]).sum())
+        se = math.sqrt(max(p * (1.0 - p), 0.25 / n) / n)  # never 0 at p = 1
         cells.append(
             f"{st['mean']:+.3f} \\| {st['p95_abs']:.3f} \\| {100 * p:.0f} ± {100 * se:.0f} % "
-            f"\\| {np.sqrt(np.mean(z**2)):.2f}"
+            f"\\| {result.z_rms(key):.2f}"
         )
     return f"| {world} | " + " | ".join(cells) + " |"
 

@@ -272,6 +272,13 @@ class MonteCarloResult:
         """Estimate minus truth over launches (azimuth wrapped to ±180°)."""
         return _error(key, self.estimate[key], self.truth[key])
 
+    def z_rms(self, key: str, mask: np.ndarray | None = None) -> float:
+        """The RMS of error / σ of ``key`` over the launches of ``mask`` (default all) where
+        both are finite: 1 where the σ is honest."""
+        z = self.errors(key) / self.sigma[key]
+        z = z if mask is None else z[mask]
+        return float(np.sqrt(np.mean(z[np.isfinite(z)] ** 2)))
+
 
 def _error(key: str, estimate: np.ndarray, truth: np.ndarray) -> np.ndarray:
     e = estimate - truth

@@ -971,8 +971,6 @@ def _above_surface(depth: np.ndarray, t: np.ndarray, use: str, atmosphere_m: flo
     if high.sum() < 2:
         return ""
     k = blocks[high].ravel()
-    above = np.zeros(depth.shape, dtype=bool)
-    above[k] = True
     median = float(np.median(depth[k]))
     cause = (
         f"one atmosphere ({atmosphere_m:.3g} m) is what a gauge (relative) pressure read as "
@@ -981,7 +979,7 @@ def _above_surface(depth: np.ndarray, t: np.ndarray, use: str, atmosphere_m: flo
         else f"a depth is positive down from the surface: check the {use} column's offset"
     )
     return (
-        f"{above.sum()} depth samples read more than {ABOVE_SURFACE_M:g} m above the surface "
+        f"{k.size} depth samples read more than {ABOVE_SURFACE_M:g} m above the surface "
         f"(median {median:.3g} m, between t = {t[k[0]] - t[0]:.6g} and {t[k[-1]] - t[0]:.6g} s "
         f"from the first stamp); {cause}."
     )
