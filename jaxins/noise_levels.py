@@ -99,6 +99,10 @@ class NoiseProperties(NamedTuple):
         measured: the record channel whose white noise at the rests gives the level
             (``"gyro"``, ``"accel"``, ``"depth"``; :func:`jaxins.reconstruct.prepare`), or
             None: the default stands.
+        raised_by: the record channel whose bias random walk at the rests raises the level
+            above its default, never below (``"gyro"``, ``"accel"``;
+            :func:`jaxins.reconstruct.rest_bias_walk`): a launch's rests resolve a walk only
+            well above the default's size, so a record shows that it is worse, not better.
         free: ``jaxins tune`` estimates it by default.
         prior_sd: the tuning prior's standard deviation of its natural log, where the record
             did not measure it (a measured level gets ``TuneSettings.allan_prior_sd``).
@@ -110,6 +114,7 @@ class NoiseProperties(NamedTuple):
     default: float
     axes: int = 3
     measured: str | None = None
+    raised_by: str | None = None
     free: bool = False
     prior_sd: float = DECADE
     needs: str | None = None
@@ -126,8 +131,10 @@ ACCEL_BIAS_WALK = 1e-3
 NOISE_PROPERTIES = NoiseLevels(
     attitude=AttitudeNoise(
         gyro_noise_density=NoiseProperties(math.radians(0.5) / 60.0, measured="gyro", free=True),
-        gyro_bias_walk=NoiseProperties(1e-5, free=True),
-        accel_bias_walk=NoiseProperties(ACCEL_BIAS_WALK, needs="accel_bias_states"),
+        gyro_bias_walk=NoiseProperties(1e-5, raised_by="gyro", free=True),
+        accel_bias_walk=NoiseProperties(
+            ACCEL_BIAS_WALK, raised_by="accel", needs="accel_bias_states"
+        ),
         accel_sigma=NoiseProperties(
             0.0006 * STANDARD_GRAVITY * math.sqrt(100.0), measured="accel", free=True
         ),
@@ -135,7 +142,7 @@ NOISE_PROPERTIES = NoiseLevels(
     translation=TranslationNoise(
         position_noise=NoiseProperties(1e-3),
         accel_noise_density=NoiseProperties(0.0006 * STANDARD_GRAVITY, measured="accel", free=True),
-        accel_bias_walk=NoiseProperties(ACCEL_BIAS_WALK, free=True),
+        accel_bias_walk=NoiseProperties(ACCEL_BIAS_WALK, raised_by="accel", free=True),
         depth_sigma=NoiseProperties(1.6, axes=1, measured="depth", free=True, needs="depth"),
         zupt_sigma=NoiseProperties(0.01, free=True, needs="rest"),
     ),

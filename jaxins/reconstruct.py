@@ -74,6 +74,8 @@ from jaxins.sampling import SampleResponse, step_noise
 __all__ = [
     "ATTITUDE_TUNABLE",
     "NOISE_TAUS_S",
+    "WALK_SIGNIFICANCE",
+    "WALK_TAUS_S",
     "RESULT_KEYS",
     "TIP_KEYS",
     "TRANSLATION_TUNABLE",
@@ -100,6 +102,7 @@ __all__ = [
     "reconstruct",
     "reconstruct_core",
     "reconstruction_from",
+    "rest_bias_walk",
     "rest_noise",
     "results_from_summary",
     "subtracted_accel_bias",
@@ -952,6 +955,8 @@ _SOURCES = {
     "gyro_sigma_source": "attitude.gyro_noise_density",
     "accel_sigma_source": "attitude.accel_sigma",
     "depth_sigma_source": "translation.depth_sigma",
+    "gyro_bias_walk_source": "attitude.gyro_bias_walk",
+    "accel_bias_walk_source": "translation.accel_bias_walk",
 }
 
 
@@ -964,13 +969,16 @@ def _levels(
 ) -> tuple[NoiseLevels, dict[str, str]]:
     """The noise levels: given in the settings, else measured on the record (the white
     noise per sample at the rests of :attr:`NoiseProperties.measured`'s channel, per √Hz
-    for a density), else the declared default; and where each came from (``"given"``,
+    for a density; a bias walk where the rests of its :attr:`NoiseProperties.raised_by`
+    channel show one larger than the default), else the declared default; and where each
+    came from (``"given"``,
     ``"record"``, ``"default"``), keyed ``"block.name"``."""
     values: dict[str, dict[str, Any]] = {"attitude": {}, "translation": {}}
     sources: dict[str, str] = {}
     for e in noise_levels.entries():
         given = getattr(s, e.block)
         sigma = measured.get(e.properties.measured) if e.properties.measured else None
+        walk = measured.get(f"{e.properties.raised_by}_walk") if e.properties.raised_by else None
         key = f"{e.block}.{e.name}"
         if e.name in given:
             values[e.block][e.name], sources[key] = given[e.name], "given"
@@ -978,6 +986,8 @@ def _levels(
             density = e.unit.endswith("√Hz")
             values[e.block][e.name] = sigma / math.sqrt(rate) if density else sigma
             sources[key] = "record"
+        elif walk is not None and walk > e.properties.default:
+            values[e.block][e.name], sources[key] = walk, "record"
         else:
             sources[key] = "default"
     return noise_levels.levels_from_mapping(values), sources
@@ -989,10 +999,10 @@ def _levels(
 NOISE_TAUS_S = (0.1, 0.5)
 
 
-def _allan_sigma(x: np.ndarray, rows: np.ndarray, m: int) -> float | None:
-    """The per-sample σ of white noise with ``x``'s Allan variance at ``m`` samples
-    (overlapping estimator within each run of ``rows``, pooled over runs and columns), or
-    None where the runs hold fewer than 20 independent pairs of ``m``-sample means."""
+def _rest_avar(x: np.ndarray, rows: np.ndarray, m: int, *, detrend: bool) -> tuple[float, int]:
+    """The Allan variance of ``x`` at ``m`` samples (overlapping estimator within each run of
+    ``rows``, pooled over runs and columns; with ``detrend`` each run's mean slope removed),
+    and how many independent pairs of ``m``-sample means the runs hold (NaN where none)."""
     total, count, independent = 0.0, 0, 0
     for a, b in rest_mod.intervals(rows):
         if b - a < 2 * m:
@@ -1000,12 +1010,65 @@ def _allan_sigma(x: np.ndarray, rows: np.ndarray, m: int) -> float | None:
         c = np.concatenate([np.zeros((1, x.shape[1])), np.cumsum(x[a:b], axis=0)])
         means = (c[m:] - c[:-m]) / m
         d = means[m:] - means[:-m]
-        total += float(np.sum(np.square(d - d.mean(axis=0))))
+        total += float(np.sum(np.square(d - d.mean(axis=0) if detrend else d)))
         count += d.size
         independent += ((b - a) // m - 1) * x.shape[1]
-    if independent < 20:
-        return None
-    return math.sqrt(0.5 * total / count * m)
+    return (0.5 * total / count if count else math.nan), independent
+
+
+def _allan_sigma(x: np.ndarray, rows: np.ndarray, m: int) -> float | None:
+    """The per-sample σ of white noise with ``x``'s Allan variance at ``m`` samples (each
+    rest's mean slope removed), or None where the rests hold fewer than 20 independent pairs
+    of ``m``-sample means."""
+    avar, independent = _rest_avar(x, rows, m, detrend=True)
+    return math.sqrt(avar * m) if independent >= 20 else None
+
+
+#: the averaging times (s) at which :func:`rest_bias_walk` may read a bias random walk: it
+#: reads it at the longest the rests hold, where a walk stands out most from white noise
+WALK_TAUS_S = (1.0, 2.0, 4.0, 8.0, 16.0, 32.0, 64.0)
+#: how many standard errors of white noise's Allan variance the rests' must exceed it by
+#: before :func:`rest_bias_walk` reads a walk: one in 40 records of constant biases is raised
+WALK_SIGNIFICANCE = 2.0
+
+
+def rest_bias_walk(
+    x: Float[np.ndarray, "n k"],
+    rows: Bool[np.ndarray, " n"],
+    sigma: float,
+    rate: float,
+    *,
+    taus: tuple[float, ...] = WALK_TAUS_S,
+) -> float | None:
+    """The bias random walk of ``x`` (its unit per √s) that the rests (``rows``) show above
+    white noise of per-sample σ ``sigma``: 0 where they show none, None where they hold no
+    averaging time of ``taus`` (s, at the sample ``rate``, Hz) with 20 independent pairs of
+    means (pooled over the columns).
+
+    At the longest such τ (m samples), a walk K adds ``K² τ / 3`` to white noise's Allan
+    variance ``σ² / m`` (IEEE Std 952, the model of :mod:`jaxins.allan`), so
+    ``K² = 3 (AVAR(τ) − σ² / m) / τ``.  It is read only where that excess is more than
+    :data:`WALK_SIGNIFICANCE` standard errors of white noise's estimate (``σ² / m · √(2/ν)``
+    over ν independent pairs): at short τ the estimate's spread is far larger than the
+    walks that matter (a launch's rests of 4 s and 9 s, τ = 1 s: 1.3e-4 rad/s/√s for the
+    paper's gyro, 13 times the declared walk).  The rests' slopes are kept: a bias that drifts
+    (with temperature, say) is read as the walk it is over the rests.  On rests of 18 s and
+    30 s at 100 Hz with the paper's accelerometer (0.0006 g/√Hz; τ = 4 s), white noise alone
+    is read as a walk in 2.7 % of 300 draws, a walk of 2e-3 m/s²/√s in 47 % and one of 5e-3
+    in all (median 4.95e-3); with rests of 60 s and 120 s (τ = 16 s) 0 %, 100 % and 100 %.
+    """
+    x = np.asarray(x, dtype=float).reshape(x.shape[0], -1)
+    rows = np.asarray(rows, dtype=bool)
+    for tau in sorted(taus, reverse=True):
+        m = round(tau * rate)
+        avar, independent = _rest_avar(x, rows, m, detrend=False)
+        if m < 2 or independent < 20:
+            continue
+        excess = avar - sigma**2 / m
+        if excess <= WALK_SIGNIFICANCE * sigma**2 / m * math.sqrt(2.0 / independent):
+            return 0.0
+        return math.sqrt(3.0 * excess / tau)
+    return None
 
 
 def rest_noise(
@@ -1177,17 +1240,26 @@ def measure_noise(
     *,
     rate: float | None = None,
     taus: tuple[float, ...] = NOISE_TAUS_S,
+    walk_taus: tuple[float, ...] = WALK_TAUS_S,
 ) -> dict[str, float | None]:
-    """The record's own white noise per sample at the rests, per channel: ``"gyro"`` (rad/s),
-    ``"accel"`` (m/s²), ``"depth"`` (m; None with fewer than 10 gauge samples): the
-    measured levels and the priors (:func:`rest_noise`; with the IMU's sample ``rate``, Hz,
-    its gyro and accelerometer also over the averaging times ``taus``, s)."""
+    """The record's own noise at the rests, per channel: the white noise per sample,
+    ``"gyro"`` (rad/s), ``"accel"`` (m/s²), ``"depth"`` (m; None with fewer than 10 gauge
+    samples), which sets the levels and the priors (:func:`rest_noise`; with the IMU's sample
+    ``rate``, Hz, its gyro and accelerometer also over the averaging times ``taus``, s); and
+    with the ``rate`` the bias random walks ``"gyro_walk"`` (rad/s/√s) and ``"accel_walk"``
+    (m/s²/√s) over the averaging times ``walk_taus`` (:func:`rest_bias_walk`; None where the
+    rests are too short, or ``walk_taus`` is empty)."""
     finite = np.isfinite(depth)
     measured: dict[str, float | None] = {
         "gyro": rest_noise(gyro, rest, 1e-7, rate=rate, taus=taus),
         "accel": rest_noise(accel, rest, 1e-4, rate=rate, taus=taus),
         "depth": None,
     }
+    for channel, x in (("gyro", gyro), ("accel", accel)):
+        walk = None
+        if rate and walk_taus:
+            walk = rest_bias_walk(x, rest, measured[channel], rate, taus=walk_taus)
+        measured[f"{channel}_walk"] = walk
     if np.count_nonzero(finite) >= 10:  # consecutive gauge samples, both at rest
         measured["depth"] = rest_noise(depth[finite], rest[finite], 1e-3)
     return measured
@@ -1262,8 +1334,9 @@ class Problem(NamedTuple):
         noise: the noise levels used (SI units): ``accel_sigma`` (per sample),
             ``accel_noise`` (the accelerometer's own per-sample noise at the rests, for the
             σ of the peak deceleration), ``gyro_sigma`` (per sample), ``depth_sigma``,
-            ``rate_hz`` and where each came from (``*_source``: ``"record"``, ``"given"`` or
-            ``"default"``).
+            ``gyro_bias_walk`` (rad/s/√s), ``accel_bias_walk`` (m/s²/√s, the translation
+            block's), ``rate_hz`` and where each came from (``*_source``: ``"record"``,
+            ``"given"`` or ``"default"``).
         gyro_clip: where the gyro clipped at its range (:func:`gyro_clip_levels`).
         gyro_shortfall: the rate filled in on its clipped samples, rad/s per axis
             (:func:`jaxins.clipping.fill_shortfall`), or None: nothing filled in.
@@ -1293,6 +1366,7 @@ def build_problem(
     gyro_clip: clipping.ClipLevels | None = None,
     gyro_shortfall: Float[np.ndarray, " 3"] | None = None,
     noise_taus: tuple[float, ...] = NOISE_TAUS_S,
+    walk_taus: tuple[float, ...] = WALK_TAUS_S,
 ) -> Problem:
     """The one builder of the cascade for any record, given where it is at rest.
 
@@ -1307,7 +1381,8 @@ def build_problem(
     gyro clipped (default: :func:`gyro_clip_levels` of the record), and ``gyro_shortfall``
     what was filled in there (rad/s per axis, or None: nothing); ``noise_taus``: the
     averaging times over which the rests' noise is also measured (:func:`measure_noise`;
-    ``()``: consecutive samples only).
+    ``()``: consecutive samples only), and ``walk_taus`` those at which their bias walks
+    may raise the walks' levels (``()``: the defaults stand).
     :func:`prepare` (launches) and :func:`jaxins.track.track` (any record) call it.
     """
     s = settings
@@ -1317,7 +1392,9 @@ def build_problem(
     n = t.shape[0]
     depth = np.full(n, np.nan) if record.depth is None else np.asarray(record.depth, dtype=float)
     rate = record.sample_rate
-    measured = measure_noise(gyro, accel, depth, rest, rate=rate, taus=noise_taus)
+    measured = measure_noise(
+        gyro, accel, depth, rest, rate=rate, taus=noise_taus, walk_taus=walk_taus
+    )
     levels, level_sources = _levels(s, measured, rate)
     a_kw, t_kw = _model_options(s, measured)
     clip = gyro_clip_levels(record, s) if gyro_clip is None else gyro_clip
@@ -1332,6 +1409,8 @@ def build_problem(
         "accel_noise": measured["accel"],
         "gyro_sigma": _rms(levels.attitude.gyro_noise_density) * math.sqrt(rate),
         "depth_sigma": _rms(levels.translation.depth_sigma),
+        "gyro_bias_walk": _rms(levels.attitude.gyro_bias_walk),
+        "accel_bias_walk": _rms(levels.translation.accel_bias_walk),
         **{key: level_sources[level] for key, level in _SOURCES.items()},
     }
     if level_rows is None:
@@ -2336,6 +2415,13 @@ def summary_markdown(recon: Reconstruction) -> str:
             recon.prepared.noise["gyro_sigma_source"],
             recon.prepared.noise["depth_sigma"],
             recon.prepared.noise["depth_sigma_source"],
+        ),
+        "bias random walks used: accelerometer {:.3g} m/s²/√s ({}), gyro {:.3g} rad/s/√s "
+        "({})".format(
+            recon.prepared.noise["accel_bias_walk"],
+            recon.prepared.noise["accel_bias_walk_source"],
+            recon.prepared.noise["gyro_bias_walk"],
+            recon.prepared.noise["gyro_bias_walk_source"],
         ),
     ]
     response = recon.prepared.settings.imu_response

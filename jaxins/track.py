@@ -95,6 +95,10 @@ GRAVITY_NIS_GATE = 16.27
 #: consecutive samples show, a standing person's sway, not the sensor.  The motion
 #: allowances (gyro noise ×3, 1 m/s² on each gravity reading) cover what the sensor adds
 REST_NOISE_TAUS: tuple[float, ...] = ()
+#: the averaging times at which the rests' bias random walks may raise the walks' levels
+#: (:func:`jaxins.reconstruct.rest_bias_walk`): none, for the same reason (a body's sway at
+#: seconds is not its sensor's bias), so the declared walks stand
+REST_WALK_TAUS: tuple[float, ...] = ()
 
 
 @dataclass(frozen=True)
@@ -567,6 +571,7 @@ def track_problem(
         level_rows=level_rows,
         at_rest_start=bool(runs) and runs[0][0] == 0,
         noise_taus=REST_NOISE_TAUS,
+        walk_taus=REST_WALK_TAUS,
     )
     gravity, zupt_rows = gravity_rows(record, rest, s), rest if zupt else np.zeros(record.n, bool)
 

@@ -94,3 +94,76 @@ def test_launches_with_the_real_units_noise_have_an_honest_final_inclination(sha
     assert np.isfinite(z).all()
     assert np.sqrt(np.mean(z**2)) < 1.5, z
     assert np.sum(np.abs(z) <= 2.0) >= 14, z
+
+
+def _walk_record(rng: np.random.Generator, walk: float, n: int = 4800) -> np.ndarray:
+    """White noise of the paper's accelerometer (0.0006 g/√Hz at 100 Hz, per sample 0.059
+    m/s²) plus a bias random walk of ``walk`` m/s²/√s, three axes."""
+    white = 0.0006 * 9.80665 * math.sqrt(RATE) * rng.standard_normal((n, 3))
+    return white + np.cumsum(walk / math.sqrt(RATE) * rng.standard_normal((n, 3)), axis=0)
+
+
+def test_a_bias_walk_is_read_from_the_rests():
+    """Rests of 18 s and 30 s (a launch's two) with white noise and a bias random walk: at the
+    longest averaging time they hold (4 s), a walk of 5e-3 m/s²/√s is read within 15 % of it
+    (median of 40 draws), and white noise alone is read as no more than the declared walk,
+    which the record can therefore only raise."""
+    from jaxins.noise_levels import ACCEL_BIAS_WALK
+
+    rows = np.ones(4800, dtype=bool)
+    rows[1800] = False  # two rests: 18 s and 30 s
+    rng = np.random.default_rng(5)
+    for walk, check in (
+        (5e-3, lambda m: m == pytest.approx(5e-3, rel=0.15)),
+        (0.0, lambda m: m <= ACCEL_BIAS_WALK),
+    ):
+        read = []
+        for _ in range(40):
+            x = _walk_record(rng, walk)
+            read.append(rc.rest_bias_walk(x, rows, rc.rest_noise(x, rows, 0.0, rate=RATE), RATE))
+        assert check(float(np.median(read))), (walk, np.median(read))
+
+
+def test_rests_too_short_for_a_walk_leave_the_default():
+    """Rests of 2 s hold fewer than 20 independent pairs of 1 s means: no walk is read, and
+    the levels keep the declared walks.  Rests of 4 s and 9 s hold 30 pairs at 1 s, where
+    white noise's Allan variance scatters by far more than a walk's: white noise is read as
+    a walk in at most 3 of 40 draws (the significance test; without it, in half of them)."""
+    rows = np.zeros(4800, dtype=bool)
+    rows[:200] = rows[-200:] = True
+    x = _walk_record(np.random.default_rng(6), 5e-3)
+    assert rc.rest_bias_walk(x, rows, 0.06, RATE) is None
+    measured = rc.measure_noise(x, x, np.full(4800, np.nan), rows, rate=RATE)
+    assert measured["accel_walk"] is None and measured["gyro_walk"] is None
+    rows = np.zeros(4800, dtype=bool)
+    rows[:400] = rows[-900:] = True
+    rng = np.random.default_rng(7)
+    raised = 0
+    for _ in range(40):
+        x = _walk_record(rng, 0.0)
+        raised += rc.rest_bias_walk(x, rows, rc.rest_noise(x, rows, 0.0), RATE) > 0
+    assert raised <= 3, raised
+
+
+def test_launches_whose_biases_wander_have_an_honest_final_inclination():
+    """Sixteen simulated launches whose accelerometer biases walk at 0.5 mg/√s and gyro biases
+    at 0.005 °/s/√s (a cheaper unit than the ADIS16405, or one whose temperature changes):
+    the rests raise both walks above the declared ones, and the final inclination's error
+    over its σ has an RMS below 1.5 with at least 14 of 16 within 2σ (on 48 launches of the
+    same seed: 0.98 and 45 of 48).  With the declared walks alone (before) these 16 gave 3.46
+    and 8 of 16, and the 48 gave 4.12 and 18 of 48."""
+    sensor = {"accel_bias_rw_mg_sqrt_s": 0.5, "gyro_bias_rw_deg_s_sqrt_s": 0.005}
+    draws = mc.draw_launches(16, seed=70, sensor_options=sensor)
+    settings = rc.ReconstructSettings()
+    prepared = [
+        rc.prepare(r, dataclasses.replace(settings, long_axis=tr.long_axis)) for _, r, tr in draws
+    ]
+    for p in prepared:
+        assert p.noise["accel_bias_walk_source"] == "record"
+        assert p.noise["accel_bias_walk"] > 2e-3
+    result = mc.summarise(draws, prepared, mc.reconstruct_batch(prepared), settings)
+    key = "final_inclination_deg"
+    z = result.errors(key) / result.sigma[key]
+    assert np.isfinite(z).all()
+    assert np.sqrt(np.mean(z**2)) < 1.5, z
+    assert np.sum(np.abs(z) <= 2.0) >= 14, z

@@ -802,7 +802,8 @@ def _references(prep: rc.Prepared, s: TuneSettings) -> tuple[dict, dict]:
     levels = nl.levels_to_mapping(prep.levels)
     priors: dict[str, dict[str, float]] = {b: {} for b in nl.BLOCKS}
     for e in nl.entries():
-        if prep.level_sources[f"{e.block}.{e.name}"] == "record":
+        # a walk the rests raised keeps its wide prior: it is read at one averaging time
+        if e.properties.measured and prep.level_sources[f"{e.block}.{e.name}"] == "record":
             priors[e.block][e.name] = s.allan_prior_sd
     for block in nl.BLOCKS:
         priors[block].update(s.prior_sd.get(block, {}))
