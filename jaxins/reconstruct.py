@@ -74,11 +74,11 @@ from jaxins.sampling import SampleResponse, step_noise
 __all__ = [
     "ATTITUDE_TUNABLE",
     "NOISE_TAUS_S",
-    "WALK_SIGNIFICANCE",
-    "WALK_TAUS_S",
     "RESULT_KEYS",
     "TIP_KEYS",
     "TRANSLATION_TUNABLE",
+    "WALK_SIGNIFICANCE",
+    "WALK_TAUS_S",
     "CoreInputs",
     "CoreResult",
     "HeadingAid",
