@@ -23,7 +23,6 @@ from __future__ import annotations
 
 import argparse
 import json
-import math
 import os
 import sys
 import time
@@ -127,13 +126,7 @@ def main(argv: list[str] | None = None) -> int:
             print(f"  {label}: {zs[0]:.2f} | {zs[1]:.2f}")
     zs = [result.z_rms(k) for k in ("penetration_m", "impact_speed_m_s")]
     print(f"  all: {zs[0]:.2f} | {zs[1]:.2f}")
-    overall = {k: result.statistics[k] for k in keys}
-    se = math.sqrt(0.95 * 0.05 / args.n)
-    print(
-        f"| all | {args.n} | "
-        + " | ".join(_cell({**st, "within_2sigma_se": se}) for st in (overall[k] for k in keys))
-        + " |"
-    )
+    print(f"| all | {args.n} | " + " | ".join(_cell(result.statistics[k]) for k in keys) + " |")
     return 0
 
 

@@ -21,7 +21,6 @@ from __future__ import annotations
 
 import argparse
 import json
-import math
 import time
 from pathlib import Path
 
@@ -70,7 +69,7 @@ def summarise(rows: list[dict]) -> dict:
             entry[level] = {
                 "n": n,
                 "rate": rate,
-                "binomial_se_at_nominal": math.sqrt(p * (1 - p) / n) if n else None,
+                "binomial_se_at_nominal": mc.coverage_se(n, p),
             }
         out[key] = entry
     out["mean_seconds_per_launch"] = float(np.mean([r["seconds"] for r in rows]))

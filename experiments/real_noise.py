@@ -24,7 +24,6 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
-import math
 import sys
 from pathlib import Path
 
@@ -82,12 +81,9 @@ def row(world: str, result: mc.MonteCarloResult) -> str:
     cells = []
     for key in KEYS:
         st = result.statistics[key]
-        p = st["within_2sigma"]
-        n = int(np.isfinite(result.errors(key) / result.sigma[key]).sum())
-        se = math.sqrt(max(p * (1.0 - p), 0.25 / n) / n)  # never 0 at p = 1
         cells.append(
-            f"{st['mean']:+.3f} \\| {st['p95_abs']:.3f} \\| {100 * p:.0f} ± {100 * se:.0f} % "
-            f"\\| {result.z_rms(key):.2f}"
+            f"{st['mean']:+.3f} \\| {st['p95_abs']:.3f} \\| {100 * st['within_2sigma']:.0f} ± "
+            f"{100 * st['within_2sigma_se']:.0f} % \\| {st['z_rms']:.2f}"
         )
     return f"| {world} | " + " | ".join(cells) + " |"
 
@@ -104,7 +100,7 @@ def main(argv: list[str] | None = None) -> int:
         return 2
     settings = rc.ReconstructSettings()
     print(f"{args.n} launches (seed {args.seed}), 100 Hz; cells: mean error \\| p95 |error| \\|")
-    print("within 2σ ± binomial standard error \\| RMS of error/σ\n")
+    print("within 2σ ± binomial standard error at 95 % \\| RMS of error/σ\n")
     print("| IMU errors | " + " | ".join(KEYS) + " |")
     print("|---|" + "---|" * len(KEYS))
     for world in WORLDS:

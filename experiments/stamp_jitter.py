@@ -29,7 +29,6 @@ from __future__ import annotations
 import argparse
 import dataclasses
 import json
-import math
 import os
 import sys
 import tempfile
@@ -72,19 +71,6 @@ def logged(kind: str, t: np.ndarray, rng: np.random.Generator) -> np.ndarray:
     else:
         raise ValueError(f"unknown kind {kind!r}; use one of {', '.join(KINDS)}")
     return np.maximum.accumulate(noisy)
-
-
-def _stats(result: mc.MonteCarloResult, key: str) -> dict:
-    """:func:`jaxins.montecarlo.error_statistics` of ``key`` (as the Monte Carlo reduced it),
-    with the binomial standard error of its 2σ rate (at that rate, at least that of 95 %)
-    and the z RMS."""
-    st = dict(result.statistics[key])
-    z = result.errors(key) / result.sigma[key]
-    z = z[np.isfinite(z)]
-    w2 = st["within_2sigma"]
-    st["within_2sigma_se"] = math.sqrt(max(w2 * (1 - w2), 0.95 * 0.05) / z.size)
-    st["z_rms"] = float(np.sqrt(np.mean(z**2)))
-    return st
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -141,7 +127,7 @@ def main(argv: list[str] | None = None) -> int:
                     continue
                 summaries = mc.reconstruct_batch(prepared)
                 result = mc.summarise(kept, prepared, summaries, settings)
-                stats = {key: _stats(result, key) for key in KEYS}
+                stats = {key: result.statistics[key] for key in KEYS}
                 doc["kinds"].setdefault(kind, {})[mode] = {
                     "noted": noted,
                     "refused": refused,

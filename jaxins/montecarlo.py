@@ -35,6 +35,7 @@ __all__ = [
     "GROUPED",
     "TARGETS",
     "MonteCarloResult",
+    "coverage_se",
     "draw_launches",
     "error_statistics",
     "format_table",
@@ -72,7 +73,9 @@ def error_statistics(
     Returns ``n`` (launches counted), ``median_abs`` and ``p95_abs`` (median and 95th
     percentile of ``|error|``, linear interpolation between order statistics), ``rms``,
     ``mean`` and, with ``sigmas``, ``within_1sigma`` and ``within_2sigma``: the fraction of
-    launches with ``|error| <= k σ`` (counted where both the error and σ are finite).
+    launches with ``|error| <= k σ`` (counted where both the error and σ are finite), the
+    latter's binomial standard error at 95 % (``within_2sigma_se``, :func:`coverage_se`),
+    and ``z_rms``, the RMS of error / σ (1 where the σ is honest).
     """
     e = np.asarray(errors, dtype=float)
     ok = np.isfinite(e)
@@ -93,7 +96,17 @@ def error_statistics(
         for k in (1, 2):
             key = f"within_{k}sigma"
             out[key] = float(np.mean(np.abs(e[both]) <= k * s[both])) if both.any() else None
+        out["within_2sigma_se"] = coverage_se(int(both.sum()))
+        out["z_rms"] = float(np.sqrt(np.mean(np.square(e[both] / s[both])))) if both.any() else None
     return out
+
+
+def coverage_se(n: int, nominal: float = 0.95) -> float | None:
+    """The binomial standard error of an interval's coverage over ``n`` launches at its
+    ``nominal`` rate, ``√(p (1 − p) / n)``: how far the observed rate of an honest interval
+    strays (a rate more than two of these from ``nominal`` says the σ is not honest).  None
+    for no launches."""
+    return math.sqrt(nominal * (1.0 - nominal) / n) if n else None
 
 
 def draw_launches(
@@ -251,21 +264,15 @@ class MonteCarloResult:
 
     def grouped(self, by: str, keys: Sequence[str] = GROUPED) -> dict[str, dict[str, Any]]:
         """:func:`error_statistics` of ``keys`` per value of ``by`` (``"onset"``,
-        ``"rate_hz"`` or ``"long_axis"``), each with ``within_2sigma_se``: the binomial
-        standard error of a 95 % rate over that group's launches."""
+        ``"rate_hz"`` or ``"long_axis"``)."""
         labels = {"onset": self.onset, "rate_hz": self.rate_hz, "long_axis": self.long_axis}[by]
         out: dict[str, dict[str, Any]] = {}
         for label in sorted(set(labels.tolist()), key=str):
             mask = labels == label
             name = f"{label:g}" if by == "rate_hz" else str(label)
-            group = {}
-            for key in keys:
-                e, s = self.errors(key)[mask], self.sigma[key][mask]
-                st = error_statistics(e, s)
-                n = int(np.sum(np.isfinite(e) & np.isfinite(s)))
-                st["within_2sigma_se"] = math.sqrt(0.95 * 0.05 / n) if n else None
-                group[key] = st
-            out[name] = group
+            out[name] = {
+                key: error_statistics(self.errors(key)[mask], self.sigma[key][mask]) for key in keys
+            }
         return out
 
     def errors(self, key: str) -> np.ndarray:
@@ -275,9 +282,9 @@ class MonteCarloResult:
     def z_rms(self, key: str, mask: np.ndarray | None = None) -> float:
         """The RMS of error / σ of ``key`` over the launches of ``mask`` (default all) where
         both are finite: 1 where the σ is honest."""
-        z = self.errors(key) / self.sigma[key]
-        z = z if mask is None else z[mask]
-        return float(np.sqrt(np.mean(z[np.isfinite(z)] ** 2)))
+        mask = slice(None) if mask is None else mask
+        z_rms = error_statistics(self.errors(key)[mask], self.sigma[key][mask])["z_rms"]
+        return math.nan if z_rms is None else z_rms
 
 
 def _error(key: str, estimate: np.ndarray, truth: np.ndarray) -> np.ndarray:
