@@ -1,6 +1,6 @@
 """Simulated launches whose sensor biases wander: the walks read from the rests, or declared.
 
-    PYTHONPATH=. python experiments/bias_walks.py                 # 48 launches a world, 9 min
+    PYTHONPATH=. python experiments/bias_walks.py             # 48 launches a world, 10 min
     PYTHONPATH=. python experiments/bias_walks.py --n 96 --seed 71
 
 A MEMS unit's biases are not constant over a launch's minute: they walk, and a temperature

@@ -1350,13 +1350,17 @@ def sample_sensor_config(
     scale_error_max: float = 0.0,
     misalignment_max_rad: float = 0.0,
     imu_rates_hz: tuple[float, ...] | None = None,
+    accel_bias_walk_max_mg_sqrt_s: float = 0.0,
+    gyro_bias_walk_max_deg_s_sqrt_s: float = 0.0,
     **overrides: Any,
 ) -> SensorConfig:
     """Draw a sensor for Monte Carlo: biases uniform in ``±max`` per axis, white-noise
     coefficients uniform in their ranges, and (off by default, since the filters take scale
     factors as calibrated) scale-factor errors and misalignments uniform in ``±max``.  The rate
     is drawn uniformly from ``imu_rates_hz`` when given; it, the ranges, quantisation and
-    pressure gauge otherwise come from ``base``."""
+    pressure gauge otherwise come from ``base``.  With a positive ``*_walk_max``, the
+    accelerometer's (mg/√s) or gyro's (°/s/√s) bias random walk is drawn uniformly in 0 to
+    it (after every other draw, so the rest of a seed's sensor is unchanged)."""
     r = _rng(rng)
     base = SensorConfig() if base is None else base
     off = 1.0 - np.eye(3)
@@ -1372,5 +1376,9 @@ def sample_sensor_config(
     )
     if imu_rates_hz is not None:  # drawn last: the draws above do not depend on it
         values["imu_rate_hz"] = float(r.choice(list(imu_rates_hz)))
+    if accel_bias_walk_max_mg_sqrt_s > 0:
+        values["accel_bias_rw_mg_sqrt_s"] = r.uniform(0.0, accel_bias_walk_max_mg_sqrt_s)
+    if gyro_bias_walk_max_deg_s_sqrt_s > 0:
+        values["gyro_bias_rw_deg_s_sqrt_s"] = r.uniform(0.0, gyro_bias_walk_max_deg_s_sqrt_s)
     values.update(overrides)
     return dataclasses.replace(base, **values)

@@ -126,7 +126,7 @@ def test_montecarlo_by_onset_and_rate(tmp_path, capsys):
     for bad in (
         ["--onsets", "spike"], ["--rates", "fast"], ["--rates", "0"],
         ["--scale-error-max", "-0.001"], ["--scale-error-max", "3"],
-        ["--misalignment-max", "nan"],
+        ["--misalignment-max", "nan"], ["--accel-walk-max", "-0.1"], ["--gyro-walk-max", "inf"],
     ):  # fmt: skip
         assert main(["montecarlo", "2", *bad]) == 2
         assert "error:" in capsys.readouterr().err
@@ -173,6 +173,34 @@ def test_montecarlo_draws_calibration_errors(monkeypatch):
     code = main(["montecarlo", "2", "--scale-error-max", "0.003", "--misalignment-max", "1"])
     assert code == 2
     assert seen["scale_error_max"] == 0.003 and seen["misalignment_max_rad"] == pytest.approx(1e-3)
+    code = main(["montecarlo", "2", "--accel-walk-max", "0.5", "--gyro-walk-max", "0.005"])
+    assert code == 2
+    assert seen["accel_bias_walk_max_mg_sqrt_s"] == 0.5
+    assert seen["gyro_bias_walk_max_deg_s_sqrt_s"] == 0.005
+
+
+def test_sensor_draws_bias_walks_last():
+    """Bias walks are drawn uniformly in 0 to their maxima, after every other draw: the rest
+    of a seed's sensor is the one drawn without them."""
+    plain = sim.sample_sensor_config(7)
+    walked = [
+        sim.sample_sensor_config(
+            seed, accel_bias_walk_max_mg_sqrt_s=0.5, gyro_bias_walk_max_deg_s_sqrt_s=0.005
+        )
+        for seed in range(7, 40)
+    ]
+    assert (
+        dataclasses.replace(
+            walked[0],
+            accel_bias_rw_mg_sqrt_s=plain.accel_bias_rw_mg_sqrt_s,
+            gyro_bias_rw_deg_s_sqrt_s=plain.gyro_bias_rw_deg_s_sqrt_s,
+        )
+        == plain
+    )
+    accel = np.array([w.accel_bias_rw_mg_sqrt_s for w in walked])
+    gyro = np.array([w.gyro_bias_rw_deg_s_sqrt_s for w in walked])
+    assert (accel > 0).all() and (accel < 0.5).all() and np.ptp(accel) > 0.25
+    assert (gyro > 0).all() and (gyro < 0.005).all() and np.ptp(gyro) > 0.0025
 
 
 def test_montecarlo_draws_a_heaving_hang(monkeypatch, capsys):

@@ -74,6 +74,21 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         help="axis misalignments of both triads uniform in ±this, mrad (default 0)",
     )
     draws.add_argument(
+        "--accel-walk-max",
+        type=float,
+        default=0.0,
+        metavar="MG_SQRT_S",
+        help="accelerometer-bias random walk uniform in 0 to this, mg/√s, e.g. 0.5 (default "
+        "0: constant biases)",
+    )
+    draws.add_argument(
+        "--gyro-walk-max",
+        type=float,
+        default=0.0,
+        metavar="DEG_S_SQRT_S",
+        help="gyro-bias random walk uniform in 0 to this, °/s/√s, e.g. 0.005 (default 0)",
+    )
+    draws.add_argument(
         "--max-final-tilt", type=float, default=4.0, metavar="DEG", help="final tilt range"
     )
     draws.add_argument(
@@ -154,7 +169,7 @@ def run(args: argparse.Namespace) -> int:
         raise ValueError(f"--batch-size must be at least 1, got {args.batch_size}")
     for name in (
         "accel_bias_max", "gyro_bias_max", "max_final_tilt", "scale_error_max",
-        "misalignment_max", "heave_max", "spin_max",
+        "misalignment_max", "heave_max", "spin_max", "accel_walk_max", "gyro_walk_max",
     ):  # fmt: skip
         value = getattr(args, name)
         if not (math.isfinite(value) and value >= 0):
@@ -196,6 +211,8 @@ def run(args: argparse.Namespace) -> int:
             "gyro_bias_max_deg_s": args.gyro_bias_max,
             "scale_error_max": args.scale_error_max,
             "misalignment_max_rad": args.misalignment_max * 1e-3,
+            "accel_bias_walk_max_mg_sqrt_s": args.accel_walk_max,
+            "gyro_bias_walk_max_deg_s_sqrt_s": args.gyro_walk_max,
             "imu_rates_hz": rates,
             "imu_response": response,
         },
