@@ -7,12 +7,14 @@
 Simulates launches over the soil-force onsets and IMU rates of 50 to 250 Hz
 (:func:`jaxins.montecarlo.draw_launches`), and runs :func:`jaxins.consistency.check_launch`
 on each record as it is and with one mistake a user makes: the gyro in °/s (read as rad/s),
+in rad/s read as °/s, or 8 times too small or large (a full-scale range setting mistaken),
 the depth negated, in feet, or in km (a pressure in kPa read as Pa), the time stamps in ms,
 an IMU mounted with its x axis along the pile read with the default long axis z, and an
 accelerometer that reads acceleration instead of specific force (negated).
 Prints, per variant and check, how many records fail it (with the binomial standard error),
 the largest ratio measured/allowed (below 1: none refused), how many the reader's gyro limit
-(40 rad/s) refuses before the checks, and how many are refused by one or the other.
+(40 rad/s) refuses before the checks, how many are refused by one or the other, and how many
+pass with the gravity check's note (within its 5° floor, beyond the sensors' errors).
 """
 
 from __future__ import annotations
@@ -40,6 +42,9 @@ G = 9.80665
 VARIANTS = {
     "genuine": lambda r: r,
     "gyro in deg/s": lambda r: replace(r, gyro=np.degrees(r.gyro)),
+    "gyro in rad/s, read as deg/s": lambda r: replace(r, gyro=np.radians(r.gyro)),
+    "gyro 8 times too small (full-scale range)": lambda r: replace(r, gyro=r.gyro / 8.0),
+    "gyro 8 times too large": lambda r: replace(r, gyro=r.gyro * 8.0),
     "depth negated": lambda r: replace(r, depth=-r.depth),
     "depth in feet": lambda r: replace(r, depth=r.depth / 0.3048),
     "pressure kPa as Pa": lambda r: replace(r, depth=r.depth / 1000.0),
@@ -77,13 +82,13 @@ def main(argv: list[str] | None = None) -> int:
     print(f"{args.n} launches, seed {args.seed}; failures per check (± binomial se)")
     print(
         f"| variant | any check | {' | '.join(checks)} | worst measured/allowed "
-        "| reader's gyro limit | refused in all |"
+        "| reader's gyro limit | refused in all | passed with a gravity note |"
     )
-    print("|---|---|" + "---|" * len(checks) + "---|---|---|")
+    print("|---|---|" + "---|" * len(checks) + "---|---|---|---|")
     for name, corrupt in VARIANTS.items():
         fails = {c: 0 for c in checks}
         ran = {c: 0 for c in checks}
-        any_fail, worst, reader, refused = 0, 0.0, 0, 0
+        any_fail, worst, reader, refused, doubted = 0, 0.0, 0, 0, 0
         for _draw, record, _truth in launches:
             r = corrupt(record)
             # the reader refuses a gyro over 40 rad/s on at least max(3, 0.1 %) samples
@@ -98,6 +103,7 @@ def main(argv: list[str] | None = None) -> int:
             failed = any(not f.passed for f in findings)
             any_fail += failed
             refused += failed or over
+            doubted += not (failed or over) and any(f.doubt for f in findings)
         n = len(launches)
 
         def cell(k: int, m: int) -> str:
@@ -109,7 +115,7 @@ def main(argv: list[str] | None = None) -> int:
         cells = " | ".join(cell(fails[c], ran[c]) for c in checks)
         print(
             f"| {name} | {cell(any_fail, n)} | {cells} | {worst:.3g} | {cell(reader, n)} "
-            f"| {cell(refused, n)} |"
+            f"| {cell(refused, n)} | {cell(doubted, n)} |"
         )
     return 0
 

@@ -117,6 +117,8 @@ class Finding(NamedTuple):
         measured: the disagreement (deg, m, or m/s for the speed).
         allowed: the largest disagreement the budget allows, same unit.
         message: one sentence; for a failed check, the likely cause and the fix.
+        doubt: for a check passed only within its floor, one sentence saying what the
+            disagreement may mean for the answers (a ``note:``); else "".
     """
 
     check: str
@@ -124,6 +126,7 @@ class Finding(NamedTuple):
     measured: float
     allowed: float
     message: str
+    doubt: str = ""
 
 
 def check_launch(
@@ -301,13 +304,25 @@ def _gravity(
     sigma = math.degrees(
         math.hypot(bias_error * duration, walk, math.sqrt(2.0) * ACCEL_BIAS_SIGMA / 9.80665)
     )
-    allowed = max(MIN_ANGLE_DEG, K_SIGMA * sigma) + unknown
+    budget = K_SIGMA * sigma + unknown
+    allowed = max(MIN_ANGLE_DEG + unknown, budget)
     passed = bool(angle <= allowed)
+    doubt = ""
     if passed:
         message = (
             f"the gyros carry the gravity direction from the rest before release to the rest "
             f"after the stop within {angle:.2g}° of the accelerometer's (allowed {allowed:.2g}°)."
         )
+        if angle > budget:
+            doubt = (
+                f"the gyros carry the gravity direction from the rest before release to the "
+                f"rest after the stop only within {angle:.2g}° of the accelerometer's, more "
+                f"than the sensors' errors explain ({budget:.2g}°; refused beyond "
+                f"{allowed:.2g}°): a gyro scale error (its unit or full-scale range: rad/s "
+                "read as °/s is 57 times too small) or an accelerometer bias above 5 mg would "
+                "do it, and the final inclination, which the spin between the rests tells "
+                "from the accelerometer's bias, may then be off by more than its σ"
+            )
     else:
         message = (
             f"the gyros, integrated from the rest before release to the rest after the stop, "
@@ -317,7 +332,7 @@ def _gravity(
             "it with --gyro-units deg/s, and check that the gyro and accelerometer columns "
             "name the same axes."
         )
-    return Finding(GRAVITY, passed, angle, allowed, message)
+    return Finding(GRAVITY, passed, angle, allowed, message, doubt)
 
 
 def _speed(path, duration: float) -> Finding:

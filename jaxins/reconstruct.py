@@ -916,10 +916,12 @@ class Prepared:
 
     @property
     def screening_notes(self) -> tuple[list[str], list[str]]:
-        """What screening the record found, as notes: the isolated outliers excluded, and
-        one ``NOT TRUSTWORTHY: …`` per failed consistency check."""
-        outliers = [self.outliers.note] if self.outliers.note else []
-        return outliers, [f"NOT TRUSTWORTHY: {problem}" for problem in self.problems]
+        """What screening the record found, as notes: the isolated outliers excluded and the
+        consistency checks passed only within their floors (:attr:`Finding.doubt`), and one
+        ``NOT TRUSTWORTHY: …`` per failed consistency check."""
+        found = [self.outliers.note] if self.outliers.note else []
+        found += [f.doubt[0].upper() + f.doubt[1:] + "." for f in self.consistency if f.doubt]
+        return found, [f"NOT TRUSTWORTHY: {problem}" for problem in self.problems]
 
     @property
     def distrust(self) -> str | None:

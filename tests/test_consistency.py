@@ -19,10 +19,10 @@ G = 9.80665
 BASE = sim.LaunchConfig(duration_s=20.0, release_time_s=4.0)
 
 
-def launch(seed: int, onset: str, rate: float, spin_deg_s: float | None = None):
+def launch(seed: int, onset: str, rate: float, spin_deg_s: float | None = None, **overrides):
     rng = np.random.default_rng(seed)
     extra = {} if spin_deg_s is None else {"spin_rate_deg_s": spin_deg_s}
-    config = sim.sample_launch_config(rng, base=BASE, soil_onsets=(onset,), **extra)
+    config = sim.sample_launch_config(rng, base=BASE, soil_onsets=(onset,), **extra, **overrides)
     sensor = sim.sample_sensor_config(rng, imu_rates_hz=(rate,))
     return sim.simulate_launch(seed, config, sensor)
 
@@ -72,6 +72,26 @@ def test_gyro_in_degrees_fails_the_gravity_check():
     wrong = findings(replace(record, gyro=np.degrees(record.gyro)))[cons.GRAVITY]
     assert not wrong.passed
     assert "--gyro-units deg/s" in wrong.message
+
+
+def test_a_gyro_too_small_passes_with_a_note(genuine):
+    """A gyro in rad/s read as °/s (57 times too small) turns the gravity direction through
+    the fall by almost nothing, so the check sees only the tilt's own change between the
+    rests, within its 5° floor: it passes, but beyond what the sensors' errors explain, and
+    says what that means, because the final inclination is then confident and wrong (the
+    spin between the rests is what tells the tilt from the accelerometer's bias).  Genuine
+    launches get no such note."""
+    for record in genuine:
+        assert findings(record)[cons.GRAVITY].doubt == ""
+    record, truth = launch(7, "ramp", 100.0, spin_deg_s=60.0, final_tilt_deg=3.5)
+    wrong = replace(record, gyro=np.radians(record.gyro))
+    f = findings(wrong)[cons.GRAVITY]
+    assert f.passed and "gyro scale error" in f.doubt, f
+    recon = reconstruct(wrong)
+    assert any("more than the sensors' errors explain" in n for n in recon.notes)
+    error = recon.values["final_inclination_deg"] - truth.final_inclination_deg
+    assert abs(error) > 3.0 * recon.sigma["final_inclination_deg"]
+    assert not any("errors explain" in n for n in reconstruct(record).notes)
 
 
 def test_no_rests_no_checks(make_record):
