@@ -973,8 +973,7 @@ def _levels(
     noise per sample at the rests of :attr:`NoiseProperties.measured`'s channel, per √Hz
     for a density; a bias walk where the rests of its :attr:`NoiseProperties.raised_by`
     channel show one larger than the default), else the declared default; and where each
-    came from (``"given"``,
-    ``"record"``, ``"default"``), keyed ``"block.name"``."""
+    came from (``"given"``, ``"record"``, ``"default"``), keyed ``"block.name"``."""
     values: dict[str, dict[str, Any]] = {"attitude": {}, "translation": {}}
     sources: dict[str, str] = {}
     for e in noise_levels.entries():
@@ -1030,7 +1029,8 @@ def _allan_sigma(x: np.ndarray, rows: np.ndarray, m: int) -> float | None:
 #: reads it at the longest the rests hold, where a walk stands out most from white noise
 WALK_TAUS_S = (1.0, 2.0, 4.0, 8.0, 16.0, 32.0, 64.0)
 #: how many standard errors of white noise's Allan variance the rests' must exceed it by
-#: before :func:`rest_bias_walk` reads a walk: one in 40 records of constant biases is raised
+#: before :func:`rest_bias_walk` reads a walk (about one record of constant biases in 40 has
+#: its walks raised)
 WALK_SIGNIFICANCE = 2.0
 
 
@@ -1063,8 +1063,10 @@ def rest_bias_walk(
     rows = np.asarray(rows, dtype=bool)
     for tau in sorted(taus, reverse=True):
         m = round(tau * rate)
+        if m < 2:
+            continue
         avar, independent = _rest_avar(x, rows, m, detrend=False)
-        if m < 2 or independent < 20:
+        if independent < 20:
             continue
         excess = avar - sigma**2 / m
         if excess <= WALK_SIGNIFICANCE * sigma**2 / m * math.sqrt(2.0 / independent):
