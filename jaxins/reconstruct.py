@@ -74,6 +74,8 @@ from jaxins.sampling import SampleResponse, step_noise
 __all__ = [
     "ATTITUDE_TUNABLE",
     "NOISE_TAUS_S",
+    "REST_FORCE_ALLOWANCE",
+    "REST_FORCE_TOLERANCE",
     "RESULT_KEYS",
     "TIP_KEYS",
     "TRANSLATION_TUNABLE",
@@ -86,6 +88,7 @@ __all__ = [
     "Problem",
     "ReconstructSettings",
     "Reconstruction",
+    "accel_scale_allowance",
     "attitude_track",
     "available_memory",
     "build_problem",
@@ -921,6 +924,17 @@ class Prepared:
         ``NOT TRUSTWORTHY: …`` per failed consistency check."""
         found = [self.outliers.note] if self.outliers.note else []
         found += [f.doubt[0].upper() + f.doubt[1:] + "." for f in self.consistency if f.doubt]
+        force, g = self.noise["rest_force"], self.settings.g
+        if force is not None and "accel_scale_noise" not in self.settings.translation:
+            if self.noise["accel_scale_noise"] > TRANSLATION_OPTIONS["accel_scale_noise"]:
+                found.append(
+                    f"At rest the accelerometer reads {force / g:.4g} g, where gravity is "
+                    f"{g:.6g} m/s² (--g): a scale error of {100 * (force / g - 1):+.2g} % (or a "
+                    "bias along the vertical far beyond 5 mg), so the allowance for it in the "
+                    f"depth, penetration and impact speed is raised to "
+                    f"{self.noise['accel_scale_noise']:.2g} √s; check the accelerometer's unit "
+                    "conversion (1 g is 9.80665 m/s², not 10) or give the local gravity with --g."
+                )
         return found, [f"NOT TRUSTWORTHY: {problem}" for problem in self.problems]
 
     @property
@@ -1269,6 +1283,27 @@ def measure_noise(
     return measured
 
 
+#: how far the specific force's size at rest may be from ``g`` (a fraction of it) before
+#: :func:`accel_scale_allowance` reads the rest as a scale error: a 5 mg accelerometer bias
+#: along the vertical (0.5 %) and local gravity's spread about 9.80665 m/s² (9.78 to 9.83,
+#: 0.3 %)
+REST_FORCE_TOLERANCE = 0.008
+#: the scale allowance per unit of scale error beyond that, √s: a constant error over the fall
+#: and the penetration integrates to more than a white one of the same density over 1 s
+REST_FORCE_ALLOWANCE = 3.0
+
+
+def accel_scale_allowance(rest_force: float, g: float, k: float) -> float:
+    """The translation block's allowance for an accelerometer scale error
+    (:attr:`jaxins.translation.TranslationTheta.accel_scale_noise`, √s) on a record whose
+    specific force at rest has the size ``rest_force`` (m/s²) where gravity is ``g``: ``k``,
+    or :data:`REST_FORCE_ALLOWANCE` times the scale error the rest shows beyond
+    :data:`REST_FORCE_TOLERANCE` (a constant error over the fall and the penetration, read as
+    a density over 1 s), whichever is the larger."""
+    excess = abs(rest_force / g - 1.0) - REST_FORCE_TOLERANCE
+    return max(k, REST_FORCE_ALLOWANCE * excess)
+
+
 def _model_options(
     s: ReconstructSettings, measured: Mapping[str, float | None]
 ) -> tuple[dict[str, Any], dict[str, Any]]:
@@ -1339,8 +1374,10 @@ class Problem(NamedTuple):
             ``accel_noise`` (the accelerometer's own per-sample noise at the rests, for the
             σ of the peak deceleration), ``gyro_sigma`` (per sample), ``depth_sigma``,
             ``gyro_bias_walk`` (rad/s/√s), ``accel_bias_walk`` (m/s²/√s, the translation
-            block's), ``rate_hz`` and where each came from (``*_source``: ``"record"``,
-            ``"given"`` or ``"default"``).
+            block's), ``rest_force`` (the specific force's mean size at the rests, m/s², or
+            None), ``accel_scale_noise`` (the translation block's scale allowance, √s:
+            :func:`accel_scale_allowance`), ``rate_hz`` and where each came from
+            (``*_source``: ``"record"``, ``"given"`` or ``"default"``).
         gyro_clip: where the gyro clipped at its range (:func:`gyro_clip_levels`).
         gyro_shortfall: the rate filled in on its clipped samples, rad/s per axis
             (:func:`jaxins.clipping.fill_shortfall`), or None: nothing filled in.
@@ -1401,6 +1438,12 @@ def build_problem(
     )
     levels, level_sources = _levels(s, measured, rate)
     a_kw, t_kw = _model_options(s, measured)
+    still = rest & np.isfinite(accel).all(axis=1)
+    rest_force = float(np.mean(np.linalg.norm(accel[still], axis=1))) if still.any() else None
+    if rest_force is not None and "accel_scale_noise" not in s.translation:
+        t_kw["accel_scale_noise"] = accel_scale_allowance(
+            rest_force, s.g, t_kw["accel_scale_noise"]
+        )
     clip = gyro_clip_levels(record, s) if gyro_clip is None else gyro_clip
     a_kw["gyro_clip_low"], a_kw["gyro_clip_high"] = clip.low, clip.high
     if clip.axes:  # the rotation about a clipped axis is unknown, so is the heading
@@ -1415,6 +1458,8 @@ def build_problem(
         "depth_sigma": _rms(levels.translation.depth_sigma),
         "gyro_bias_walk": _rms(levels.attitude.gyro_bias_walk),
         "accel_bias_walk": _rms(levels.translation.accel_bias_walk),
+        "rest_force": rest_force,
+        "accel_scale_noise": float(t_kw["accel_scale_noise"]),
         **{key: level_sources[level] for key, level in _SOURCES.items()},
     }
     if level_rows is None:
