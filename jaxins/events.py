@@ -333,11 +333,17 @@ def detect_events(
     sat_span = (float(rel[saturated][0]), float(rel[saturated][-1])) if n_sat else None
 
     def window_at_rest(sl: slice) -> tuple[bool, float, np.ndarray]:
+        still, f_ref, w_ref, norm = window_still(sl)
+        return still and abs(norm - g) < 0.05 * g, f_ref, w_ref
+
+    def window_still(sl: slice) -> tuple[bool, float, np.ndarray, float]:
+        """Whether the window is still (whatever the size of its specific force), its median
+        specific force along the long axis and rate, and the size of its median force."""
         f_ref = float(np.median(f[sl]))
         w_ref = np.median(gyro[sl], axis=0)
         quiet = _quiet(f[sl], gyro[sl], f_ref, w_ref, f_thr, w_thr)
-        norm = np.linalg.norm(np.median(accel[sl], axis=0))
-        return bool(quiet.mean() >= 0.95 and abs(norm - g) < 0.05 * g), f_ref, w_ref
+        norm = float(np.linalg.norm(np.median(accel[sl], axis=0)))
+        return bool(quiet.mean() >= 0.95), f_ref, w_ref, norm
 
     # ---- rest before release, release
     release = math.nan
@@ -349,9 +355,17 @@ def detect_events(
     hanging = start_quiet or abs(float(np.median(f_size[:w_rest])) - g) < 0.25 * g
     dropped = np.flatnonzero(f_hang - f > release_drop * g) if hanging else np.zeros(0, int)
     if not hanging or (not start_quiet and (dropped.size == 0 or dropped[0] < 2)):
+        still, _, _, norm = window_still(slice(0, min(w_rest, n)))
+        scale = (
+            f" It starts still, but the accelerometer reads {norm / g:.3g} g there, where a "
+            "pile at rest reads 1 g: its scale is wrong by a factor (check the full-scale "
+            "range its counts were converted with, and --accel-units)."
+            if still and not 0.75 * g <= norm <= 1.35 * g
+            else ""
+        )
         notes.append(
             "The record does not start with the pile at rest, so there is no rest before "
-            "release and the release (the end of that rest) cannot be found."
+            "release and the release (the end of that rest) cannot be found." + scale
         )
     elif dropped.size == 0 or dropped[0] < 2 or dropped[0] + 3 >= n:
         notes.append(

@@ -1995,6 +1995,15 @@ def results_from_summary(
         drop("impact_depth_m", "impact_speed_m_s", "peak_deceleration_g")
     if not (impact and stop):
         drop("penetration_m")
+    speed = values["impact_speed_m_s"]
+    if speed is not None and speed > consistency.MAX_FALL_SPEED_M_S:
+        drop("impact_speed_m_s", "impact_depth_m", "penetration_m", "peak_deceleration_g")
+        notes.append(
+            f"The impact speed integrates to {speed:.4g} m/s, faster than anything falls "
+            f"through water ({consistency.MAX_FALL_SPEED_M_S:g} m/s), so it is not reported, "
+            "nor the depth at impact, the peak deceleration and the penetration: the "
+            "accelerometer's scale or the time stamps' unit is wrong."
+        )
     if not prep.has_depth:
         drop("final_depth_m", "impact_depth_m")
         notes.append(

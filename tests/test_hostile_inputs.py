@@ -371,3 +371,32 @@ def test_accepted_answers_agree_with_the_truth(launch, tmp_path, capsys, name):
     if not trusted:
         details = json.loads((tmp_path / "out" / "result.json").read_text())
         assert details["verdict"] == "untrustworthy" and details["trustworthy"] is False
+
+
+@pytest.mark.parametrize("factor", [2.0, 0.5])
+def test_an_accelerometer_off_by_a_factor_is_named(launch, factor):
+    """An accelerometer whose scale is off by a factor (counts of a ±2 g setting converted as
+    ±4 g, or the reverse) finds no rest, so nothing at rest is estimated: the note says why,
+    naming the size it reads where the record starts still."""
+    from jaxins.reconstruct import reconstruct
+
+    record, _ = launch
+    recon = reconstruct(replace(record, accel=np.asarray(record.accel) * factor))
+    assert recon.verdict == "unknown"
+    words = f"the accelerometer reads {factor:.3g}"
+    assert any(words in n and "full-scale range" in n for n in recon.notes), recon.notes
+
+
+def test_a_fall_faster_than_anything_in_water_is_not_reported():
+    """At half its scale this launch's accelerometer integrates the fall to 125 m/s: the
+    impact speed and what depends on it are not reported (before: 124.9 m/s and a depth at
+    impact of 2,898 m were printed), and a note says why."""
+    from jaxins import montecarlo as mc
+    from jaxins.reconstruct import ReconstructSettings, reconstruct
+
+    _, record, truth = mc.draw_launches(1, seed=94, sensor_options={"imu_rates_hz": (100.0,)})[0]
+    half = replace(record, accel=np.asarray(record.accel) * 0.5)
+    recon = reconstruct(half, ReconstructSettings(long_axis=truth.long_axis))
+    for key in ("impact_speed_m_s", "impact_depth_m", "penetration_m"):
+        assert recon.values[key] is None, key
+    assert any("faster than anything falls through water" in n for n in recon.notes)
