@@ -65,13 +65,7 @@ DECLARED = {
 
 
 def row(label: str, result: mc.MonteCarloResult, prepared: list[rc.Prepared]) -> str:
-    cells = []
-    for key in KEYS:
-        st = result.statistics[key]
-        cells.append(
-            f"{st['mean']:+.3f} \\| {st['p95_abs']:.3f} \\| {100 * st['within_2sigma']:.0f} ± "
-            f"{100 * st['within_2sigma_se']:.0f} % \\| {st['z_rms']:.2f}"
-        )
+    cells = [mc.markdown_cell(result.statistics[key]) for key in KEYS]
     sigma = float(np.nanmedian(result.sigma["final_inclination_deg"]))
     accel = np.median([p.noise["accel_bias_walk"] for p in prepared])
     gyro = np.median([np.degrees(p.noise["gyro_bias_walk"]) for p in prepared])
@@ -107,10 +101,7 @@ def main(argv: list[str] | None = None) -> int:
             },
         )
         for name, s in (("record", settings), ("declared", declared)):
-            prepared = [
-                rc.prepare(r, dataclasses.replace(s, long_axis=tr.long_axis)) for _, r, tr in draws
-            ]
-            result = mc.summarise(draws, prepared, mc.reconstruct_batch(prepared), s)
+            result, prepared = mc.reconstruct_draws(draws, s)
             print(row(f"{accel_walk:g}, {gyro_walk:g}; {name}", result, prepared), flush=True)
     return 0
 

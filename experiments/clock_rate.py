@@ -52,11 +52,7 @@ def main(argv: list[str] | None = None) -> int:
     print("|---|" + "---|" * len(KEYS))
     for error in (float(e) for e in args.errors.split(",")):
         stretched = [(d, dataclasses.replace(r, t=r.t * (1.0 + error)), tr) for d, r, tr in draws]
-        prepared = [
-            rc.prepare(r, dataclasses.replace(settings, long_axis=tr.long_axis))
-            for _, r, tr in stretched
-        ]
-        result = mc.summarise(stretched, prepared, mc.reconstruct_batch(prepared), settings)
+        result, _ = mc.reconstruct_draws(stretched, settings)
         cells = []
         for key in KEYS:
             st = result.statistics[key]

@@ -78,13 +78,7 @@ def carried(draws, world: str, seed: int):
 
 
 def row(world: str, result: mc.MonteCarloResult) -> str:
-    cells = []
-    for key in KEYS:
-        st = result.statistics[key]
-        cells.append(
-            f"{st['mean']:+.3f} \\| {st['p95_abs']:.3f} \\| {100 * st['within_2sigma']:.0f} ± "
-            f"{100 * st['within_2sigma_se']:.0f} % \\| {st['z_rms']:.2f}"
-        )
+    cells = [mc.markdown_cell(result.statistics[key]) for key in KEYS]
     return f"| {world} | " + " | ".join(cells) + " |"
 
 
@@ -110,11 +104,7 @@ def main(argv: list[str] | None = None) -> int:
         )
         if world != "simulated":
             draws = carried(draws, world, args.seed)
-        prepared = [
-            rc.prepare(r, dataclasses.replace(settings, long_axis=tr.long_axis))
-            for _, r, tr in draws
-        ]
-        result = mc.summarise(draws, prepared, mc.reconstruct_batch(prepared), settings)
+        result, _ = mc.reconstruct_draws(draws, settings)
         print(row(world, result), flush=True)
     return 0
 

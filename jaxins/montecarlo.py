@@ -39,7 +39,9 @@ __all__ = [
     "draw_launches",
     "error_statistics",
     "format_table",
+    "markdown_cell",
     "reconstruct_batch",
+    "reconstruct_draws",
     "report",
     "run_montecarlo",
     "save_error_figure",
@@ -373,17 +375,44 @@ def run_montecarlo(
         sensor_options=sensor_options,
         progress=progress,
     )
-    timing = {"simulate": time.perf_counter() - clock}
+    simulate = time.perf_counter() - clock
+    result, _ = reconstruct_draws(draws, s, batch_size=batch_size, progress=progress)
+    return replace(result, timing={"simulate": simulate, **result.timing})
+
+
+def reconstruct_draws(
+    draws: Sequence[tuple[int, Any, Any]],
+    settings: rc.ReconstructSettings | None = None,
+    *,
+    batch_size: int = 8,
+    progress: Callable[[str], None] | None = None,
+) -> tuple[MonteCarloResult, list[rc.Prepared]]:
+    """Reconstruct drawn launches (:func:`draw_launches`'s, or theirs with an altered record),
+    each with its own mounting (the simulator's long axis instead of the ``settings``'),
+    batched, and compare them with the truth; also returns the prepared problems (their
+    noise levels, events, notes)."""
+    import time
+
+    s = rc.ReconstructSettings() if settings is None else settings
     clock = time.perf_counter()
-    # each launch reconstructed with its own mounting (the simulator's long axis)
     prepared = [
         rc.prepare(record, replace(s, long_axis=truth.long_axis)) for _, record, truth in draws
     ]
-    timing["prepare"] = time.perf_counter() - clock
+    timing = {"prepare": time.perf_counter() - clock}
     clock = time.perf_counter()
     summaries = reconstruct_batch(prepared, batch_size=batch_size, progress=progress)
     timing["reconstruct"] = time.perf_counter() - clock
-    return summarise(draws, prepared, summaries, s, timing)
+    return summarise(draws, prepared, summaries, s, timing), prepared
+
+
+def markdown_cell(statistics: Mapping[str, Any]) -> str:
+    """One quantity's :func:`error_statistics` as a Markdown table cell: mean error \\| p95
+    \\|error\\| \\| % within 2σ ± its binomial standard error at 95 % \\| RMS of error/σ."""
+    st = statistics
+    return (
+        f"{st['mean']:+.3f} \\| {st['p95_abs']:.3f} \\| {100 * st['within_2sigma']:.0f} ± "
+        f"{100 * st['within_2sigma_se']:.0f} % \\| {st['z_rms']:.2f}"
+    )
 
 
 #: the issue's accuracy targets: 95th percentile of |error| (units of the quantity), and the

@@ -924,17 +924,16 @@ class Prepared:
         ``NOT TRUSTWORTHY: …`` per failed consistency check."""
         found = [self.outliers.note] if self.outliers.note else []
         found += [f.doubt[0].upper() + f.doubt[1:] + "." for f in self.consistency if f.doubt]
-        force, g = self.noise["rest_force"], self.settings.g
-        if force is not None and "accel_scale_noise" not in self.settings.translation:
-            if self.noise["accel_scale_noise"] > TRANSLATION_OPTIONS["accel_scale_noise"]:
-                found.append(
-                    f"At rest the accelerometer reads {force / g:.4g} g, where gravity is "
-                    f"{g:.6g} m/s² (--g): a scale error of {100 * (force / g - 1):+.2g} % (or a "
-                    "bias along the vertical far beyond 5 mg), so the allowance for it in the "
-                    f"depth, penetration and impact speed is raised to "
-                    f"{self.noise['accel_scale_noise']:.2g} √s; check the accelerometer's unit "
-                    "conversion (1 g is 9.80665 m/s², not 10) or give the local gravity with --g."
-                )
+        if self.noise["accel_scale_noise_source"] == "record":
+            ratio, g = self.noise["rest_force"] / self.settings.g, self.settings.g
+            found.append(
+                f"At rest the accelerometer reads {ratio:.4g} g, where gravity is {g:.6g} m/s² "
+                f"(--g): a scale error of {100 * (ratio - 1):+.2g} % (or a bias along the "
+                "vertical far beyond 5 mg), so the allowance for it in the depth, penetration "
+                f"and impact speed is raised to {self.noise['accel_scale_noise']:.2g} √s; check "
+                "the accelerometer's unit conversion (1 g is 9.80665 m/s², not 10) or give the "
+                "local gravity with --g."
+            )
         return found, [f"NOT TRUSTWORTHY: {problem}" for problem in self.problems]
 
     @property
@@ -1376,7 +1375,8 @@ class Problem(NamedTuple):
             ``gyro_bias_walk`` (rad/s/√s), ``accel_bias_walk`` (m/s²/√s, the translation
             block's), ``rest_force`` (the specific force's mean size at the rests, m/s², or
             None), ``accel_scale_noise`` (the translation block's scale allowance, √s:
-            :func:`accel_scale_allowance`), ``rate_hz`` and where each came from
+            :func:`accel_scale_allowance`; ``"record"`` where the rests raised it),
+            ``rate_hz`` and where each came from
             (``*_source``: ``"record"``, ``"given"`` or ``"default"``).
         gyro_clip: where the gyro clipped at its range (:func:`gyro_clip_levels`).
         gyro_shortfall: the rate filled in on its clipped samples, rad/s per axis
@@ -1440,10 +1440,11 @@ def build_problem(
     a_kw, t_kw = _model_options(s, measured)
     still = rest & np.isfinite(accel).all(axis=1)
     rest_force = float(np.mean(np.linalg.norm(accel[still], axis=1))) if still.any() else None
-    if rest_force is not None and "accel_scale_noise" not in s.translation:
-        t_kw["accel_scale_noise"] = accel_scale_allowance(
-            rest_force, s.g, t_kw["accel_scale_noise"]
-        )
+    scale_source = "given" if "accel_scale_noise" in s.translation else "default"
+    if rest_force is not None and scale_source == "default":
+        k = accel_scale_allowance(rest_force, s.g, t_kw["accel_scale_noise"])
+        scale_source = "record" if k > t_kw["accel_scale_noise"] else scale_source
+        t_kw["accel_scale_noise"] = k
     clip = gyro_clip_levels(record, s) if gyro_clip is None else gyro_clip
     a_kw["gyro_clip_low"], a_kw["gyro_clip_high"] = clip.low, clip.high
     if clip.axes:  # the rotation about a clipped axis is unknown, so is the heading
@@ -1460,6 +1461,7 @@ def build_problem(
         "accel_bias_walk": _rms(levels.translation.accel_bias_walk),
         "rest_force": rest_force,
         "accel_scale_noise": float(t_kw["accel_scale_noise"]),
+        "accel_scale_noise_source": scale_source,
         **{key: level_sources[level] for key, level in _SOURCES.items()},
     }
     if level_rows is None:
@@ -2397,6 +2399,15 @@ def _heading_axis(long_axis: str) -> str:
     return "xyz"[int(np.argmax(np.abs(quat.long_axis_matrix(long_axis)[:, 0])))]
 
 
+def _levels_used(noise: Mapping[str, Any], title: str, *levels: tuple[str, str, str]) -> str:
+    """``title: name value unit (source), …`` for the (name, key, unit) ``levels`` of a
+    :attr:`Problem.noise`."""
+    used = ", ".join(
+        f"{name} {noise[key]:.3g} {unit} ({noise[key + '_source']})" for name, key, unit in levels
+    )
+    return f"{title}: {used}"
+
+
 def summary_markdown(recon: Reconstruction) -> str:
     """A short markdown summary of a reconstruction (values ± 1σ, events, notes)."""
     v, e, s = recon.values, recon.sigma, recon.prepared.settings
@@ -2465,21 +2476,18 @@ def summary_markdown(recon: Reconstruction) -> str:
         + "; rest after: "
         + (f"{ev.rest_after[0]:.3f} to {ev.rest_after[1]:.2f} s" if ev.rest_after else "none"),
         "",
-        "noise used (per sample): accelerometer {:.3g} m/s² ({}), gyro {:.3g} rad/s ({}), "
-        "depth gauge {:.3g} m ({})".format(
-            recon.prepared.noise["accel_sigma"],
-            recon.prepared.noise["accel_sigma_source"],
-            recon.prepared.noise["gyro_sigma"],
-            recon.prepared.noise["gyro_sigma_source"],
-            recon.prepared.noise["depth_sigma"],
-            recon.prepared.noise["depth_sigma_source"],
+        _levels_used(
+            recon.prepared.noise,
+            "noise used (per sample)",
+            ("accelerometer", "accel_sigma", "m/s²"),
+            ("gyro", "gyro_sigma", "rad/s"),
+            ("depth gauge", "depth_sigma", "m"),
         ),
-        "bias random walks used: accelerometer {:.3g} m/s²/√s ({}), gyro {:.3g} rad/s/√s "
-        "({})".format(
-            recon.prepared.noise["accel_bias_walk"],
-            recon.prepared.noise["accel_bias_walk_source"],
-            recon.prepared.noise["gyro_bias_walk"],
-            recon.prepared.noise["gyro_bias_walk_source"],
+        _levels_used(
+            recon.prepared.noise,
+            "bias random walks used",
+            ("accelerometer", "accel_bias_walk", "m/s²/√s"),
+            ("gyro", "gyro_bias_walk", "rad/s/√s"),
         ),
     ]
     response = recon.prepared.settings.imu_response

@@ -84,11 +84,7 @@ def test_launches_with_the_real_units_noise_have_an_honest_final_inclination(sha
     script = load_experiment("real_noise")
     draws = mc.draw_launches(16, seed=11, sensor_options={"imu_rates_hz": (100.0,), **script.QUIET})
     draws = script.carried(draws, "ADIS16405", 11)
-    settings = rc.ReconstructSettings()
-    prepared = [
-        rc.prepare(r, dataclasses.replace(settings, long_axis=tr.long_axis)) for _, r, tr in draws
-    ]
-    result = mc.summarise(draws, prepared, mc.reconstruct_batch(prepared), settings)
+    result, _ = mc.reconstruct_draws(draws)
     key = "final_inclination_deg"
     z = result.errors(key) / result.sigma[key]
     assert np.isfinite(z).all()
@@ -154,14 +150,10 @@ def test_launches_whose_biases_wander_have_an_honest_final_inclination():
     and 8 of 16, and the 48 gave 4.12 and 18 of 48."""
     sensor = {"accel_bias_rw_mg_sqrt_s": 0.5, "gyro_bias_rw_deg_s_sqrt_s": 0.005}
     draws = mc.draw_launches(16, seed=70, sensor_options=sensor)
-    settings = rc.ReconstructSettings()
-    prepared = [
-        rc.prepare(r, dataclasses.replace(settings, long_axis=tr.long_axis)) for _, r, tr in draws
-    ]
+    result, prepared = mc.reconstruct_draws(draws)
     for p in prepared:
         assert p.noise["accel_bias_walk_source"] == "record"
         assert p.noise["accel_bias_walk"] > 2e-3
-    result = mc.summarise(draws, prepared, mc.reconstruct_batch(prepared), settings)
     key = "final_inclination_deg"
     z = result.errors(key) / result.sigma[key]
     assert np.isfinite(z).all()
