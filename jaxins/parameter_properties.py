@@ -75,6 +75,13 @@ PROPERTIES: dict[str, ParameterProperties] = {
     "accel_scale_noise": ParameterProperties(
         "√s", 1e-5, 0.1, zero=True, help="velocity noise density per m/s² of specific force"
     ),
+    "accel_scale_sigma": ParameterProperties(
+        "",
+        1e-5,
+        0.05,
+        zero=True,
+        help="1σ of the accelerometer's long-axis scale factor the results allow for",
+    ),
     "accel_scale_rest": ParameterProperties(
         "m/s²",
         1.0,

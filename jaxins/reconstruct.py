@@ -174,6 +174,15 @@ TRANSLATION_OPTIONS: dict[str, float | None] = {
     # None: g
     "accel_scale_noise": 0.003,
     "accel_scale_rest": None,
+    # that allowance is white, one draw per step, but a scale error is one number for the
+    # whole launch: the fall's velocity and the penetration read (1 + δ) times theirs, which
+    # both ZUPTs accept and the gauge only partly corrects.  Its 1σ along the long axis
+    # (a residual within ±0.3 %, uniform, as a lab calibration leaves): the results the
+    # translation block gives are recomputed with it (ScaleConsider) and the change is
+    # added to their variances.  With the allowance alone, scale errors within ±0.3 % left
+    # the impact speed within its 2σ in 86 % of launches and the peak deceleration in 66 %
+    # (jaxins montecarlo 96 --seed 102 --scale-error-max 0.003).  0: none
+    "accel_scale_sigma": 0.003 / math.sqrt(3.0),
     # the instant a gauge sample stands for, σ in s (DepthMeasurement): its stamp, the middle
     # of its interval where it averages as the IMU does, or a lag of a few tenths of a second
     # behind an oil-filled port or a digital filter; it is one offset for the whole record,
@@ -281,6 +290,11 @@ class ReconstructSettings:
         if not (math.isfinite(self.tolerance_deg) and self.tolerance_deg > 0):
             raise ValueError(f"the tolerance must be a positive angle, got {self.tolerance_deg}")
         self.imu_response.check()
+        scale = self.translation.get("accel_scale_sigma", 0.0)
+        if np.ndim(scale) != 0 or not (math.isfinite(scale) and 0 <= scale < 1):
+            raise ValueError(
+                f"--accel-scale-sigma is one fraction from 0 to 1 (0.0017 is 0.17 %), got {scale}"
+            )
         self.parameter_notes()  # raises for a value that cannot be right
 
     def parameter_notes(self) -> list[str]:
@@ -318,6 +332,30 @@ def _check_overrides(
 # the numerical core (pure JAX)
 
 
+class ScaleConsider(NamedTuple):
+    """An accelerometer scale-factor error the translation results' σ allow for without
+    estimating it (a consider parameter: the rests cannot tell it from a bias, and the gauge
+    only partly sees it in the fall).
+
+    The translation block and the results are recomputed with the specific force read as
+    ``f + sigma (f - rest_force)``, the error a scale factor ``1 + sigma`` per body axis
+    leaves once the bias states have absorbed its part at rest, and each result's change is
+    added to its variance as a 1σ (:func:`summarize_core`).  The attitude is held as
+    estimated: a scale error of 0.1 % moves the inclination by about 1e-5°.
+
+    Attributes:
+        sigma: the scale factor's 1σ per body axis (the long axis's; the others 0).
+        rest_force: the specific force's mean at the rests, body axes, m/s².
+    """
+
+    sigma: Float[Array, " 3"]
+    rest_force: Float[Array, " 3"]
+
+    def applied(self, accel: Float[Array, "... 3"]) -> Float[Array, "... 3"]:
+        """``accel`` read with the scale factor off by :attr:`sigma`."""
+        return accel + self.sigma * (accel - self.rest_force)
+
+
 class CoreInputs(NamedTuple):
     """Per-record arrays of :func:`reconstruct_core` (leading axis: samples).
 
@@ -341,6 +379,8 @@ class CoreInputs(NamedTuple):
             axis, the rotation-noise density (rad²/s) of a rate that changed inside the
             interval (:func:`jaxins.sampling.step_noise`); None: the samples are interval
             means, or band-limited.
+        accel_scale: the accelerometer scale error the results' σ allow for
+            (:class:`ScaleConsider`), or None: none (the translation block runs once).
     """
 
     t: Float[Array, " n"]
@@ -353,6 +393,7 @@ class CoreInputs(NamedTuple):
     gravity_scale: Float[Array, " n"]
     mag: Float[Array, "n 3"] | None = None
     gyro_step_noise: Float[Array, "n 3"] | None = None
+    accel_scale: ScaleConsider | None = None
 
     def gravity_at(self, k: Int[Array, ""] | slice) -> Float[Array, "... 3"]:
         """The attitude block's gravity observation(s) at ``k``: the specific force, times
@@ -387,6 +428,8 @@ class CoreResult(NamedTuple):
     ``depth_cross_final[k] = Cov(z_k, z_N)`` (m²; zero for the forward filter) and at the two
     ends the full covariances
     ``translation_P_first``, ``translation_P_final`` and ``cross_first = Cov(x_0, x_N)``.
+    ``translation_x_scaled``: the translation states again with the specific force read
+    through :attr:`CoreInputs.accel_scale` (None without it).
     ``accel_bias_subtracted``: whether the attitude block's accelerometer-bias estimate was
     removed from the specific force first (:func:`subtracted_accel_bias`).
 
@@ -439,6 +482,7 @@ class CoreResult(NamedTuple):
     bound_nis: Float[Array, " n"] | None = None
     bound_accepted: Bool[Array, " n"] | None = None
     bound_gain: Float[Array, " n"] | None = None
+    translation_x_scaled: Float[Array, "n dt"] | None = None
 
 
 def subtracted_accel_bias(core: CoreResult) -> Float[Array, "n 3"]:
@@ -548,12 +592,14 @@ def _translation_problem(
     *,
     subtract_bias: bool,
     lazy: bool = False,
+    accel_scale: ScaleConsider | None = None,
 ) -> tuple[tuple, Array | None]:
     """The arguments of :func:`jaxins.ekf.filter` for the translation block (see
     :func:`translation_filter`), and the accelerometer bias subtracted.  With ``lazy`` the
     inputs and observations are functions of the sample index for
     :func:`jaxins.ekf.filter_smooth` (nothing of the record's length is built), and the
-    bias returned is None."""
+    bias returned is None.  ``accel_scale``: read the specific force through it
+    (:meth:`ScaleConsider.applied`)."""
     a = att.ATTITUDE_STATE
     subtract = subtract_bias and a.has_accel_bias(attitude_x)
     if subtract:
@@ -568,7 +614,8 @@ def _translation_problem(
 
         def t_in(k):
             state, previous = attitude_x[k], attitude_x[jnp.maximum(k - 1, 0)]
-            accel = inputs.accel[k] - state[a.accel_bias] if subtract else inputs.accel[k]
+            accel = inputs.accel[k] if accel_scale is None else accel_scale.applied(inputs.accel[k])
+            accel = accel - state[a.accel_bias] if subtract else accel
             return cascade.translation_input_at(inputs.gyro[k], accel, previous, state)
 
         dtype = inputs.accel.dtype
@@ -578,7 +625,8 @@ def _translation_problem(
         )
         return (dynamics, measurements, translation, inputs.t, t_in, observations), None
     bias = attitude_x[:, a.accel_bias] if subtract else jnp.zeros_like(inputs.accel)
-    t_in = cascade.translation_input(inputs.gyro, inputs.accel - bias, attitude_x)
+    accel = inputs.accel if accel_scale is None else accel_scale.applied(inputs.accel)
+    t_in = cascade.translation_input(inputs.gyro, accel - bias, attitude_x)
     zupt = cascade.zero_velocity_observations(inputs.rest, dtype=inputs.accel.dtype)
     observations = (inputs.depth[:, None], zupt)
     return (dynamics, measurements, translation, inputs.t, t_in, observations), bias
@@ -599,17 +647,40 @@ def reconstruct_core(
     ``attitude`` has one measurement model (gravity); ``translation`` two (depth, then ZUPT),
     as built by :func:`prepare`; the blocks run as :func:`attitude_filter` and
     :func:`translation_filter`, through :func:`jaxins.ekf.filter_smooth` (``segment``: its
-    segment length; None: its default).  Pure JAX: ``jax.vmap`` over all three arguments
-    batches records of one length.
+    segment length; None: its default).  With :attr:`CoreInputs.accel_scale` the translation
+    block runs as a batch of two, the record as read and as read with the scale error
+    (:attr:`CoreResult.translation_x_scaled`; one compilation, about 5 % more run time).
+    Pure JAX: ``jax.vmap`` over all three arguments batches records of one length.
     """
     run = partial(ekf.filter_smooth, keep_info=_info_kept, smooth=smoothed, segment=segment)
     a = run(*_attitude_problem(attitude, inputs, lazy=True), keep=_attitude_kept)
     a_x, a_var, a_rot = a.kept
     subtract = subtract_bias and att.ATTITUDE_STATE.has_accel_bias(a_x)
-    args, _ = _translation_problem(
-        translation, inputs, a_x, a.P_first, subtract_bias=subtract, lazy=True
-    )
-    tr_run = run(*args, keep=_translation_kept, cross=True)
+
+    def translation_run(accel_scale: ScaleConsider | None) -> ekf.SmoothedRun:
+        args, _ = _translation_problem(
+            translation,
+            inputs,
+            a_x,
+            a.P_first,
+            subtract_bias=subtract,
+            lazy=True,
+            accel_scale=accel_scale,
+        )
+        return run(*args, keep=_translation_kept, cross=True)
+
+    t_x_scaled = None
+    if inputs.accel_scale is None:
+        tr_run = translation_run(None)
+    else:  # the record as read and as read with the scale error, as a batch of two
+        scale = inputs.accel_scale
+        both = ScaleConsider(
+            sigma=jnp.stack([jnp.zeros_like(scale.sigma), scale.sigma]),
+            rest_force=jnp.stack([scale.rest_force, scale.rest_force]),
+        )
+        runs = jax.vmap(translation_run)(both)
+        t_x_scaled = runs.kept[0][1]
+        tr_run = jax.tree.map(lambda leaf: leaf[0], runs)
     t_x, t_var, v_var, s_var, cross = tr_run.kept
     g_info = a.measurements[0]
     h_info = a.measurements[1] if inputs.mag is not None else None
@@ -639,6 +710,7 @@ def reconstruct_core(
         **(_infos("bound", v_info) if v_info is not None else {}),
         attitude_loglik=a.loglik,
         translation_loglik=tr_run.loglik,
+        translation_x_scaled=t_x_scaled,
     )
 
 
@@ -706,6 +778,17 @@ def _peak(
     return jnp.where(has, peak, jnp.nan), jnp.where(has, var, jnp.nan), nearest
 
 
+#: the results a scale error of the accelerometer moves (:class:`ScaleConsider`)
+SCALE_CONSIDERED = (
+    "final_depth_m",
+    "impact_depth_m",
+    "penetration_m",
+    "impact_speed_m_s",
+    "peak_deceleration_g",
+    "final_position_m",
+)
+
+
 @partial(jax.jit, static_argnames=("long_axis",))
 def summarize_core(
     core: CoreResult,
@@ -726,13 +809,36 @@ def summarize_core(
     ``impact_sigma`` the 1σ of the impact time (:func:`jaxins.impact.impact_onset`); it adds
     ``(ḋ σ_τ)²`` (``ḋ``: the sink rate at impact) to the variances of the depth at impact
     and of the penetration, and the change of the speed over ``τ ± σ_τ`` to the impact
-    speed's.
+    speed's.  With :attr:`CoreInputs.accel_scale` the results in :data:`SCALE_CONSIDERED`
+    are computed again from :attr:`CoreResult.translation_x_scaled` and the scaled specific
+    force, and the square of each change is added to the variance.
     ``accel_sigma``: the accelerometer's per-sample σ (m/s²), for the σ of the peak
     deceleration.  Returns values in degrees, m, m/s, g and s, each
     with a ``<name>_sigma`` entry (NaN where there is none); ``final_position_m`` is the end
     point minus the start (navigation frame, 3 values).  ``start_quaternion`` (no σ) is the
     attitude at the first sample, which fixes the heading of the navigation frame.
     """
+    events = (release, impact, impact_sigma, stop, accel_sigma, g)
+    out = _summary(core, inputs, events, long_axis=long_axis)
+    scale = inputs.accel_scale
+    if core.translation_x_scaled is not None and scale is not None:
+        moved = _summary(
+            core._replace(translation_x=core.translation_x_scaled, translation_x_scaled=None),
+            inputs._replace(accel=scale.applied(inputs.accel), accel_scale=None),
+            events,
+            long_axis=long_axis,
+        )
+        for key in SCALE_CONSIDERED:
+            out[f"{key}_sigma"] = jnp.hypot(out[f"{key}_sigma"], moved[key] - out[key])
+    return out
+
+
+def _summary(
+    core: CoreResult, inputs: CoreInputs, events: tuple[Array, ...], *, long_axis: str
+) -> dict[str, Array]:
+    """:func:`summarize_core` without the scale error (``events``: its arguments from
+    ``release`` to ``g``)."""
+    release, impact, impact_sigma, stop, accel_sigma, g = events
     t = inputs.t
     rel = t - t[0]
     qs = att.ATTITUDE_STATE.quaternion
@@ -1376,6 +1482,8 @@ class Problem(NamedTuple):
             block's), ``rest_force`` (the specific force's mean size at the rests, m/s², or
             None), ``accel_scale_noise`` (the translation block's scale allowance, √s:
             :func:`accel_scale_allowance`; ``"record"`` where the rests raised it),
+            ``accel_scale_sigma`` (the long axis's scale-factor 1σ the results allow for,
+            :class:`ScaleConsider`),
             ``rate_hz`` and where each came from
             (``*_source``: ``"record"``, ``"given"`` or ``"default"``).
         gyro_clip: where the gyro clipped at its range (:func:`gyro_clip_levels`).
@@ -1451,6 +1559,14 @@ def build_problem(
         a_kw["heading_sigma_max"] = max(a_kw["heading_sigma_max"], math.pi)
     if t_kw["depth_timing"] is None:
         t_kw["depth_timing"] = max(DEPTH_TIMING, 0.5 * gauge_interval(t, depth))
+    scale_sigma = float(t_kw.pop("accel_scale_sigma"))
+    accel_scale = None
+    if scale_sigma > 0:
+        long_axis = quat.long_axis_matrix(s.long_axis)[:, 2]
+        accel_scale = ScaleConsider(
+            sigma=jnp.asarray(scale_sigma * np.abs(long_axis)),
+            rest_force=jnp.asarray(accel[still].mean(axis=0) if still.any() else np.zeros(3)),
+        )
     noise: dict[str, Any] = {
         "rate_hz": rate,
         "accel_sigma": _rms(levels.attitude.accel_sigma),
@@ -1462,6 +1578,8 @@ def build_problem(
         "rest_force": rest_force,
         "accel_scale_noise": float(t_kw["accel_scale_noise"]),
         "accel_scale_noise_source": scale_source,
+        "accel_scale_sigma": scale_sigma,
+        "accel_scale_sigma_source": "given" if "accel_scale_sigma" in s.translation else "default",
         **{key: level_sources[level] for key, level in _SOURCES.items()},
     }
     if level_rows is None:
@@ -1515,6 +1633,7 @@ def build_problem(
         gyro_step_noise=None
         if not s.imu_response.unresolved_steps
         else jax.device_put(aligned(step_noise(t, gyro, measured["gyro"]))),
+        accel_scale=accel_scale,
     )
     return Problem(pa, pt, levels, level_sources, inputs, noise, clip, gyro_shortfall)
 
@@ -2408,6 +2527,14 @@ def _levels_used(noise: Mapping[str, Any], title: str, *levels: tuple[str, str, 
     return f"{title}: {used}"
 
 
+def _scale_allowed(noise: Mapping[str, Any]) -> str:
+    """The summary's line on the scale error the σ allow for (:class:`ScaleConsider`)."""
+    sigma, source = noise["accel_scale_sigma"], noise["accel_scale_sigma_source"]
+    if sigma == 0:
+        return f"accelerometer scale error allowed for: none ({source})"
+    return f"accelerometer scale error allowed for: {100 * sigma:.2g} % (1σ, long axis; {source})"
+
+
 def summary_markdown(recon: Reconstruction) -> str:
     """A short markdown summary of a reconstruction (values ± 1σ, events, notes)."""
     v, e, s = recon.values, recon.sigma, recon.prepared.settings
@@ -2489,6 +2616,7 @@ def summary_markdown(recon: Reconstruction) -> str:
             ("accelerometer", "accel_bias_walk", "m/s²/√s"),
             ("gyro", "gyro_bias_walk", "rad/s/√s"),
         ),
+        _scale_allowed(recon.prepared.noise),
     ]
     response = recon.prepared.settings.imu_response
     if response != SampleResponse():

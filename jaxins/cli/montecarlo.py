@@ -27,8 +27,9 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         "montecarlo",
         help="accuracy of the reconstruction over N simulated launches",
         description="Simulate N randomised launches (a lab-calibrated unit: accelerometer bias "
-        "up to 5 mg, gyro bias up to 0.5 °/s per axis), reconstruct them batched, and report "
-        "the error statistics and the calibration of the reported 1σ.",
+        "up to 5 mg, gyro bias up to 0.5 °/s, scale factors within ±0.3 %, per axis), "
+        "reconstruct them batched, and report the error statistics and the calibration of the "
+        "reported 1σ.",
     )
     parser.add_argument("n", type=int, metavar="N", help="number of launches")
     parser.add_argument("--seed", type=int, default=0, help="seed of the draws")
@@ -61,10 +62,10 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     draws.add_argument(
         "--scale-error-max",
         type=float,
-        default=0.0,
+        default=0.003,
         metavar="FRACTION",
-        help="gyro and accelerometer scale-factor errors uniform in ±this per axis, e.g. 0.003 "
-        "(default 0: scale factors as calibrated)",
+        help="gyro and accelerometer scale-factor errors uniform in ±this per axis (default "
+        "0.003, what a lab calibration leaves and the reconstruction allows for; 0: exact)",
     )
     draws.add_argument(
         "--misalignment-max",

@@ -43,6 +43,14 @@ _MODEL_OPTIONS = (
         "depth_gate",
         "innovation (NIS) gate on the depth updates (default 25, 5σ; inf: none)",
     ),
+    (
+        "--accel-scale-sigma",
+        ("translation",),
+        "accel_scale_sigma",
+        "1σ of the accelerometer's scale factor along the pile that the σ of depths, "
+        "penetration, speed and deceleration allow for, a fraction (default 0.0017: within "
+        "±0.3 %%, as a lab calibration leaves; 0: none)",
+    ),
 )
 
 
