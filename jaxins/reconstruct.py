@@ -380,7 +380,9 @@ class CoreInputs(NamedTuple):
             interval (:func:`jaxins.sampling.step_noise`); None: the samples are interval
             means, or band-limited.
         accel_scale: the accelerometer scale error the results' σ allow for
-            (:class:`ScaleConsider`), or None: none (the translation block runs once).
+            (:class:`ScaleConsider`; its σ may be 0), with which the translation block also
+            runs without the gauge and with the gauge off its scale (:func:`summarize_core`);
+            or None: the translation block runs once, and the results have no scale part.
     """
 
     t: Float[Array, " n"]
@@ -428,8 +430,9 @@ class CoreResult(NamedTuple):
     ``depth_cross_final[k] = Cov(z_k, z_N)`` (m²; zero for the forward filter) and at the two
     ends the full covariances
     ``translation_P_first``, ``translation_P_final`` and ``cross_first = Cov(x_0, x_N)``.
-    ``translation_x_scaled``: the translation states again with the specific force read
-    through :attr:`CoreInputs.accel_scale` (None without it).
+    ``translation_variants``: with :attr:`CoreInputs.accel_scale`, the translation fields
+    above (``translation_x`` to ``cross_first``) of the block run again three times
+    (:data:`VARIANTS`, stacked on a leading axis); None without it.
     ``accel_bias_subtracted``: whether the attitude block's accelerometer-bias estimate was
     removed from the specific force first (:func:`subtracted_accel_bias`).
 
@@ -482,7 +485,7 @@ class CoreResult(NamedTuple):
     bound_nis: Float[Array, " n"] | None = None
     bound_accepted: Bool[Array, " n"] | None = None
     bound_gain: Float[Array, " n"] | None = None
-    translation_x_scaled: Float[Array, "n dt"] | None = None
+    translation_variants: dict[str, Array] | None = None
 
 
 def subtracted_accel_bias(core: CoreResult) -> Float[Array, "n 3"]:
@@ -593,13 +596,17 @@ def _translation_problem(
     subtract_bias: bool,
     lazy: bool = False,
     accel_scale: ScaleConsider | None = None,
+    gauge: bool | Bool[Array, ""] = True,
+    depth_scale: float | Float[Array, ""] = 1.0,
 ) -> tuple[tuple, Array | None]:
     """The arguments of :func:`jaxins.ekf.filter` for the translation block (see
     :func:`translation_filter`), and the accelerometer bias subtracted.  With ``lazy`` the
     inputs and observations are functions of the sample index for
     :func:`jaxins.ekf.filter_smooth` (nothing of the record's length is built), and the
     bias returned is None.  ``accel_scale``: read the specific force through it
-    (:meth:`ScaleConsider.applied`)."""
+    (:meth:`ScaleConsider.applied`); ``gauge`` False: leave the depth samples out (the
+    path from the IMU and the ZUPTs alone); ``depth_scale``: read the depths (samples and
+    prior) times it (lazy only, both)."""
     a = att.ATTITUDE_STATE
     subtract = subtract_bias and a.has_accel_bias(attitude_x)
     if subtract:
@@ -611,6 +618,8 @@ def _translation_problem(
         )
     dynamics, measurements = cascade.translation_models(depth=True, zupt=True)
     if lazy:
+        z = tr.TRANSLATION_STATE.depth
+        translation = translation._replace(x0=translation.x0.at[z].multiply(depth_scale))
 
         def t_in(k):
             state, previous = attitude_x[k], attitude_x[jnp.maximum(k - 1, 0)]
@@ -620,7 +629,7 @@ def _translation_problem(
 
         dtype = inputs.accel.dtype
         observations = (
-            lambda k: inputs.depth[k][None],
+            lambda k: jnp.where(gauge, depth_scale * inputs.depth[k], jnp.nan)[None],
             lambda k: cascade.zero_velocity_observations(inputs.rest[k], dtype=dtype),
         )
         return (dynamics, measurements, translation, inputs.t, t_in, observations), None
@@ -649,7 +658,7 @@ def reconstruct_core(
     :func:`translation_filter`, through :func:`jaxins.ekf.filter_smooth` (``segment``: its
     segment length; None: its default).  With :attr:`CoreInputs.accel_scale` the translation
     block runs as a batch of two, the record as read and as read with the scale error
-    (:attr:`CoreResult.translation_x_scaled`; one compilation, about 5 % more run time).
+    (:attr:`CoreResult.translation_variants`; one compilation).
     Pure JAX: ``jax.vmap`` over all three arguments batches records of one length.
     """
     run = partial(ekf.filter_smooth, keep_info=_info_kept, smooth=smoothed, segment=segment)
@@ -657,7 +666,9 @@ def reconstruct_core(
     a_x, a_var, a_rot = a.kept
     subtract = subtract_bias and att.ATTITUDE_STATE.has_accel_bias(a_x)
 
-    def translation_run(accel_scale: ScaleConsider | None) -> ekf.SmoothedRun:
+    def translation_run(
+        accel_scale: ScaleConsider | None, gauge: bool | Array = True, depth_scale=1.0
+    ) -> ekf.SmoothedRun:
         args, _ = _translation_problem(
             translation,
             inputs,
@@ -666,42 +677,37 @@ def reconstruct_core(
             subtract_bias=subtract,
             lazy=True,
             accel_scale=accel_scale,
+            gauge=gauge,
+            depth_scale=depth_scale,
         )
         return run(*args, keep=_translation_kept, cross=True)
 
-    t_x_scaled = None
+    variants = None
     if inputs.accel_scale is None:
         tr_run = translation_run(None)
-    else:  # the record as read and as read with the scale error, as a batch of two
+    else:  # as read, then the VARIANTS: one batch
         scale = inputs.accel_scale
-        both = ScaleConsider(
-            sigma=jnp.stack([jnp.zeros_like(scale.sigma), scale.sigma]),
-            rest_force=jnp.stack([scale.rest_force, scale.rest_force]),
+        zero = jnp.zeros_like(scale.sigma)
+        runs = jax.vmap(translation_run)(
+            ScaleConsider(
+                sigma=jnp.stack([zero, scale.sigma, zero, zero]),
+                rest_force=jnp.stack([scale.rest_force] * 4),
+            ),
+            jnp.asarray([True, True, False, True]),
+            jnp.asarray([1.0, 1.0, 1.0, 1.0 + GAUGE_SCALE_STEP], dtype=a_x.dtype),
         )
-        runs = jax.vmap(translation_run)(both)
-        t_x_scaled = runs.kept[0][1]
         tr_run = jax.tree.map(lambda leaf: leaf[0], runs)
-    t_x, t_var, v_var, s_var, cross = tr_run.kept
+        variants = _translation_fields(jax.tree.map(lambda leaf: leaf[1:], runs))
     g_info = a.measurements[0]
     h_info = a.measurements[1] if inputs.mag is not None else None
     v_info = a.measurements[-1] if att.ATTITUDE_STATE.has_velocity(a_x) else None
     d_info, z_info = tr_run.measurements
-    d = t_x.shape[-1]
     return CoreResult(
         attitude_x=a_x,
         attitude_bias_variance=a_var,
         attitude_rotation_P=a_rot,
         attitude_P_final=a.P_final,
-        translation_x=t_x,
-        translation_variance=t_var,
-        velocity_variance=v_var,
-        speed_variance=s_var,
-        depth_cross_final=cross,
-        translation_P_first=tr_run.P_first,
-        translation_P_final=tr_run.P_final,
-        cross_first=jnp.zeros((d, d), t_x.dtype)
-        if tr_run.cross_first is None
-        else tr_run.cross_first,
+        **_translation_fields(tr_run),
         accel_bias_subtracted=jnp.asarray(subtract),
         **_infos("gravity", g_info),
         **_infos("depth", d_info),
@@ -710,8 +716,26 @@ def reconstruct_core(
         **(_infos("bound", v_info) if v_info is not None else {}),
         attitude_loglik=a.loglik,
         translation_loglik=tr_run.loglik,
-        translation_x_scaled=t_x_scaled,
+        translation_variants=variants,
     )
+
+
+def _translation_fields(tr_run: ekf.SmoothedRun) -> dict[str, Array]:
+    """The :class:`CoreResult` fields of a translation block's run."""
+    x, variance, v_var, s_var, cross = tr_run.kept
+    d = x.shape[-1]
+    return {
+        "translation_x": x,
+        "translation_variance": variance,
+        "velocity_variance": v_var,
+        "speed_variance": s_var,
+        "depth_cross_final": cross,
+        "translation_P_first": tr_run.P_first,
+        "translation_P_final": tr_run.P_final,
+        "cross_first": jnp.zeros((d, d), x.dtype)
+        if tr_run.cross_first is None
+        else tr_run.cross_first,
+    }
 
 
 def _infos(name: str, info: tuple) -> dict[str, Array]:
@@ -789,6 +813,19 @@ SCALE_CONSIDERED = (
 )
 
 
+#: the translation block's runs besides the record as read (:attr:`CoreResult.translation_variants`)
+VARIANTS = ("accelerometer scale error", "without the gauge", "gauge off its scale")
+#: the results also given from the IMU alone, ``gaugeless_<name>`` (:func:`summarize_core`)
+GAUGELESS = ("penetration_m", "impact_speed_m_s", "final_position_m")
+#: the depth gauge's scale error the translation block is also run with, to read the
+#: results' change per unit of it (``gauge_scale_<name>``, for :data:`GAUGELESS`)
+GAUGE_SCALE_STEP = 0.01
+#: a depth gauge whose change of depth between the rests differs from the IMU's alone by
+#: more than this many σ of the difference is read as off its scale, or drifting (on 48
+#: simulated launches with the gauge exact the largest was 1.6σ)
+GAUGE_SCALE_SIGMAS = 3.0
+
+
 @partial(jax.jit, static_argnames=("long_axis",))
 def summarize_core(
     core: CoreResult,
@@ -810,8 +847,11 @@ def summarize_core(
     ``(ḋ σ_τ)²`` (``ḋ``: the sink rate at impact) to the variances of the depth at impact
     and of the penetration, and the change of the speed over ``τ ± σ_τ`` to the impact
     speed's.  With :attr:`CoreInputs.accel_scale` the results in :data:`SCALE_CONSIDERED`
-    are computed again from :attr:`CoreResult.translation_x_scaled` and the scaled specific
-    force, and the square of each change is added to the variance.
+    are computed again from the first of :attr:`CoreResult.translation_variants` and the
+    scaled specific force, and the square of each change is added to the variance; and
+    those in :data:`GAUGELESS` are also given from the second (without the gauge) as
+    ``gaugeless_<name>`` (with ``_sigma``, the scale error's part ``δ`` times the value), for
+    :func:`gauge_against_imu`.
     ``accel_sigma``: the accelerometer's per-sample σ (m/s²), for the σ of the peak
     deceleration.  Returns values in degrees, m, m/s, g and s, each
     with a ``<name>_sigma`` entry (NaN where there is none); ``final_position_m`` is the end
@@ -821,16 +861,92 @@ def summarize_core(
     events = (release, impact, impact_sigma, stop, accel_sigma, g)
     out = _summary(core, inputs, events, long_axis=long_axis)
     scale = inputs.accel_scale
-    if core.translation_x_scaled is not None and scale is not None:
-        moved = _summary(
-            core._replace(translation_x=core.translation_x_scaled, translation_x_scaled=None),
-            inputs._replace(accel=scale.applied(inputs.accel), accel_scale=None),
-            events,
-            long_axis=long_axis,
+    if core.translation_variants is not None and scale is not None:
+        accel = jnp.stack([scale.applied(inputs.accel), inputs.accel, inputs.accel])
+
+        def variant(fields: dict[str, Array], accel: Array) -> dict[str, Array]:
+            case = core._replace(**fields, translation_variants=None)
+            return _summary(case, inputs._replace(accel=accel), events, long_axis=long_axis)
+
+        runs = jax.vmap(variant)(core.translation_variants, accel)
+        moved, alone, gauge_scaled = (
+            jax.tree.map(lambda leaf, i=i: leaf[i], runs) for i in range(3)
         )
         for key in SCALE_CONSIDERED:
             out[f"{key}_sigma"] = jnp.hypot(out[f"{key}_sigma"], moved[key] - out[key])
+        # unaided, the path reads 1 + δ times the true one: the scale error's part is δ times it
+        sigma_scale = jnp.max(scale.sigma)
+        for key in GAUGELESS:
+            out[f"gaugeless_{key}"] = alone[key]
+            out[f"gaugeless_{key}_sigma"] = jnp.hypot(
+                alone[f"{key}_sigma"], sigma_scale * alone[key]
+            )
+            out[f"gauge_scale_{key}"] = (gauge_scaled[key] - out[key]) / GAUGE_SCALE_STEP
+        gaugeless_x = core.translation_variants["translation_x"][1]
+        out.update(_depth_changes(inputs, gaugeless_x, release, stop))
+        out["imu_depth_change_m_sigma"] = out["gaugeless_final_position_m_sigma"][2]
+        _gauge_scale_checked(out)
     return out
+
+
+def _gauge_scale_checked(out: dict[str, Array]) -> None:
+    """The gauge's scale against the IMU's (``gauge_depth_change_m`` against
+    ``imu_depth_change_m``), as a relative disagreement ``m``, in place.  Within
+    :data:`GAUGE_SCALE_SIGMAS` σ of their difference, the results of :data:`GAUGELESS` allow
+    for a gauge off its scale by ``|m|``: their change per unit of it (``gauge_scale_<name>``)
+    times ``|m|`` is added to their variance (a disagreement the noise may explain, but a
+    scale error of that size would move them as much).  Beyond (``gauge_scale_off`` True),
+    the penetration, impact speed and end point are the IMU's alone, the final depth's σ
+    allows for the gauge's scale off by ``m`` and the depth at impact is the final depth
+    minus the penetration."""
+    gauge, imu = out["gauge_depth_change_m"], out["imu_depth_change_m"]
+    sd = jnp.hypot(out["gauge_depth_change_m_sigma"], out["imu_depth_change_m_sigma"])
+    off = gauge / imu - 1.0
+    known = jnp.isfinite(off) & jnp.isfinite(sd)
+    off = jnp.where(known, off, 0.0)
+    flagged = known & (jnp.abs(gauge - imu) > GAUGE_SCALE_SIGMAS * sd)
+    for key in GAUGELESS:
+        widened = jnp.hypot(out[f"{key}_sigma"], out[f"gauge_scale_{key}"] * off)
+        out[key] = jnp.where(flagged, out[f"gaugeless_{key}"], out[key])
+        out[f"{key}_sigma"] = jnp.where(flagged, out[f"gaugeless_{key}_sigma"], widened)
+    depth, depth_s = out["final_depth_m"], out["final_depth_m_sigma"]
+    depth_s = jnp.where(flagged, jnp.hypot(depth_s, off * depth), depth_s)
+    out["final_depth_m_sigma"] = depth_s
+    pen, pen_s = out["penetration_m"], out["penetration_m_sigma"]
+    out["impact_depth_m"] = jnp.where(flagged, depth - pen, out["impact_depth_m"])
+    out["impact_depth_m_sigma"] = jnp.where(
+        flagged, jnp.hypot(depth_s, pen_s), out["impact_depth_m_sigma"]
+    )
+    out["gauge_scale_off"] = flagged
+
+
+def _depth_changes(
+    inputs: CoreInputs, x: Float[Array, "n dt"], release: Array, stop: Array
+) -> dict[str, Array]:
+    """The change of depth from the rest before release to the rest after the stop (the
+    means over their ZUPT samples with a depth sample), m: the gauge's (with the σ of its
+    two means from their scatter) and that of the path ``x`` (``imu_depth_change_m``)."""
+    rel = inputs.t - inputs.t[0]
+    have = inputs.rest & jnp.isfinite(inputs.depth)
+    before = (have & (rel < release)).astype(x.dtype)
+    after = (have & (rel > stop)).astype(x.dtype)
+    gauge = jnp.where(have, inputs.depth, 0.0)
+    path = -x[:, _T.depth]
+
+    def mean(y, rows):
+        return jnp.sum(y * rows) / jnp.sum(rows)
+
+    def var_of_mean(y, rows):
+        n = jnp.sum(rows)
+        return jnp.sum((y - mean(y, rows)) ** 2 * rows) / ((n - 1) * n)
+
+    return {
+        "gauge_depth_change_m": mean(gauge, after) - mean(gauge, before),
+        "gauge_depth_change_m_sigma": jnp.sqrt(
+            var_of_mean(gauge, after) + var_of_mean(gauge, before)
+        ),
+        "imu_depth_change_m": mean(path, after) - mean(path, before),
+    }
 
 
 def _summary(
@@ -1039,6 +1155,13 @@ class Prepared:
                 f"and impact speed is raised to {self.noise['accel_scale_noise']:.2g} √s; check "
                 "the accelerometer's unit conversion (1 g is 9.80665 m/s², not 10) or give the "
                 "local gravity with --g."
+            )
+        if self.noise["accel_scale_sigma_source"] == "record too long":
+            found.append(
+                f"The record has {self.record.n} samples, more than {SCALE_RUNS_UP_TO:,}, so the "
+                "σ of the depths, the penetration and the impact speed do not allow for the "
+                "accelerometer's scale error, nor is the depth gauge's scale checked against "
+                "the IMU: reconstruct an --interval around the launch for them."
             )
         return found, [f"NOT TRUSTWORTHY: {problem}" for problem in self.problems]
 
@@ -1501,6 +1624,12 @@ class Problem(NamedTuple):
     gyro_shortfall: Float[np.ndarray, " 3"] | None = None
 
 
+#: the longest record whose translation block also runs with the scale errors and without
+#: the gauge (:class:`ScaleConsider`, :func:`gauge_against_imu`): three more runs kept in
+#: full; beyond, a note says their σ do not allow for them
+SCALE_RUNS_UP_TO = ekf.SEGMENTED_FROM
+
+
 def build_problem(
     record: ImuRecord,
     settings: ReconstructSettings,
@@ -1516,6 +1645,7 @@ def build_problem(
     gyro_shortfall: Float[np.ndarray, " 3"] | None = None,
     noise_taus: tuple[float, ...] = NOISE_TAUS_S,
     walk_taus: tuple[float, ...] = WALK_TAUS_S,
+    consider_runs: bool = True,
 ) -> Problem:
     """The one builder of the cascade for any record, given where it is at rest.
 
@@ -1531,7 +1661,10 @@ def build_problem(
     what was filled in there (rad/s per axis, or None: nothing); ``noise_taus``: the
     averaging times over which the rests' noise is also measured (:func:`measure_noise`;
     ``()``: consecutive samples only), and ``walk_taus`` those at which their bias walks
-    may raise the walks' levels (``()``: the defaults stand).
+    may raise the walks' levels (``()``: the defaults stand); ``consider_runs``: also run
+    the translation block with the accelerometer's scale error, without the gauge and with
+    the gauge off its scale (:attr:`CoreInputs.accel_scale`; not beyond
+    :data:`SCALE_RUNS_UP_TO` samples).
     :func:`prepare` (launches) and :func:`jaxins.track.track` (any record) call it.
     """
     s = settings
@@ -1561,7 +1694,11 @@ def build_problem(
         t_kw["depth_timing"] = max(DEPTH_TIMING, 0.5 * gauge_interval(t, depth))
     scale_sigma = float(t_kw.pop("accel_scale_sigma"))
     accel_scale = None
-    if scale_sigma > 0:
+    consider_source = "given" if "accel_scale_sigma" in s.translation else "default"
+    # each run of the translation block over a long record keeps ~0.4 kB a sample
+    if consider_runs and n > SCALE_RUNS_UP_TO:
+        scale_sigma, consider_source, consider_runs = 0.0, "record too long", False
+    if consider_runs:
         long_axis = quat.long_axis_matrix(s.long_axis)[:, 2]
         accel_scale = ScaleConsider(
             sigma=jnp.asarray(scale_sigma * np.abs(long_axis)),
@@ -1579,7 +1716,7 @@ def build_problem(
         "accel_scale_noise": float(t_kw["accel_scale_noise"]),
         "accel_scale_noise_source": scale_source,
         "accel_scale_sigma": scale_sigma,
-        "accel_scale_sigma_source": "given" if "accel_scale_sigma" in s.translation else "default",
+        "accel_scale_sigma_source": consider_source,
         **{key: level_sources[level] for key, level in _SOURCES.items()},
     }
     if level_rows is None:
@@ -1804,6 +1941,8 @@ class Reconstruction:
         prepared: the inputs (events, parameters, noise levels).
         core: the arrays of :func:`reconstruct_core` (NumPy).
         timing: seconds spent: ``events``, ``compile``, ``run``.
+        gauge_check: the depth gauge's change of depth between the rests, the IMU's alone and
+            the σ of their difference, m (:func:`gauge_against_imu`), or None.
     """
 
     values: dict[str, Any]
@@ -1813,6 +1952,7 @@ class Reconstruction:
     prepared: Prepared
     core: CoreResult
     timing: dict[str, float]
+    gauge_check: tuple[float, float, float] | None = None
 
     @property
     def events(self) -> events_mod.LaunchEvents:
@@ -1864,6 +2004,9 @@ class Reconstruction:
             "rest_after_s": list(ev.rest_after) if ev.rest_after else None,
             "static": ev.static,
             "saturated_samples": ev.saturated,
+            "gauge_against_imu_m": None
+            if self.gauge_check is None
+            else dict(zip(("gauge", "imu", "sigma"), self.gauge_check, strict=True)),
             "gauge_lag_s": None
             if self.gauge_lag is None
             else dict(zip(("value", "sigma"), self.gauge_lag, strict=True)),
@@ -1893,7 +2036,7 @@ class Reconstruction:
 #: stored (smoothed records of up to :data:`jaxins.ekf.SEGMENTED_FROM` samples), and with
 #: only what :class:`CoreResult` keeps (longer records, and the forward filter alone);
 #: measured, README
-BYTES_PER_SAMPLE = {"stored": 8.5e3, "kept": 0.65e3}
+BYTES_PER_SAMPLE = {"stored": 9.5e3, "kept": 0.65e3}
 #: and what it needs whatever the record's length (JAX, XLA, compiled programs), bytes
 BASE_BYTES = 0.9e9
 
@@ -2183,8 +2326,48 @@ def results_from_summary(
             "tilt azimuth is undefined."
         )
     del g
+    if prep.has_depth and not saturated:
+        notes += _gauge_scale_note(summary)
     notes += tip_and_seabed(values, sigma, s, summary)
     return values, sigma, notes
+
+
+def gauge_against_imu(summary: Mapping[str, Any]) -> tuple[float, float, float] | None:
+    """The depth gauge's change of depth from the rest before release to the rest after the
+    stop, the IMU's alone (:data:`GAUGELESS`, with the ZUPTs), and the σ of their
+    difference, m; None where the summary has no such run or a rest has no depth samples.
+
+    The IMU integrates ``(1 + δ)`` times the path with a scale error δ, and the gauge reads
+    ``(1 + κ)`` times it with κ the error of the water density and gravity it was converted
+    with (seawater's density over a 1.5 km column is 0.3 % above its surface value; fresh
+    water is 2.5 % below).  :func:`jaxins.consistency.check_launch` refuses the gross
+    mistakes before the filters (feet, kPa: 15 % and more); this sees a few per cent."""
+    keys = ("gauge_depth_change_m", "imu_depth_change_m")
+    if keys[0] not in summary:
+        return None
+    gauge, imu = (float(summary[k]) for k in keys)
+    sd = math.hypot(
+        float(summary["gauge_depth_change_m_sigma"]), float(summary["imu_depth_change_m_sigma"])
+    )
+    if not (math.isfinite(gauge) and math.isfinite(imu) and math.isfinite(sd)):
+        return None
+    return gauge, imu, sd
+
+
+def _gauge_scale_note(summary: Mapping[str, Any]) -> list[str]:
+    """The note where :func:`summarize_core` found the gauge off its scale."""
+    check = gauge_against_imu(summary)
+    if check is None or not bool(summary["gauge_scale_off"]):
+        return []
+    gauge, imu, sd = check
+    return [
+        f"The depth gauge changes by {gauge:.5g} m between the rests and the IMU alone by "
+        f"{imu:.5g} m ({100 * (gauge / imu - 1):+.2g} %, {abs(gauge - imu) / sd:.1f} times the σ "
+        "of the difference): the gauge's scale is off (the water density or gravity it was "
+        "converted with, --rho and --g, or its calibration), or it drifted. The penetration, "
+        "the impact speed and the end point are the IMU's alone (with the ZUPTs), and the final "
+        "depth's σ allows for the gauge's scale being off by that much."
+    ]
 
 
 #: the keys :func:`tip_and_seabed` adds (with ``--tip-offset`` / ``--seabed-depth``)
@@ -2345,6 +2528,7 @@ def reconstruction_from(
         prepared=prep,
         core=core,
         timing=dict(timing or {}),
+        gauge_check=gauge_against_imu(summary) if prep.has_depth else None,
     )
 
 
@@ -2535,6 +2719,20 @@ def _scale_allowed(noise: Mapping[str, Any]) -> str:
     return f"accelerometer scale error allowed for: {100 * sigma:.2g} % (1σ, long axis; {source})"
 
 
+def _gauge_scale_line(recon: Reconstruction) -> list[str]:
+    """The summary's line on the depths' scale: the gauge's, and how well the IMU confirms
+    it (:func:`gauge_against_imu`)."""
+    depth = recon.values["final_depth_m"]
+    if recon.gauge_check is None or depth is None:
+        return []
+    gauge, imu, sd = recon.gauge_check
+    return [
+        f"depths on the gauge's scale: {100 * (gauge / imu - 1):+.2g} ± {100 * sd / abs(imu):.2g} "
+        "% from the IMU's between the rests; the water density and gravity it was converted "
+        f"with are not in the final depth's σ (0.3 % of them is {0.003 * depth:.2g} m here)"
+    ]
+
+
 def summary_markdown(recon: Reconstruction) -> str:
     """A short markdown summary of a reconstruction (values ± 1σ, events, notes)."""
     v, e, s = recon.values, recon.sigma, recon.prepared.settings
@@ -2617,6 +2815,7 @@ def summary_markdown(recon: Reconstruction) -> str:
             ("gyro", "gyro_bias_walk", "rad/s/√s"),
         ),
         _scale_allowed(recon.prepared.noise),
+        *_gauge_scale_line(recon),
     ]
     response = recon.prepared.settings.imu_response
     if response != SampleResponse():

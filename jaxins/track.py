@@ -391,13 +391,8 @@ def _motion_levels(
         # a given σ is one reading's (as ``jaxins tune --track`` fits it): scaled the same way
         given = np.asarray(s.attitude["accel_sigma"], dtype=float) * math.sqrt(readings)
         attitude["accel_sigma"] = given.tolist() if given.ndim else float(given)
-    # a tilt error turns the whole specific force (jaxins.translation.TranslationTheta); a
-    # track's σ allow for scale errors through that allowance only (no ScaleConsider run)
-    translation = {
-        "accel_scale_noise": s.accel_scale_noise,
-        "accel_scale_rest": 0.0,
-        "accel_scale_sigma": 0.0,
-    }
+    # a tilt error turns the whole specific force (jaxins.translation.TranslationTheta)
+    translation = {"accel_scale_noise": s.accel_scale_noise, "accel_scale_rest": 0.0}
     return attitude, {**translation, **s.translation}
 
 
@@ -572,6 +567,7 @@ def track_problem(
     build = functools.partial(
         rc.build_problem,
         record,
+        consider_runs=False,
         rest=rest,
         level_rows=level_rows,
         at_rest_start=bool(runs) and runs[0][0] == 0,

@@ -27,6 +27,24 @@ def _without_consider() -> rc.ReconstructSettings:
     return rc.ReconstructSettings(translation={"accel_scale_sigma": 0.0})
 
 
+def _summary_sigma(recon: rc.Reconstruction) -> dict[str, float]:
+    """The σ of :func:`jaxins.reconstruct.summarize_core` without the gauge check's widening
+    (its change per unit of gauge scale times the disagreement, taken out again)."""
+    prep = recon.prepared
+    core_fn, summary_fn = rc.compiled_reconstruction(prep)
+    summary = summary_fn(core_fn(prep.attitude, prep.translation, prep.inputs), prep.inputs,
+                         *prep.summary_args())  # fmt: skip
+    assert not bool(summary["gauge_scale_off"])
+    off = float(summary["gauge_depth_change_m"] / summary["imu_depth_change_m"]) - 1.0
+    out = {}
+    for key in CONSIDERED:
+        variance = float(summary[f"{key}_sigma"]) ** 2
+        if key in rc.GAUGELESS:
+            variance -= float(summary[f"gauge_scale_{key}"] * off) ** 2
+        out[key] = np.sqrt(variance)
+    return out
+
+
 @pytest.fixture(scope="module")
 def launch():
     record, truth = _launch(4)
@@ -42,8 +60,9 @@ def test_the_allowance_is_the_change_a_full_rerun_shows(launch):
     assert np.asarray(scale.sigma) == pytest.approx([0.0, 0.0, SIGMA])
     moved = dataclasses.replace(record, accel=np.asarray(scale.applied(record.accel)))
     rerun = rc.reconstruct(moved, _without_consider())
+    sigma_with, sigma_without = _summary_sigma(with_scale), _summary_sigma(without)
     for key in CONSIDERED:
-        added = np.sqrt(with_scale.sigma[key] ** 2 - without.sigma[key] ** 2)
+        added = np.sqrt(sigma_with[key] ** 2 - sigma_without[key] ** 2)
         change = abs(rerun.values[key] - without.values[key])
         assert added == pytest.approx(change, rel=0.1, abs=1e-3 * without.sigma[key]), key
     # the values themselves do not move, nor what the attitude block gives
@@ -52,9 +71,10 @@ def test_the_allowance_is_the_change_a_full_rerun_shows(launch):
     assert with_scale.sigma["final_inclination_deg"] == without.sigma["final_inclination_deg"]
     # the peak deceleration is read from the specific force: it moves by the scale error
     peak = without.values["peak_deceleration_g"]
-    assert np.sqrt(
-        with_scale.sigma["peak_deceleration_g"] ** 2 - without.sigma["peak_deceleration_g"] ** 2
-    ) == pytest.approx(SIGMA * peak, rel=0.05)
+    key = "peak_deceleration_g"
+    assert np.sqrt(with_scale.sigma[key] ** 2 - without.sigma[key] ** 2) == pytest.approx(
+        SIGMA * peak, rel=0.05
+    )
     assert with_scale.prepared.noise["accel_scale_sigma"] == SIGMA
 
 
@@ -74,9 +94,59 @@ def test_a_scale_error_is_within_the_sigma_only_with_the_allowance():
         assert speed / with_scale.sigma["impact_speed_m_s"] < 2.5
 
 
-def test_no_allowance_no_second_run(launch):
-    """With ``accel_scale_sigma`` 0 the translation block runs once."""
+def test_no_allowance_no_scale_part(launch):
+    """With ``accel_scale_sigma`` 0 the run with the scale error is the run as read (the gauge
+    is still checked against the IMU)."""
     *_, without = launch
-    assert without.prepared.inputs.accel_scale is None
-    assert without.core.translation_x_scaled is None
+    assert np.asarray(without.prepared.inputs.accel_scale.sigma) == pytest.approx(0.0)
+    core = without.core
+    scaled = np.asarray(core.translation_variants["translation_x"][0])
+    assert scaled == pytest.approx(np.asarray(core.translation_x))
     assert without.prepared.noise["accel_scale_sigma"] == 0.0
+    assert without.gauge_check is not None
+
+
+def _gauge_scaled(record, factor: float):
+    return dataclasses.replace(record, depth=record.depth * factor)
+
+
+@pytest.mark.parametrize("factor", [1.02, 0.975])
+def test_a_gauge_off_its_scale_is_seen_and_left_out(launch, factor):
+    """A gauge 2 % high (a water density or g off in its conversion) or 2.5 % low (fresh
+    water's density for seawater): its change of depth between the rests disagrees with the
+    IMU's alone beyond 3σ, so the penetration, impact speed and end point are the IMU's alone
+    and hold the truth; the final depth's σ allows for the gauge's scale."""
+    record, truth, *_ = launch
+    recon = rc.reconstruct(_gauge_scaled(record, factor))
+    gauge, imu, sd = recon.gauge_check
+    assert abs(gauge - imu) > rc.GAUGE_SCALE_SIGMAS * sd
+    assert gauge / imu == pytest.approx(factor, abs=0.003)
+    assert any("The depth gauge changes by" in note for note in recon.notes)
+    for key in ("penetration_m", "impact_speed_m_s"):
+        error = recon.values[key] - getattr(truth, key)
+        assert abs(error) < 2 * recon.sigma[key], key
+    depth_error = recon.values["final_depth_m"] - truth.final_depth_m
+    assert abs(depth_error) < 2 * recon.sigma["final_depth_m"]
+
+
+def test_a_gauge_slightly_off_widens_the_sigma(launch):
+    """A gauge 0.5 % high is within what the IMU can tell (no note), but a scale error of
+    the disagreement's size moves the impact speed and the penetration: their σ allow for
+    it, and the truth is within 2σ (the impact speed was 2.4σ off before)."""
+    record, truth, *_ = launch
+    recon = rc.reconstruct(_gauge_scaled(record, 1.005))
+    assert not any("The depth gauge changes by" in note for note in recon.notes)
+    for key in ("penetration_m", "impact_speed_m_s"):
+        error = recon.values[key] - getattr(truth, key)
+        assert abs(error) < 2 * recon.sigma[key], key
+
+
+def test_an_exact_gauge_agrees_with_the_imu(launch):
+    """The gauge and the IMU alone agree on the change of depth within 3σ, and both with the
+    simulated pile's travel from rest to rest."""
+    _record, truth, with_scale, _ = launch
+    gauge, imu, sd = with_scale.gauge_check
+    assert abs(gauge - imu) < 3 * sd
+    travel = truth.final_depth_m - truth.depth[0]
+    assert imu == pytest.approx(travel, abs=3 * sd)
+    assert not any("The depth gauge changes by" in note for note in with_scale.notes)
