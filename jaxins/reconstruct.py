@@ -723,7 +723,6 @@ def reconstruct_core(
 def _translation_fields(tr_run: ekf.SmoothedRun) -> dict[str, Array]:
     """The :class:`CoreResult` fields of a translation block's run."""
     x, variance, v_var, s_var, cross = tr_run.kept
-    d = x.shape[-1]
     return {
         "translation_x": x,
         "translation_variance": variance,
@@ -732,7 +731,7 @@ def _translation_fields(tr_run: ekf.SmoothedRun) -> dict[str, Array]:
         "depth_cross_final": cross,
         "translation_P_first": tr_run.P_first,
         "translation_P_final": tr_run.P_final,
-        "cross_first": jnp.zeros((d, d), x.dtype)
+        "cross_first": jnp.zeros_like(tr_run.P_first)
         if tr_run.cross_first is None
         else tr_run.cross_first,
     }
@@ -824,6 +823,9 @@ GAUGE_SCALE_STEP = 0.01
 #: more than this many σ of the difference is read as off its scale, or drifting (on 48
 #: simulated launches with the gauge exact the largest was 1.6σ)
 GAUGE_SCALE_SIGMAS = 3.0
+#: a gauge lagging by τ (its lag state's estimate) reads the rest after the stop only once its
+#: first-order catching up has settled, after this many τ (e^-5: 0.7 % of the step)
+GAUGE_SETTLING = 5.0
 
 
 @partial(jax.jit, static_argnames=("long_axis",))
@@ -883,7 +885,9 @@ def summarize_core(
             )
             out[f"gauge_scale_{key}"] = (gauge_scaled[key] - out[key]) / GAUGE_SCALE_STEP
         gaugeless_x = core.translation_variants["translation_x"][1]
-        out.update(_depth_changes(inputs, gaugeless_x, release, stop))
+        lag = core.translation_x[-1, _T.gauge_lag] if _T.has_gauge_lag(core.translation_x) else 0
+        settled = stop + GAUGE_SETTLING * jnp.abs(lag)
+        out.update(_depth_changes(inputs, gaugeless_x, release, settled))
         out["imu_depth_change_m_sigma"] = out["gaugeless_final_position_m_sigma"][2]
         _gauge_scale_checked(out)
     return out
@@ -921,15 +925,16 @@ def _gauge_scale_checked(out: dict[str, Array]) -> None:
 
 
 def _depth_changes(
-    inputs: CoreInputs, x: Float[Array, "n dt"], release: Array, stop: Array
+    inputs: CoreInputs, x: Float[Array, "n dt"], release: Array, settled: Array
 ) -> dict[str, Array]:
     """The change of depth from the rest before release to the rest after the stop (the
-    means over their ZUPT samples with a depth sample), m: the gauge's (with the σ of its
-    two means from their scatter) and that of the path ``x`` (``imu_depth_change_m``)."""
+    means over their ZUPT samples with a depth sample, after ``settled`` s in the rest after),
+    m: the gauge's (with the σ of its two means from their scatter) and that of the path
+    ``x`` (``imu_depth_change_m``)."""
     rel = inputs.t - inputs.t[0]
     have = inputs.rest & jnp.isfinite(inputs.depth)
     before = (have & (rel < release)).astype(x.dtype)
-    after = (have & (rel > stop)).astype(x.dtype)
+    after = (have & (rel > settled)).astype(x.dtype)
     gauge = jnp.where(have, inputs.depth, 0.0)
     path = -x[:, _T.depth]
 
@@ -1152,7 +1157,9 @@ class Prepared:
                 f"At rest the accelerometer reads {ratio:.4g} g, where gravity is {g:.6g} m/s² "
                 f"(--g): a scale error of {100 * (ratio - 1):+.2g} % (or a bias along the "
                 "vertical far beyond 5 mg), so the allowance for it in the depth, penetration "
-                f"and impact speed is raised to {self.noise['accel_scale_noise']:.2g} √s; check "
+                f"and impact speed is raised to {self.noise['accel_scale_noise']:.2g} √s and "
+                f"the scale error their σ allow for to {100 * self.noise['accel_scale_sigma']:.2g}"
+                " %; check "
                 "the accelerometer's unit conversion (1 g is 9.80665 m/s², not 10) or give the "
                 "local gravity with --g."
             )
@@ -1695,6 +1702,10 @@ def build_problem(
     scale_sigma = float(t_kw.pop("accel_scale_sigma"))
     accel_scale = None
     consider_source = "given" if "accel_scale_sigma" in s.translation else "default"
+    if scale_source == "record" and consider_source == "default":
+        # the rests show the scale error itself: what the peak deceleration reads off by
+        scale_sigma = max(scale_sigma, abs(rest_force / s.g - 1.0))
+        consider_source = "record"
     # each run of the translation block over a long record keeps ~0.4 kB a sample
     if consider_runs and n > SCALE_RUNS_UP_TO:
         scale_sigma, consider_source, consider_runs = 0.0, "record too long", False

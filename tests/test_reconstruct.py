@@ -170,8 +170,12 @@ def test_a_gauge_read_at_another_instant_than_its_stamp(kind, lag):
             # a 1 s lag blurs the fall's gauge samples: the depth at impact's σ grows 14 %
             assert r.sigma[key] < (1.25 if lag >= 1.0 else 1.1) * still.sigma[key]
             worst = max(worst, abs(exact.values[key] - getattr(truth, key)) / exact.sigma[key])
-        if kind != "interval mean":
-            assert worst > 4.0, worst  # the lag is what the model must hold
+        if kind != "interval mean":  # the lag is what the model must hold
+            # (or the gauge's catching up after the stop makes it disagree with the IMU's
+            # change of depth, and the gauge check leaves it out: the 1 s lag)
+            noted = any("The depth gauge changes by" in note for note in exact.notes)
+            assert worst > 4.0 or noted, worst
+            assert not any("The depth gauge changes by" in note for note in r.notes)
         found, sigma = r.gauge_lag
         assert abs(found - lag) < 3 * sigma, (seed, found, sigma)
         at_stamp, sigma0 = still.gauge_lag
@@ -528,11 +532,12 @@ def test_segmented_smoother_gives_the_same_numbers(runs):
     prep = recon.prepared
     whole = rc.reconstruct_core(prep.attitude, prep.translation, prep.inputs)
     parts = rc.reconstruct_core(prep.attitude, prep.translation, prep.inputs, segment=577)
-    for name, a, b in zip(whole._fields, whole, parts, strict=True):
-        if a is not None:
-            np.testing.assert_allclose(
-                np.asarray(b), np.asarray(a), rtol=1e-12, atol=1e-15, err_msg=name
-            )
+    for (path, a), b in zip(
+        jax.tree_util.tree_leaves_with_path(whole), jax.tree.leaves(parts), strict=True
+    ):
+        np.testing.assert_allclose(
+            np.asarray(b), np.asarray(a), rtol=1e-12, atol=1e-15, err_msg=jax.tree_util.keystr(path)
+        )
     dyn, meas, params, t, gyro, obs = rc._attitude_problem(prep.attitude, prep.inputs)
     forward = ekf.filter(dyn, meas, params, t, gyro, obs, store="marginal")
     run = ekf.filter_smooth(
@@ -548,13 +553,17 @@ def test_memory_of_a_segmented_run_grows_only_by_what_is_kept(runs):
     """Smoothed by segments of 64 samples, ``reconstruct_core`` needs the same scratch
     memory (XLA's temporaries) for a record and for its first half: only what
     :class:`jaxins.reconstruct.CoreResult` keeps grows with the length, at most 580 bytes a
-    sample (float64), not the ~8 kB of every step's covariances."""
+    sample (float64), not the ~8 kB of every step's covariances.  Without the scale-error
+    and gauge runs, which a record long enough to be smoothed by segments skips
+    (``SCALE_RUNS_UP_TO``)."""
     _record, _truth, recon = runs[5]
     prep = recon.prepared
     n = prep.inputs.t.shape[0]
+    assert rc.SCALE_RUNS_UP_TO <= ekf.SEGMENTED_FROM
+    single = prep.inputs._replace(accel_scale=None)
 
     def analysis(m):
-        inputs = jax.tree.map(lambda a: a[:m] if a.ndim and a.shape[0] == n else a, prep.inputs)
+        inputs = jax.tree.map(lambda a: a[:m] if a.ndim and a.shape[0] == n else a, single)
         compiled = rc.reconstruct_core.lower(
             prep.attitude, prep.translation, inputs, segment=64
         ).compile()

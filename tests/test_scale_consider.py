@@ -150,3 +150,18 @@ def test_an_exact_gauge_agrees_with_the_imu(launch):
     travel = truth.final_depth_m - truth.depth[0]
     assert imu == pytest.approx(travel, abs=3 * sd)
     assert not any("The depth gauge changes by" in note for note in with_scale.notes)
+
+
+def test_an_accelerometer_off_its_scale_at_rest_raises_the_allowance(launch):
+    """An accelerometer 2 % high (10 m/s² per g): the rests read |f| 1.02 g, the scale error
+    the σ allow for becomes that, so the peak deceleration (2 % off, 10σ before) is within
+    2σ, and the gauge is not blamed for the IMU's longer path."""
+    record, truth, *_ = launch
+    recon = rc.reconstruct(dataclasses.replace(record, accel=record.accel * 1.02))
+    noise = recon.prepared.noise
+    assert noise["accel_scale_sigma_source"] == "record"
+    assert noise["accel_scale_sigma"] == pytest.approx(0.02, abs=0.003)
+    assert not any("The depth gauge changes by" in note for note in recon.notes)
+    for key in ("peak_deceleration_g", "impact_speed_m_s", "penetration_m"):
+        error = recon.values[key] - getattr(truth, key)
+        assert abs(error) < 2 * recon.sigma[key], key
