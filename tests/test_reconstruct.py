@@ -527,11 +527,13 @@ def test_the_inclination_interval_holds_the_truth_near_the_vertical():
 def test_segmented_smoother_gives_the_same_numbers(runs):
     """:func:`jaxins.ekf.filter_smooth` by segments (577 samples, which do not divide the
     record) against one segment, and without smoothing against :func:`jaxins.ekf.filter`:
-    the same steps in the same order, so the same numbers to round-off."""
+    the same steps in the same order, so the same numbers to round-off (without the
+    scale-error and gauge runs, which a record long enough to be segmented skips)."""
     _record, _truth, recon = runs[5]
     prep = recon.prepared
-    whole = rc.reconstruct_core(prep.attitude, prep.translation, prep.inputs)
-    parts = rc.reconstruct_core(prep.attitude, prep.translation, prep.inputs, segment=577)
+    inputs = prep.inputs._replace(accel_scale=None)
+    whole = rc.reconstruct_core(prep.attitude, prep.translation, inputs)
+    parts = rc.reconstruct_core(prep.attitude, prep.translation, inputs, segment=577)
     for (path, a), b in zip(
         jax.tree_util.tree_leaves_with_path(whole), jax.tree.leaves(parts), strict=True
     ):
