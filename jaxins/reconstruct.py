@@ -180,7 +180,7 @@ TRANSLATION_OPTIONS: dict[str, float | None] = {
     # (a residual within ±0.3 %, uniform, as a lab calibration leaves): the results the
     # translation block gives are recomputed with it (ScaleConsider) and the change is
     # added to their variances.  With the allowance alone, scale errors within ±0.3 % left
-    # the impact speed within its 2σ in 86 % of launches and the peak deceleration in 66 %
+    # the impact speed within its 2σ in 86 % of launches and the peak deceleration in 74 %
     # (jaxins montecarlo 96 --seed 102 --scale-error-max 0.003).  0: none
     "accel_scale_sigma": 0.003 / math.sqrt(3.0),
     # the instant a gauge sample stands for, σ in s (DepthMeasurement): its stamp, the middle
@@ -657,7 +657,7 @@ def reconstruct_core(
     as built by :func:`prepare`; the blocks run as :func:`attitude_filter` and
     :func:`translation_filter`, through :func:`jaxins.ekf.filter_smooth` (``segment``: its
     segment length; None: its default).  With :attr:`CoreInputs.accel_scale` the translation
-    block runs as a batch of two, the record as read and as read with the scale error
+    block runs as a batch of four, the record as read and its :data:`VARIANTS`
     (:attr:`CoreResult.translation_variants`; one compilation).
     Pure JAX: ``jax.vmap`` over all three arguments batches records of one length.
     """
@@ -957,8 +957,8 @@ def _depth_changes(
 def _summary(
     core: CoreResult, inputs: CoreInputs, events: tuple[Array, ...], *, long_axis: str
 ) -> dict[str, Array]:
-    """:func:`summarize_core` without the scale error (``events``: its arguments from
-    ``release`` to ``g``)."""
+    """:func:`summarize_core` of one run of the translation block, without its variants
+    (``events``: the arguments from ``release`` to ``g``)."""
     release, impact, impact_sigma, stop, accel_sigma, g = events
     t = inputs.t
     rel = t - t[0]
