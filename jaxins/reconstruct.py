@@ -902,9 +902,11 @@ def _gauge_scale_checked(out: dict[str, Array]) -> None:
     scale error of that size would move them as much).  Beyond (``gauge_scale_off`` True),
     the penetration, impact speed and end point are the IMU's alone, the final depth's σ
     allows for the gauge's scale off by ``m`` and the depth at impact is the final depth
-    minus the penetration."""
+    minus the penetration.  Also gives ``gauge_against_imu_sigma_m``, the σ of the
+    difference (:func:`gauge_against_imu`)."""
     gauge, imu = out["gauge_depth_change_m"], out["imu_depth_change_m"]
     sd = jnp.hypot(out["gauge_depth_change_m_sigma"], out["imu_depth_change_m_sigma"])
+    out["gauge_against_imu_sigma_m"] = sd
     off = gauge / imu - 1.0
     known = jnp.isfinite(off) & jnp.isfinite(sd)
     off = jnp.where(known, off, 0.0)
@@ -2357,9 +2359,7 @@ def gauge_against_imu(summary: Mapping[str, Any]) -> tuple[float, float, float] 
     if keys[0] not in summary:
         return None
     gauge, imu = (float(summary[k]) for k in keys)
-    sd = math.hypot(
-        float(summary["gauge_depth_change_m_sigma"]), float(summary["imu_depth_change_m_sigma"])
-    )
+    sd = float(summary["gauge_against_imu_sigma_m"])
     if not (math.isfinite(gauge) and math.isfinite(imu) and math.isfinite(sd)):
         return None
     return gauge, imu, sd
