@@ -902,8 +902,17 @@ def _gauge_scale_checked(out: dict[str, Array]) -> None:
     scale error of that size would move them as much).  Beyond (``gauge_scale_off`` True),
     the penetration, impact speed and end point are the IMU's alone, the final depth's σ
     allows for the gauge's scale off by ``m`` and the depth at impact is the final depth
-    minus the penetration.  Also gives ``gauge_against_imu_sigma_m``, the σ of the
-    difference (:func:`gauge_against_imu`)."""
+    minus the penetration.
+
+    The record cannot tell which of the two is off: an IMU whose own scale is off (its clock
+    away from the nominal rate the stamps were written from, which stretches the path by
+    ``(1 + e)²``, or its accelerometer's scale beyond :class:`ScaleConsider`'s allowance)
+    gives the same disagreement, and then each length is ``1 + m`` times the IMU's reading
+    of it.  So ``(m x)²`` is added to the variance of each result ``x`` the
+    IMU alone gives (beyond), and of the penetration within (the half second in the soil,
+    which the gauge hardly sees; the impact speed and the end point follow the gauge through
+    the fall).  Also gives ``gauge_against_imu_sigma_m``, the σ of the difference
+    (:func:`gauge_against_imu`)."""
     gauge, imu = out["gauge_depth_change_m"], out["imu_depth_change_m"]
     sd = jnp.hypot(out["gauge_depth_change_m_sigma"], out["imu_depth_change_m_sigma"])
     out["gauge_against_imu_sigma_m"] = sd
@@ -913,8 +922,14 @@ def _gauge_scale_checked(out: dict[str, Array]) -> None:
     flagged = known & (jnp.abs(gauge - imu) > GAUGE_SCALE_SIGMAS * sd)
     for key in GAUGELESS:
         widened = jnp.hypot(out[f"{key}_sigma"], out[f"gauge_scale_{key}"] * off)
-        out[key] = jnp.where(flagged, out[f"gaugeless_{key}"], out[key])
-        out[f"{key}_sigma"] = jnp.where(flagged, out[f"gaugeless_{key}_sigma"], widened)
+        if key == "penetration_m":
+            # the soil's half second is the IMU's alone: its own scale off moves it fully
+            widened = jnp.hypot(widened, off * out[key])
+        alone = out[f"gaugeless_{key}"]
+        out[key] = jnp.where(flagged, alone, out[key])
+        out[f"{key}_sigma"] = jnp.where(
+            flagged, jnp.hypot(out[f"gaugeless_{key}_sigma"], off * alone), widened
+        )
     depth, depth_s = out["final_depth_m"], out["final_depth_m_sigma"]
     depth_s = jnp.where(flagged, jnp.hypot(depth_s, off * depth), depth_s)
     out["final_depth_m_sigma"] = depth_s
@@ -1635,8 +1650,10 @@ class Problem(NamedTuple):
 
 #: the longest record whose translation block also runs with the scale errors and without
 #: the gauge (:class:`ScaleConsider`, :func:`gauge_against_imu`): three more runs kept in
-#: full; beyond, a note says their σ do not allow for them
-SCALE_RUNS_UP_TO = ekf.SEGMENTED_FROM
+#: full (:data:`BYTES_PER_SAMPLE`), 1.4 GB more at this length; beyond, a note says their σ
+#: do not allow for them.  A launch logged from the deck (an hour at 100-250 Hz) is 0.4 to
+#: 0.9 million samples.
+SCALE_RUNS_UP_TO = 1_000_000
 
 
 def build_problem(
@@ -1708,7 +1725,6 @@ def build_problem(
         # the rests show the scale error itself: what the peak deceleration reads off by
         scale_sigma = max(scale_sigma, abs(rest_force / s.g - 1.0))
         consider_source = "record"
-    # each run of the translation block over a long record keeps ~0.4 kB a sample
     if consider_runs and n > SCALE_RUNS_UP_TO:
         scale_sigma, consider_source, consider_runs = 0.0, "record too long", False
     if consider_runs:
@@ -2046,18 +2062,24 @@ class Reconstruction:
 
 
 #: peak memory of :func:`reconstruct` per sample, bytes: with every step's covariances
-#: stored (smoothed records of up to :data:`jaxins.ekf.SEGMENTED_FROM` samples), and with
-#: only what :class:`CoreResult` keeps (longer records, and the forward filter alone);
-#: measured, README
-BYTES_PER_SAMPLE = {"stored": 9.5e3, "kept": 0.65e3}
+#: stored (smoothed records of up to :data:`jaxins.ekf.SEGMENTED_FROM` samples), with only
+#: what :class:`CoreResult` keeps (longer records, and the forward filter alone), and what
+#: the translation block's :data:`VARIANTS` add to the latter (up to
+#: :data:`SCALE_RUNS_UP_TO` samples); measured, README
+BYTES_PER_SAMPLE = {"stored": 9.5e3, "kept": 0.65e3, "variants": 1.4e3}
 #: and what it needs whatever the record's length (JAX, XLA, compiled programs), bytes
 BASE_BYTES = 0.9e9
 
 
-def memory_needed(n: int, *, smoothed: bool = True) -> float:
-    """Peak memory of :func:`reconstruct` on ``n`` samples, bytes (:data:`BYTES_PER_SAMPLE`)."""
-    stored = smoothed and n <= ekf.SEGMENTED_FROM
-    return BASE_BYTES + BYTES_PER_SAMPLE["stored" if stored else "kept"] * n
+def memory_needed(n: int, *, smoothed: bool = True, variants: bool | None = None) -> float:
+    """Peak memory of :func:`reconstruct` on ``n`` samples, bytes (:data:`BYTES_PER_SAMPLE`);
+    ``variants``: the translation block's :data:`VARIANTS` run (default: up to
+    :data:`SCALE_RUNS_UP_TO` samples)."""
+    if smoothed and n <= ekf.SEGMENTED_FROM:
+        return BASE_BYTES + BYTES_PER_SAMPLE["stored"] * n
+    variants = n <= SCALE_RUNS_UP_TO if variants is None else variants
+    per_sample = BYTES_PER_SAMPLE["kept"] + variants * BYTES_PER_SAMPLE["variants"]
+    return BASE_BYTES + per_sample * n
 
 
 def available_memory() -> float | None:
@@ -2078,7 +2100,8 @@ def check_memory(prep: Prepared, available: float | None = None) -> None:
     ``--interval`` around the launch that would fit."""
     available = available_memory() if available is None else available
     s, n = prep.settings, prep.record.n
-    need = memory_needed(n, smoothed=s.smoothed)
+    variants = prep.inputs.accel_scale is not None
+    need = memory_needed(n, smoothed=s.smoothed, variants=variants)
     if available is None or need <= available:
         return
     ev = prep.events
@@ -2088,7 +2111,17 @@ def check_memory(prep: Prepared, available: float | None = None) -> None:
             f", e.g. --interval {max(ev.release_time - 60.0, 0.0):.0f}:{ev.stop_time + 60.0:.0f}"
             " (a minute of rest on each side of the release and the stop)"
         )
-    fits = int((available - BASE_BYTES) / BYTES_PER_SAMPLE["kept"])
+    room, per = available - BASE_BYTES, BYTES_PER_SAMPLE
+    # the longest record that fits, over the three regimes of memory_needed
+    candidates = (
+        min(room / per["stored"], ekf.SEGMENTED_FROM),
+        min(room / (per["kept"] + per["variants"]), SCALE_RUNS_UP_TO),
+        room / per["kept"],
+    )
+    fits = max(
+        (int(m) for m in candidates if memory_needed(int(m), smoothed=s.smoothed) <= available),
+        default=0,
+    )
     raise ValueError(
         f"the record has {n} samples; reconstructing it needs about {need / 1e9:.3g} GB of "
         f"memory, more than the {available / 1e9:.3g} GB available (about {max(fits, 0)} "
@@ -2374,10 +2407,12 @@ def _gauge_scale_note(summary: Mapping[str, Any]) -> list[str]:
     return [
         f"The depth gauge changes by {gauge:.5g} m between the rests and the IMU alone by "
         f"{imu:.5g} m ({100 * (gauge / imu - 1):+.2g} %, {abs(gauge - imu) / sd:.1f} times the σ "
-        "of the difference): the gauge's scale is off (the water density or gravity it was "
-        "converted with, --rho and --g, or its calibration), or it drifted. The penetration, "
-        "the impact speed and the end point are the IMU's alone (with the ZUPTs), and the final "
-        "depth's σ allows for the gauge's scale being off by that much."
+        "of the difference): either the gauge's scale is off (the water density or gravity it "
+        "was converted with, --rho and --g, or its calibration) or it drifted, or the IMU's "
+        "is (its clock away from the rate its stamps were written from, or its "
+        "accelerometer's scale), and the record cannot tell which. The penetration, the "
+        "impact speed and the end point are the IMU's alone (with the ZUPTs), their σ allow "
+        "for the IMU's scale being off by that much, and the final depth's σ for the gauge's."
     ]
 
 

@@ -167,8 +167,11 @@ def test_a_gauge_read_at_another_instant_than_its_stamp(kind, lag):
         for key in ("final_depth_m", "impact_depth_m", "penetration_m"):
             error = r.values[key] - getattr(truth, key)
             assert abs(error) < 3 * r.sigma[key], (seed, key, error, r.sigma[key])
-            # a 1 s lag blurs the fall's gauge samples: the depth at impact's σ grows 14 %
-            assert r.sigma[key] < (1.25 if lag >= 1.0 else 1.1) * still.sigma[key]
+            # a 1 s lag blurs the fall's gauge samples: the depth at impact's σ grows 14 %; the
+            # penetration's also allows for the IMU's scale off by the gauge's disagreement
+            # with it, which the lag's residual raises (+19 % behind the 0.5 s lag)
+            wider = 1.25 if lag >= 1.0 or key == "penetration_m" else 1.1
+            assert r.sigma[key] < wider * still.sigma[key]
             worst = max(worst, abs(exact.values[key] - getattr(truth, key)) / exact.sigma[key])
         if kind != "interval mean":  # the lag is what the model must hold
             # (or the gauge's catching up after the stop makes it disagree with the IMU's
@@ -450,7 +453,9 @@ def test_memory_is_checked_up_front_with_an_interval_that_fits(runs):
     def grows(n):
         return rc.memory_needed(n) - rc.BASE_BYTES
 
-    assert grows(longest_stored + 1) < grows(longest_stored) / 5
+    assert grows(longest_stored + 1) < grows(longest_stored) / 4  # the scale-error runs kept
+    alone = rc.memory_needed(longest_stored + 1, variants=False) - rc.BASE_BYTES
+    assert alone < grows(longest_stored) / 10
     assert rc.memory_needed(10_000_000) == rc.memory_needed(10_000_000, smoothed=False)
 
 
@@ -527,11 +532,12 @@ def test_the_inclination_interval_holds_the_truth_near_the_vertical():
 def test_segmented_smoother_gives_the_same_numbers(runs):
     """:func:`jaxins.ekf.filter_smooth` by segments (577 samples, which do not divide the
     record) against one segment, and without smoothing against :func:`jaxins.ekf.filter`:
-    the same steps in the same order, so the same numbers to round-off (without the
-    scale-error and gauge runs, which a record long enough to be segmented skips)."""
+    the same steps in the same order, so the same numbers to round-off; the translation
+    block's scale-error and gauge runs too (batched with it, segmented alike)."""
     _record, _truth, recon = runs[5]
     prep = recon.prepared
-    inputs = prep.inputs._replace(accel_scale=None)
+    inputs = prep.inputs
+    assert inputs.accel_scale is not None
     whole = rc.reconstruct_core(prep.attitude, prep.translation, inputs)
     parts = rc.reconstruct_core(prep.attitude, prep.translation, inputs, segment=577)
     for (path, a), b in zip(
@@ -556,12 +562,13 @@ def test_memory_of_a_segmented_run_grows_only_by_what_is_kept(runs):
     memory (XLA's temporaries) for a record and for its first half: only what
     :class:`jaxins.reconstruct.CoreResult` keeps grows with the length, at most 580 bytes a
     sample (float64), not the ~8 kB of every step's covariances.  Without the scale-error
-    and gauge runs, which a record long enough to be smoothed by segments skips
-    (``SCALE_RUNS_UP_TO``)."""
+    and gauge runs, which a record of more than ``SCALE_RUNS_UP_TO`` samples skips (with
+    them: 1,227 bytes a sample kept and about 860 of scratch; the peak grows by about 1.3 kB,
+    ``BYTES_PER_SAMPLE``).
+    """
     _record, _truth, recon = runs[5]
     prep = recon.prepared
     n = prep.inputs.t.shape[0]
-    assert rc.SCALE_RUNS_UP_TO <= ekf.SEGMENTED_FROM
     single = prep.inputs._replace(accel_scale=None)
 
     def analysis(m):

@@ -9,6 +9,7 @@ import dataclasses
 import numpy as np
 import pytest
 
+from jaxins import ekf
 from jaxins import reconstruct as rc
 from jaxins import simulate as sim
 
@@ -29,7 +30,8 @@ def _without_consider() -> rc.ReconstructSettings:
 
 def _summary_sigma(recon: rc.Reconstruction) -> dict[str, float]:
     """The σ of :func:`jaxins.reconstruct.summarize_core` without the gauge check's widening
-    (its change per unit of gauge scale times the disagreement, taken out again)."""
+    (the change per unit of gauge scale times the disagreement, and the penetration's for the
+    IMU's own scale, taken out again)."""
     prep = recon.prepared
     core_fn, summary_fn = rc.compiled_reconstruction(prep)
     summary = summary_fn(core_fn(prep.attitude, prep.translation, prep.inputs), prep.inputs,
@@ -41,6 +43,8 @@ def _summary_sigma(recon: rc.Reconstruction) -> dict[str, float]:
         variance = float(summary[f"{key}_sigma"]) ** 2
         if key in rc.GAUGELESS:
             variance -= float(summary[f"gauge_scale_{key}"] * off) ** 2
+        if key == "penetration_m":
+            variance -= float(off * summary[key]) ** 2
         out[key] = np.sqrt(variance)
     return out
 
@@ -166,3 +170,38 @@ def test_an_accelerometer_off_its_scale_at_rest_raises_the_allowance(launch):
     for key in ("peak_deceleration_g", "impact_speed_m_s", "penetration_m"):
         error = recon.values[key] - getattr(truth, key)
         assert abs(error) < 2 * recon.sigma[key], key
+
+
+def test_an_imu_clock_off_its_rate_is_not_blamed_on_the_gauge_alone(launch):
+    """Stamps written from the nominal rate of a clock 1 % slow (every interval 1.01 times
+    the true one): the IMU's path is 2 % longer than the gauge's change of depth, as with a
+    gauge 2 % low.  The note names both causes, and the penetration and the impact speed,
+    the IMU's alone then, hold the truth within 2σ (0 of 24 launches did before, z RMS 6 and
+    4.6: ``experiments/scale_errors.py``)."""
+    record, truth, *_ = launch
+    recon = rc.reconstruct(dataclasses.replace(record, t=record.t * 1.01))
+    gauge, imu, _sd = recon.gauge_check
+    assert gauge / imu == pytest.approx(1 / 1.01**2, abs=0.003)
+    assert any("its clock away from the rate" in note for note in recon.notes)
+    for key in ("penetration_m", "impact_speed_m_s"):
+        error = recon.values[key] - getattr(truth, key)
+        assert abs(error) < 2 * recon.sigma[key], key
+
+
+def test_a_record_too_long_for_the_runs_says_so(launch, monkeypatch):
+    """Beyond ``SCALE_RUNS_UP_TO`` samples the scale-error and gauge runs are skipped, with a
+    note that names an interval, and the memory needed counts them only up to it."""
+    record, *_ = launch
+    monkeypatch.setattr(rc, "SCALE_RUNS_UP_TO", record.n - 1)
+    prep = rc.prepare(record, rc.ReconstructSettings())
+    assert prep.inputs.accel_scale is None
+    assert prep.noise["accel_scale_sigma_source"] == "record too long"
+    found, _ = prep.screening_notes
+    assert any("reconstruct an --interval around the launch" in note for note in found)
+    n = ekf.SEGMENTED_FROM + 1
+    assert rc.memory_needed(n, variants=True) > rc.memory_needed(n, variants=False)
+    monkeypatch.undo()
+    assert rc.memory_needed(n) == rc.memory_needed(n, variants=True)
+    assert rc.memory_needed(rc.SCALE_RUNS_UP_TO + 1) == rc.memory_needed(
+        rc.SCALE_RUNS_UP_TO + 1, variants=False
+    )
