@@ -291,6 +291,14 @@ class SensorConfig:
     # pressure gauge (reported as depth)
     depth_noise_m: float = 1.6  # per-sample 1 sigma
     depth_rate_hz: float = 10.0
+    # the gauge reads 1 + this times the true depth (the water density or gravity it was
+    # converted with off: seawater over 1.5 km is 0.3 % denser than at the surface, fresh
+    # water 2.5 % lighter); simulate_launch only
+    gauge_scale_error: float = 0.0
+    # the logger writes each stamp from the nominal rate while the IMU's clock runs off it:
+    # every interval of the record (IMU and gauge) is 1 + this times the true one; the
+    # truth's times are on those stamps too; simulate_launch only
+    clock_rate_error: float = 0.0
     g: float = G0
     # what each IMU sample is: the mean over its interval, or the value at its stamp, of the
     # signal or of a low-pass of it (jaxins.sampling); the noise is added after it.  A bench
@@ -312,6 +320,12 @@ class SensorConfig:
             value = getattr(self, name)
             _check(math.isfinite(value) and value >= 0, f"{name} must be >= 0, got {value}")
         _check(self.depth_rate_hz <= self.imu_rate_hz, "depth_rate_hz must not exceed imu_rate_hz")
+        for name in ("gauge_scale_error", "clock_rate_error"):
+            value = getattr(self, name)
+            _check(
+                math.isfinite(value) and abs(value) < 0.5,
+                f"{name} must be within ±0.5, got {value}",
+            )
         object.__setattr__(self, "imu_response", SampleResponse(*self.imu_response).check())
 
     @classmethod
@@ -995,7 +1009,11 @@ def simulate_launch(
     read = [means["omega"], means["f"]]  # interval means, as computed with the truth
     if sensor.imu_response != SampleResponse():
         read = [sensed(np.asarray(fine[k]), int(launch.substeps), sensor) for k in ("omega", "f")]
-    outputs = _apply_sensor(key, _sensor_params(sensor), read[0], read[1], -stamp["p"][:, 2], gauge)
+    depth = (1.0 + sensor.gauge_scale_error) * -stamp["p"][:, 2]
+    outputs = _apply_sensor(key, _sensor_params(sensor), read[0], read[1], depth, gauge)
+    stretch = 1.0 + sensor.clock_rate_error
+    t = t * stretch
+    ev = {k: v * stretch if k.endswith("_time") else v for k, v in ev.items()}
     record = ImuRecord(
         t=t,
         gyro=np.asarray(outputs[0]),
@@ -1352,6 +1370,8 @@ def sample_sensor_config(
     imu_rates_hz: tuple[float, ...] | None = None,
     accel_bias_walk_max_mg_sqrt_s: float = 0.0,
     gyro_bias_walk_max_deg_s_sqrt_s: float = 0.0,
+    clock_error_max: float = 0.0,
+    gauge_scale_max: float = 0.0,
     **overrides: Any,
 ) -> SensorConfig:
     """Draw a sensor for Monte Carlo: biases uniform in ``±max`` per axis, white-noise
@@ -1360,7 +1380,9 @@ def sample_sensor_config(
     is drawn uniformly from ``imu_rates_hz`` when given; it, the ranges, quantisation and
     pressure gauge otherwise come from ``base``.  With a positive ``*_walk_max``, the
     accelerometer's (mg/√s) or gyro's (°/s/√s) bias random walk is drawn uniformly in 0 to
-    it (after every other draw, so the rest of a seed's sensor is unchanged)."""
+    it (after every other draw, so the rest of a seed's sensor is unchanged); and after them,
+    with a positive ``clock_error_max`` or ``gauge_scale_max``, the IMU clock's rate error and
+    the gauge's scale error (fractions, :class:`SensorConfig`) uniformly in ``±max``."""
     r = _rng(rng)
     base = SensorConfig() if base is None else base
     off = 1.0 - np.eye(3)
@@ -1380,5 +1402,9 @@ def sample_sensor_config(
         values["accel_bias_rw_mg_sqrt_s"] = r.uniform(0.0, accel_bias_walk_max_mg_sqrt_s)
     if gyro_bias_walk_max_deg_s_sqrt_s > 0:
         values["gyro_bias_rw_deg_s_sqrt_s"] = r.uniform(0.0, gyro_bias_walk_max_deg_s_sqrt_s)
+    if clock_error_max > 0:
+        values["clock_rate_error"] = r.uniform(-clock_error_max, clock_error_max)
+    if gauge_scale_max > 0:
+        values["gauge_scale_error"] = r.uniform(-gauge_scale_max, gauge_scale_max)
     values.update(overrides)
     return dataclasses.replace(base, **values)

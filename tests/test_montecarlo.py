@@ -127,6 +127,7 @@ def test_montecarlo_by_onset_and_rate(tmp_path, capsys):
         ["--onsets", "spike"], ["--rates", "fast"], ["--rates", "0"],
         ["--scale-error-max", "-0.001"], ["--scale-error-max", "3"],
         ["--misalignment-max", "nan"], ["--accel-walk-max", "-0.1"], ["--gyro-walk-max", "inf"],
+        ["--clock-error-max", "1"], ["--gauge-scale-max", "-0.01"],
     ):  # fmt: skip
         assert main(["montecarlo", "2", *bad]) == 2
         assert "error:" in capsys.readouterr().err
@@ -160,7 +161,8 @@ def test_montecarlo_over_mountings(capsys):
 
 
 def test_montecarlo_draws_calibration_errors(monkeypatch):
-    """--scale-error-max and --misalignment-max reach the sensor sampler in its units."""
+    """--scale-error-max, --misalignment-max, the walks, --clock-error-max and
+    --gauge-scale-max reach the sensor sampler in its units."""
     from jaxins import montecarlo as mc
 
     seen = {}
@@ -177,6 +179,9 @@ def test_montecarlo_draws_calibration_errors(monkeypatch):
     assert code == 2
     assert seen["accel_bias_walk_max_mg_sqrt_s"] == 0.5
     assert seen["gyro_bias_walk_max_deg_s_sqrt_s"] == 0.005
+    code = main(["montecarlo", "2", "--clock-error-max", "0.01", "--gauge-scale-max", "0.02"])
+    assert code == 2
+    assert seen["clock_error_max"] == 0.01 and seen["gauge_scale_max"] == 0.02
 
 
 def test_sensor_draws_bias_walks_last():

@@ -314,6 +314,31 @@ def test_bias_scale_and_misalignment_are_applied(ideal_launch):
     np.testing.assert_allclose(record.accel, expected_accel, atol=1e-12)
 
 
+def test_a_clock_off_its_rate_and_a_gauge_off_its_scale(ideal_launch):
+    """A clock 1 % slow under stamps written from the nominal rate: the same samples, every
+    stamp 1.01 times the true time, the truth's event times on those stamps and its physical
+    quantities unchanged; a gauge 2 % off reads 1.02 times the true depth."""
+    clean_record, clean = ideal_launch
+    sensor = sim.SensorConfig.ideal(imu_rate_hz=RATE, clock_rate_error=0.01, gauge_scale_error=0.02)
+    record, truth = sim.simulate_launch(0, sim.LaunchConfig(), sensor)
+    np.testing.assert_allclose(record.t, 1.01 * clean_record.t)
+    np.testing.assert_array_equal(record.accel, clean_record.accel)
+    np.testing.assert_array_equal(record.gyro, clean_record.gyro)
+    gauge = np.isfinite(record.depth)
+    np.testing.assert_allclose(record.depth[gauge], 1.02 * clean.depth[gauge], rtol=1e-12)
+    for name in ("release_time", "impact_time", "stop_time", "fall_time", "penetration_time"):
+        assert getattr(truth, name) == pytest.approx(1.01 * getattr(clean, name), rel=1e-12)
+    for name in ("impact_speed_m_s", "penetration_m", "final_depth_m", "impact_depth_m"):
+        assert getattr(truth, name) == getattr(clean, name)
+    with pytest.raises(ValueError, match="clock_rate_error must be within"):
+        sim.SensorConfig(clock_rate_error=0.5)
+    drawn = sim.sample_sensor_config(3, clock_error_max=0.01, gauge_scale_max=0.02)
+    assert abs(drawn.clock_rate_error) <= 0.01 and abs(drawn.gauge_scale_error) <= 0.02
+    assert drawn.clock_rate_error != 0.0
+    plain = sim.sample_sensor_config(3)
+    assert dataclasses.replace(drawn, clock_rate_error=0.0, gauge_scale_error=0.0) == plain
+
+
 def test_quantisation_saturation_and_bias_walk(noisy_launch):
     record, truth = noisy_launch
     sensor = sim.SensorConfig()

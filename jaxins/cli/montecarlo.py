@@ -90,6 +90,22 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         help="gyro-bias random walk uniform in 0 to this, °/s/√s, e.g. 0.005 (default 0)",
     )
     draws.add_argument(
+        "--clock-error-max",
+        type=float,
+        default=0.0,
+        metavar="FRACTION",
+        help="the IMU clock's rate error uniform in ±this, its stamps written from the "
+        "nominal rate, e.g. 0.01 (default 0: an exact clock)",
+    )
+    draws.add_argument(
+        "--gauge-scale-max",
+        type=float,
+        default=0.0,
+        metavar="FRACTION",
+        help="the depth gauge's scale error (its conversion's water density or gravity) "
+        "uniform in ±this, e.g. 0.02 (default 0: exact)",
+    )
+    draws.add_argument(
         "--max-final-tilt", type=float, default=4.0, metavar="DEG", help="final tilt range"
     )
     draws.add_argument(
@@ -171,14 +187,16 @@ def run(args: argparse.Namespace) -> int:
     for name in (
         "accel_bias_max", "gyro_bias_max", "max_final_tilt", "scale_error_max",
         "misalignment_max", "heave_max", "spin_max", "accel_walk_max", "gyro_walk_max",
+        "clock_error_max", "gauge_scale_max",
     ):  # fmt: skip
         value = getattr(args, name)
         if not (math.isfinite(value) and value >= 0):
             raise ValueError(f"--{name.replace('_', '-')} must be >= 0, got {value}")
-    if args.scale_error_max >= 0.1:
-        raise ValueError(
-            f"--scale-error-max is a fraction (0.003 is 0.3 %), got {args.scale_error_max}"
-        )
+    for name in ("scale_error_max", "clock_error_max", "gauge_scale_max"):
+        value = getattr(args, name)
+        if value >= 0.1:
+            flag = f"--{name.replace('_', '-')}"
+            raise ValueError(f"{flag} is a fraction (0.003 is 0.3 %), got {value}")
 
     onsets, rates = _onsets_and_rates(args)
     long_axes = _long_axes(args.long_axes)
@@ -214,6 +232,8 @@ def run(args: argparse.Namespace) -> int:
             "misalignment_max_rad": args.misalignment_max * 1e-3,
             "accel_bias_walk_max_mg_sqrt_s": args.accel_walk_max,
             "gyro_bias_walk_max_deg_s_sqrt_s": args.gyro_walk_max,
+            "clock_error_max": args.clock_error_max,
+            "gauge_scale_max": args.gauge_scale_max,
             "imu_rates_hz": rates,
             "imu_response": response,
         },
