@@ -919,7 +919,7 @@ def _gauge_scale_checked(out: dict[str, Array]) -> None:
     off = gauge / imu - 1.0
     known = jnp.isfinite(off) & jnp.isfinite(sd)
     off = jnp.where(known, off, 0.0)
-    flagged = known & (jnp.abs(gauge - imu) > GAUGE_SCALE_SIGMAS * sd)
+    flagged = known & _gauge_disagrees(gauge, imu, sd)
     for key in GAUGELESS:
         widened = jnp.hypot(out[f"{key}_sigma"], out[f"gauge_scale_{key}"] * off)
         if key == "penetration_m":
@@ -939,6 +939,12 @@ def _gauge_scale_checked(out: dict[str, Array]) -> None:
         flagged, jnp.hypot(depth_s, pen_s), out["impact_depth_m_sigma"]
     )
     out["gauge_scale_off"] = flagged
+
+
+def _gauge_disagrees(gauge, imu, sd):
+    """The gauge's change of depth and the IMU's differ beyond :data:`GAUGE_SCALE_SIGMAS` σ
+    of their difference (arrays or floats)."""
+    return abs(gauge - imu) > GAUGE_SCALE_SIGMAS * sd
 
 
 def _depth_changes(
@@ -2772,10 +2778,16 @@ def _gauge_scale_line(recon: Reconstruction) -> list[str]:
     if recon.gauge_check is None or depth is None:
         return []
     gauge, imu, sd = recon.gauge_check
+    if _gauge_disagrees(gauge, imu, sd):
+        conversion = "the final depth's σ allows for the gauge's scale being off by that much"
+    else:
+        conversion = (
+            "the water density and gravity it was converted with are not in the final depth's "
+            f"σ (0.3 % of them is {0.003 * depth:.2g} m here)"
+        )
     return [
         f"depths on the gauge's scale: {100 * (gauge / imu - 1):+.2g} ± {100 * sd / abs(imu):.2g} "
-        "% from the IMU's between the rests; the water density and gravity it was converted "
-        f"with are not in the final depth's σ (0.3 % of them is {0.003 * depth:.2g} m here)"
+        f"% from the IMU's between the rests; {conversion}"
     ]
 
 

@@ -155,6 +155,7 @@ def test_an_exact_gauge_agrees_with_the_imu(launch):
     travel = truth.final_depth_m - truth.depth[0]
     assert imu == pytest.approx(travel, abs=3 * sd)
     assert not any("The depth gauge changes by" in note for note in with_scale.notes)
+    assert "are not in the final depth's σ" in rc.summary_markdown(with_scale)
 
 
 def test_an_accelerometer_off_its_scale_at_rest_raises_the_allowance(launch):
@@ -183,6 +184,7 @@ def test_an_imu_clock_off_its_rate_is_not_blamed_on_the_gauge_alone(launch):
     gauge, imu, _sd = recon.gauge_check
     assert gauge / imu == pytest.approx(1 / 1.01**2, abs=0.003)
     assert any("its clock away from the rate" in note for note in recon.notes)
+    assert "the final depth's σ allows for the gauge's scale" in rc.summary_markdown(recon)
     for key in ("penetration_m", "impact_speed_m_s"):
         error = recon.values[key] - getattr(truth, key)
         assert abs(error) < 2 * recon.sigma[key], key
