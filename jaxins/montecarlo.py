@@ -544,19 +544,29 @@ def _group_lines(result: MonteCarloResult) -> list[str]:
 
 
 def write_launches(path: str, result: MonteCarloResult) -> None:
-    """One row per launch: draw seed, then truth, estimate and σ of each quantity."""
-    names = ["draw"]
+    """One row per launch: draw seed, soil-force onset, IMU rate (Hz) and mounting, then
+    truth, estimate and σ of each quantity."""
+    names = ["draw", "onset", "rate_hz", "long_axis"]
     for key in COMPARED:
         names += [f"{key}_true", f"{key}_est", f"{key}_sigma"]
-    cols = [result.draws.astype(float)]
+    cols = []
     for key in COMPARED:
         cols += [result.truth[key], result.estimate[key], result.sigma[key]]
     data = np.column_stack(cols)
+    n = len(result.draws)
+    labels = zip(
+        result.draws,
+        result.onset if len(result.onset) == n else [""] * n,
+        result.rate_hz if len(result.rate_hz) == n else [math.nan] * n,
+        result.long_axis if len(result.long_axis) == n else [""] * n,
+        strict=True,
+    )
     with open(path, "w", encoding="utf-8", newline="\n") as handle:
         handle.write(",".join(names) + "\n")
-        for row in data:
-            cells = [str(int(row[0]))]
-            cells += ["" if not np.isfinite(v) else f"{v:.10g}" for v in row[1:]]
+        for (draw, onset, rate, axis), row in zip(labels, data, strict=True):
+            cells = [str(int(draw)), str(onset), "" if not np.isfinite(rate) else f"{rate:g}"]
+            cells += [str(axis)]
+            cells += ["" if not np.isfinite(v) else f"{v:.10g}" for v in row]
             handle.write(",".join(cells) + "\n")
 
 

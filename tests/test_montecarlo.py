@@ -97,7 +97,11 @@ def test_montecarlo_command(tmp_path, capsys):
     assert report["statistics"]["penetration_m"]["n"] == 2
     assert "reconstructed 2 of 2 launches" in err
     rows = (out_dir / "launches.csv").read_text().splitlines()
-    assert len(rows) == 3 and rows[0].startswith("draw,final_inclination_deg_true")
+    assert len(rows) == 3
+    assert rows[0].startswith("draw,onset,rate_hz,long_axis,final_inclination_deg_true")
+    for row in rows[1:]:
+        onset, rate, axis = row.split(",")[1:4]
+        assert onset in sim.SOIL_ONSETS and rate == "100" and axis == "z"
     assert (out_dir / "errors.png").read_bytes()[:4] == b"\x89PNG"
     assert main(["montecarlo", "0"]) == 2
 
