@@ -82,6 +82,13 @@ PROPERTIES: dict[str, ParameterProperties] = {
         zero=True,
         help="1σ of the accelerometer's long-axis scale factor the results allow for",
     ),
+    "gauge_scale_sigma": ParameterProperties(
+        "",
+        1e-5,
+        0.05,
+        zero=True,
+        help="1σ of the depth gauge's scale factor the depths allow for",
+    ),
     "accel_scale_rest": ParameterProperties(
         "m/s²",
         1.0,

@@ -183,6 +183,10 @@ TRANSLATION_OPTIONS: dict[str, float | None] = {
     # the impact speed within its 2σ in 86 % of launches and the peak deceleration in 74 %
     # (jaxins montecarlo 96 --seed 102 --scale-error-max 0.003).  0: none
     "accel_scale_sigma": 0.003 / math.sqrt(3.0),
+    # the depth gauge's scale 1σ the depths' σ allow for (the water density and gravity its
+    # pressure was converted with: seawater's mean density over a 1.5 km column is 0.3 %
+    # above its surface value); 0: the depths on the gauge's scale, as given
+    "gauge_scale_sigma": 0.0,
     # the instant a gauge sample stands for, σ in s (DepthMeasurement): its stamp, the middle
     # of its interval where it averages as the IMU does, or a lag of a few tenths of a second
     # behind an oil-filled port or a digital filter; it is one offset for the whole record,
@@ -290,11 +294,14 @@ class ReconstructSettings:
         if not (math.isfinite(self.tolerance_deg) and self.tolerance_deg > 0):
             raise ValueError(f"the tolerance must be a positive angle, got {self.tolerance_deg}")
         self.imu_response.check()
-        scale = self.translation.get("accel_scale_sigma", 0.0)
-        if np.ndim(scale) != 0 or not (math.isfinite(scale) and 0 <= scale < 1):
-            raise ValueError(
-                f"--accel-scale-sigma is one fraction from 0 to 1 (0.0017 is 0.17 %), got {scale}"
-            )
+        for name, example in (
+            ("accel_scale_sigma", "0.0017 is 0.17 %"),
+            ("gauge_scale_sigma", "0.003 is 0.3 %"),
+        ):
+            scale = self.translation.get(name, 0.0)
+            if np.ndim(scale) != 0 or not (math.isfinite(scale) and 0 <= scale < 1):
+                flag = "--" + name.replace("_", "-")
+                raise ValueError(f"{flag} is one fraction from 0 to 1 ({example}), got {scale}")
         self.parameter_notes()  # raises for a value that cannot be right
 
     def parameter_notes(self) -> list[str]:
@@ -343,13 +350,21 @@ class ScaleConsider(NamedTuple):
     added to its variance as a 1σ (:func:`summarize_core`).  The attitude is held as
     estimated: a scale error of 0.1 % moves the inclination by about 1e-5°.
 
+    The depth gauge's scale error declared (``gauge_sigma``, the translation option
+    ``gauge_scale_sigma``) is a consider parameter too: the depths read ``1 + κ`` times the
+    true ones, so ``(σ_κ d)²`` is added to the variance of each absolute depth ``d`` and the
+    change per unit of gauge scale (``gauge_scale_<name>``) times ``σ_κ`` to the results the
+    gauge aids (:func:`summarize_core`).
+
     Attributes:
         sigma: the scale factor's 1σ per body axis (the long axis's; the others 0).
         rest_force: the specific force's mean at the rests, body axes, m/s².
+        gauge_sigma: the depth gauge's scale factor's 1σ (0: the depths on its scale).
     """
 
     sigma: Float[Array, " 3"]
     rest_force: Float[Array, " 3"]
+    gauge_sigma: Float[Array, ""] | float = 0.0
 
     def applied(self, accel: Float[Array, "... 3"]) -> Float[Array, "... 3"]:
         """``accel`` read with the scale factor off by :attr:`sigma`."""
@@ -692,6 +707,7 @@ def reconstruct_core(
             ScaleConsider(
                 sigma=jnp.stack([zero, scale.sigma, zero, zero]),
                 rest_force=jnp.stack([scale.rest_force] * 4),
+                gauge_sigma=jnp.zeros(4, dtype=a_x.dtype),
             ),
             jnp.asarray([True, True, False, True]),
             jnp.asarray([1.0, 1.0, 1.0, 1.0 + GAUGE_SCALE_STEP], dtype=a_x.dtype),
@@ -889,11 +905,11 @@ def summarize_core(
         settled = stop + GAUGE_SETTLING * jnp.abs(lag)
         out.update(_depth_changes(inputs, gaugeless_x, release, settled))
         out["imu_depth_change_m_sigma"] = out["gaugeless_final_position_m_sigma"][2]
-        _gauge_scale_checked(out)
+        _gauge_scale_checked(out, jnp.asarray(scale.gauge_sigma, dtype=out["final_depth_m"].dtype))
     return out
 
 
-def _gauge_scale_checked(out: dict[str, Array]) -> None:
+def _gauge_scale_checked(out: dict[str, Array], declared: Float[Array, ""]) -> None:
     """The gauge's scale against the IMU's (``gauge_depth_change_m`` against
     ``imu_depth_change_m``), as a relative disagreement ``m``, in place.  Within
     :data:`GAUGE_SCALE_SIGMAS` σ of their difference, the results of :data:`GAUGELESS` allow
@@ -911,8 +927,9 @@ def _gauge_scale_checked(out: dict[str, Array]) -> None:
     of it.  So ``(m x)²`` is added to the variance of each result ``x`` the
     IMU alone gives (beyond), and of the penetration within (the half second in the soil,
     which the gauge hardly sees; the impact speed and the end point follow the gauge through
-    the fall).  Also gives ``gauge_against_imu_sigma_m``, the σ of the difference
-    (:func:`gauge_against_imu`)."""
+    the fall).  ``declared``: the gauge's scale 1σ declared (:class:`ScaleConsider`), added
+    to the absolute depths' σ and to the gauge-aided results' (within).  Also gives
+    ``gauge_against_imu_sigma_m``, the σ of the difference (:func:`gauge_against_imu`)."""
     gauge, imu = out["gauge_depth_change_m"], out["imu_depth_change_m"]
     sd = jnp.hypot(out["gauge_depth_change_m_sigma"], out["imu_depth_change_m_sigma"])
     out["gauge_against_imu_sigma_m"] = sd
@@ -921,7 +938,8 @@ def _gauge_scale_checked(out: dict[str, Array]) -> None:
     off = jnp.where(known, off, 0.0)
     flagged = known & _gauge_disagrees(gauge, imu, sd)
     for key in GAUGELESS:
-        widened = jnp.hypot(out[f"{key}_sigma"], out[f"gauge_scale_{key}"] * off)
+        per_scale = out[f"gauge_scale_{key}"]
+        widened = jnp.hypot(out[f"{key}_sigma"], jnp.hypot(per_scale * off, per_scale * declared))
         if key == "penetration_m":
             # the soil's half second is the IMU's alone: its own scale off moves it fully
             widened = jnp.hypot(widened, off * out[key])
@@ -931,13 +949,14 @@ def _gauge_scale_checked(out: dict[str, Array]) -> None:
             flagged, jnp.hypot(out[f"gaugeless_{key}_sigma"], off * alone), widened
         )
     depth, depth_s = out["final_depth_m"], out["final_depth_m_sigma"]
-    depth_s = jnp.where(flagged, jnp.hypot(depth_s, off * depth), depth_s)
+    depth_s = jnp.hypot(
+        jnp.where(flagged, jnp.hypot(depth_s, off * depth), depth_s), declared * depth
+    )
     out["final_depth_m_sigma"] = depth_s
     pen, pen_s = out["penetration_m"], out["penetration_m_sigma"]
+    impact_s = jnp.hypot(out["impact_depth_m_sigma"], declared * out["impact_depth_m"])
     out["impact_depth_m"] = jnp.where(flagged, depth - pen, out["impact_depth_m"])
-    out["impact_depth_m_sigma"] = jnp.where(
-        flagged, jnp.hypot(depth_s, pen_s), out["impact_depth_m_sigma"]
-    )
+    out["impact_depth_m_sigma"] = jnp.where(flagged, jnp.hypot(depth_s, pen_s), impact_s)
     out["gauge_scale_off"] = flagged
 
 
@@ -1190,7 +1209,13 @@ class Prepared:
             found.append(
                 f"The record has {self.record.n} samples, more than {SCALE_RUNS_UP_TO:,}, so the "
                 "σ of the depths, the penetration and the impact speed do not allow for the "
-                "accelerometer's scale error, nor is the depth gauge's scale checked against "
+                "accelerometer's scale error"
+                + (
+                    " or the gauge's given (--gauge-scale-sigma)"
+                    if self.noise["gauge_scale_sigma_given"] > 0
+                    else ""
+                )
+                + ", nor is the depth gauge's scale checked against "
                 "the IMU: reconstruct an --interval around the launch for them."
             )
         return found, [f"NOT TRUSTWORTHY: {problem}" for problem in self.problems]
@@ -1725,6 +1750,7 @@ def build_problem(
     if t_kw["depth_timing"] is None:
         t_kw["depth_timing"] = max(DEPTH_TIMING, 0.5 * gauge_interval(t, depth))
     scale_sigma = float(t_kw.pop("accel_scale_sigma"))
+    gauge_sigma = float(t_kw.pop("gauge_scale_sigma"))
     accel_scale = None
     consider_source = "given" if "accel_scale_sigma" in s.translation else "default"
     if scale_source == "record" and consider_source == "default":
@@ -1738,6 +1764,7 @@ def build_problem(
         accel_scale = ScaleConsider(
             sigma=jnp.asarray(scale_sigma * np.abs(long_axis)),
             rest_force=jnp.asarray(accel[still].mean(axis=0) if still.any() else np.zeros(3)),
+            gauge_sigma=jnp.asarray(gauge_sigma),
         )
     noise: dict[str, Any] = {
         "rate_hz": rate,
@@ -1751,6 +1778,8 @@ def build_problem(
         "accel_scale_noise": float(t_kw["accel_scale_noise"]),
         "accel_scale_noise_source": scale_source,
         "accel_scale_sigma": scale_sigma,
+        "gauge_scale_sigma": gauge_sigma if consider_runs else 0.0,
+        "gauge_scale_sigma_given": gauge_sigma,
         "accel_scale_sigma_source": consider_source,
         **{key: level_sources[level] for key, level in _SOURCES.items()},
     }
@@ -2778,8 +2807,14 @@ def _gauge_scale_line(recon: Reconstruction) -> list[str]:
     if recon.gauge_check is None or depth is None:
         return []
     gauge, imu, sd = recon.gauge_check
+    declared = recon.prepared.noise["gauge_scale_sigma"]
     if _gauge_disagrees(gauge, imu, sd):
         conversion = "the final depth's σ allows for the gauge's scale being off by that much"
+    elif declared > 0:
+        conversion = (
+            f"the final depth's σ allows for {100 * declared:.2g} % (1σ) of it "
+            f"({declared * depth:.2g} m here, --gauge-scale-sigma)"
+        )
     else:
         conversion = (
             "the water density and gravity it was converted with are not in the final depth's "

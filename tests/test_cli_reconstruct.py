@@ -242,6 +242,8 @@ def test_seabed_depth_agrees_with_the_impact_based_penetration(tmp_path, capsys)
         (["--imu-lowpass", "0"], "--imu-lowpass must be a positive frequency"),
         (["--imu-lowpass", "inf"], "--imu-lowpass must be a positive frequency"),
         (["--imu-lowpass", "20", "--imu-lowpass-order", "5"], "--imu-lowpass-order must be"),
+        (["--gauge-scale-sigma", "2"], "--gauge-scale-sigma is one fraction from 0 to 1"),
+        (["--gauge-scale-sigma", "-0.01"], "must be"),
     ],
 )
 def test_bad_seabed_and_tip_options_exit_two(tmp_path, capsys, extra, message):

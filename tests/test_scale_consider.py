@@ -207,3 +207,27 @@ def test_a_record_too_long_for_the_runs_says_so(launch, monkeypatch):
     assert rc.memory_needed(rc.SCALE_RUNS_UP_TO + 1) == rc.memory_needed(
         rc.SCALE_RUNS_UP_TO + 1, variants=False
     )
+
+
+def test_a_gauge_scale_declared_widens_the_depths(launch):
+    """A gauge 0.5 % high, which the IMU cannot tell (no note): its final depth is 0.5 % off
+    and out of its σ on the gauge's scale; with ``--gauge-scale-sigma 0.003`` the absolute
+    depths' σ include 0.3 % of them, and the final depth is within 2σ.  On the exact gauge
+    the penetration's σ grows by what a gauge 0.3 % off moves it (rerun with its depths
+    1.003 times)."""
+    record, truth, with_scale, _ = launch
+    declared = rc.ReconstructSettings(translation={"gauge_scale_sigma": 0.003})
+    off = _gauge_scaled(record, 1.005)
+    plain, widened = rc.reconstruct(off), rc.reconstruct(off, declared)
+    error = plain.values["final_depth_m"] - truth.final_depth_m
+    assert error > 2 * plain.sigma["final_depth_m"]
+    assert abs(error) < 2 * widened.sigma["final_depth_m"]
+    expected = np.hypot(plain.sigma["final_depth_m"], 0.003 * plain.values["final_depth_m"])
+    assert widened.sigma["final_depth_m"] == pytest.approx(expected, rel=1e-6)
+    assert "allows for 0.3 % (1σ) of it" in rc.summary_markdown(widened)
+    exact = rc.reconstruct(record, declared)
+    pen = "penetration_m"
+    added = np.sqrt(exact.sigma[pen] ** 2 - with_scale.sigma[pen] ** 2)
+    moved = rc.reconstruct(_gauge_scaled(record, 1.003)).values[pen] - with_scale.values[pen]
+    assert added == pytest.approx(abs(moved), rel=0.2)
+    assert abs(exact.values[pen] - truth.penetration_m) < 2 * exact.sigma[pen]

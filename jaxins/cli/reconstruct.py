@@ -51,6 +51,14 @@ _MODEL_OPTIONS = (
         "penetration, speed and deceleration allow for, a fraction (default 0.0017: within "
         "±0.3 %%, as a lab calibration leaves; 0: none)",
     ),
+    (
+        "--gauge-scale-sigma",
+        ("translation",),
+        "gauge_scale_sigma",
+        "1σ of the depth gauge's scale (the water density and gravity its pressure was "
+        "converted with, its calibration) that the σ of the depths allow for, a fraction, "
+        "e.g. 0.003 (default 0: the depths on the gauge's scale)",
+    ),
 )
 
 
