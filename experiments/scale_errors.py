@@ -4,6 +4,8 @@ depth gauge off its scale, an accelerometer off its scale.
     PYTHONPATH=. python experiments/scale_errors.py                     # 24 launches, all three
     PYTHONPATH=. python experiments/scale_errors.py --n 40 --errors 0,0.005,0.01 --gauge-errors "" \
         --accel-errors ""
+    PYTHONPATH=. python experiments/scale_errors.py --errors 0 --accel-errors "" \
+        --gauge-errors 0.003,-0.003,0.005 --gauge-scale-sigma 0.003   # the scale declared
 
 A MEMS part's internal oscillator is within 1-2 % of its nominal output rate.  A logger that
 writes each stamp as the sample's index over the nominal rate keeps that error: every
@@ -66,10 +68,19 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument(
         "--accel-errors", default="0.01", help="accelerometer scale errors s, comma-separated"
     )
+    parser.add_argument(
+        "--gauge-scale-sigma",
+        type=float,
+        default=0.0,
+        help="reconstruct with this gauge scale 1σ declared (jaxins reconstruct's option)",
+    )
     args = parser.parse_args(argv)
     draws = mc.draw_launches(args.n, seed=args.seed, sensor_options={"imu_rates_hz": RATES_HZ})
-    settings = rc.ReconstructSettings()
-    print(f"{args.n} launches, seed {args.seed}, 50-250 Hz, the four onsets")
+    settings = rc.ReconstructSettings(translation={"gauge_scale_sigma": args.gauge_scale_sigma})
+    print(
+        f"{args.n} launches, seed {args.seed}, 50-250 Hz, the four onsets, "
+        f"--gauge-scale-sigma {args.gauge_scale_sigma:g}"
+    )
     print(
         "| error | noted | " + " | ".join(KEYS) + " |\n|---|---|" + "---|" * len(KEYS), flush=True
     )
