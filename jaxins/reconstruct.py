@@ -1212,7 +1212,7 @@ class Prepared:
                 "accelerometer's scale error"
                 + (
                     " or the gauge's given (--gauge-scale-sigma)"
-                    if self.noise["gauge_scale_sigma_given"] > 0
+                    if self.settings.translation.get("gauge_scale_sigma", 0.0) > 0
                     else ""
                 )
                 + ", nor is the depth gauge's scale checked against "
@@ -1779,7 +1779,6 @@ def build_problem(
         "accel_scale_noise_source": scale_source,
         "accel_scale_sigma": scale_sigma,
         "gauge_scale_sigma": gauge_sigma if consider_runs else 0.0,
-        "gauge_scale_sigma_given": gauge_sigma,
         "accel_scale_sigma_source": consider_source,
         **{key: level_sources[level] for key, level in _SOURCES.items()},
     }

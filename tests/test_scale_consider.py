@@ -200,6 +200,10 @@ def test_a_record_too_long_for_the_runs_says_so(launch, monkeypatch):
     assert prep.noise["accel_scale_sigma_source"] == "record too long"
     found, _ = prep.screening_notes
     assert any("reconstruct an --interval around the launch" in note for note in found)
+    assert not any("--gauge-scale-sigma" in note for note in found)
+    declared = rc.ReconstructSettings(translation={"gauge_scale_sigma": 0.003})
+    found, _ = rc.prepare(record, declared).screening_notes
+    assert any("or the gauge's given (--gauge-scale-sigma)" in note for note in found)
     n = ekf.SEGMENTED_FROM + 1
     assert rc.memory_needed(n, variants=True) > rc.memory_needed(n, variants=False)
     monkeypatch.undo()
