@@ -46,7 +46,7 @@ import jaxins  # noqa: E402
 from jaxins import quaternion as quat  # noqa: E402
 from jaxins.attitude import ATTITUDE_STATE  # noqa: E402
 from jaxins.record import ImuRecord  # noqa: E402
-from jaxins.track import TrackSettings, track  # noqa: E402
+from jaxins.tracking import TrackSettings, track  # noqa: E402
 
 jaxins.enable_float64()
 

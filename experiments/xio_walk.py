@@ -6,7 +6,7 @@ instrumented foot around a loop of about 25 m, then rest again, the foot ending 
 started.  There is no depth channel and no truth but the known end state, so the check is
 the closure error ``|p_end - p_start|``.  x-io's own simple pipeline reaches 0.082 m.
 
-The walk runs through :func:`jaxins.track.track` with ``stances=True``, which is what
+The walk runs through :func:`jaxins.tracking.track` with ``stances=True``, which is what
 ``jaxins track RECORD --stances`` runs (:func:`run_walk`): the rests found by the rest
 detector, a first forward pass for the attitude, then x-io's stance detector on the
 navigation-frame acceleration (:func:`jaxins.rest.detect_stance`: moving where
@@ -70,7 +70,7 @@ from jaxins import quaternion as quat  # noqa: E402
 from jaxins import records  # noqa: E402
 from jaxins import rest as rest_mod  # noqa: E402
 from jaxins.record import ImuRecord  # noqa: E402
-from jaxins.track import STANDARD_GRAVITY, TrackResult, TrackSettings, track  # noqa: E402
+from jaxins.tracking import STANDARD_GRAVITY, TrackResult, TrackSettings, track  # noqa: E402
 
 jaxins.enable_float64()
 
@@ -113,7 +113,7 @@ class WalkResult(NamedTuple):
     """One run of :func:`run_walk`.
 
     Attributes:
-        track: what :func:`jaxins.track.track` found.
+        track: what :func:`jaxins.tracking.track` found.
         position: the navigation-frame position (x along the initial heading, z up), m.
         stance: the samples at rest or in stance (zero-velocity updates).
         closure: ``p_end - p_start``, m.

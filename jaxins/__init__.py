@@ -25,6 +25,7 @@ from jaxins.precision import enable_float64, float64_enabled  # noqa: E402
 if TYPE_CHECKING:  # pragma: no cover
     from jaxins.record import ImuRecord
     from jaxins.records import read_record, write_record
+    from jaxins.tracking import TrackResult, TrackSettings, track
 
 _SUBMODULES = (
     "allan",
@@ -44,10 +45,14 @@ _SUBMODULES = (
     "simulate",
     "stamps",
     "strapdown",
+    "tracking",
     "translation",
 )
 _ATTRIBUTES = {
     "ImuRecord": "jaxins.record",
+    "TrackResult": "jaxins.tracking",
+    "TrackSettings": "jaxins.tracking",
+    "track": "jaxins.tracking",
     "read_record": "jaxins.records",
     "write_record": "jaxins.records",
 }
@@ -55,9 +60,12 @@ _ATTRIBUTES = {
 __all__ = [
     "ImuRecord",
     "RecordError",
+    "TrackResult",
+    "TrackSettings",
     "enable_float64",
     "float64_enabled",
     "read_record",
+    "track",
     "write_record",
     *_SUBMODULES,
 ]

@@ -459,7 +459,7 @@ class VelocityBoundMeasurement:
 
     The body's velocity is correlated over the motion's time scale, so where it is read at
     every sample its σ is scaled by ``√(τ f_s)`` as gravity's in motion is
-    (:class:`jaxins.track.TrackSettings`); with that the velocity, integrated from the
+    (:class:`jaxins.tracking.TrackSettings`); with that the velocity, integrated from the
     specific force, is held to the bound over many seconds, which holds the tilt (module
     docstring).  True only of bounded motion: a walk, a vehicle or a fall has a velocity
     far from zero, and the bound would turn the tilt to explain it.

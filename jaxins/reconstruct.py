@@ -1722,7 +1722,7 @@ def build_problem(
     the translation block with the accelerometer's scale error, without the gauge and with
     the gauge off its scale (:attr:`CoreInputs.accel_scale`; not beyond
     :data:`SCALE_RUNS_UP_TO` samples).
-    :func:`prepare` (launches) and :func:`jaxins.track.track` (any record) call it.
+    :func:`prepare` (launches) and :func:`jaxins.tracking.track` (any record) call it.
     """
     s = settings
     t = np.asarray(record.t, dtype=float)

@@ -11,7 +11,7 @@ import numpy as np
 import pytest
 from _scripts import load_experiment
 
-#: measured inclination RMSE (deg) with the defaults of jaxins.track at the time of writing
+#: measured inclination RMSE (deg) with the defaults of jaxins.tracking at the time of writing
 MEASURED = {
     "02_undisturbed_slow_rotation_B": 0.64,
     "05_undisturbed_slow_rotation_with_breaks_B": 0.37,
@@ -49,7 +49,7 @@ def test_broad_inclination_no_worse_than_measured():
     if not broad.DATA.is_dir():
         pytest.skip(f"{broad.DATA} is absent")
     from jaxins.attitude import ATTITUDE_STATE
-    from jaxins.track import TrackSettings, track
+    from jaxins.tracking import TrackSettings, track
 
     below = 0
     for name, measured in MEASURED.items():
@@ -92,7 +92,7 @@ def test_broad_velocity_bound_below_both_published_bests_on_every_trial():
     if not broad.DATA.is_dir():
         pytest.skip(f"{broad.DATA} is absent")
     from jaxins.attitude import ATTITUDE_STATE
-    from jaxins.track import TrackSettings, track
+    from jaxins.tracking import TrackSettings, track
 
     for name, measured in BOUND.items():
         record, truth, scored = broad.load_trial(broad.DATA / f"{name}.hdf5")
@@ -120,7 +120,7 @@ def test_broad_heading_with_the_magnetometer_no_worse_than_measured():
     if not broad.DATA.is_dir():
         pytest.skip(f"{broad.DATA} is absent")
     from jaxins.attitude import ATTITUDE_STATE
-    from jaxins.track import TrackSettings, track
+    from jaxins.tracking import TrackSettings, track
 
     qs = ATTITUDE_STATE.quaternion
     for name in SAMPLED_9D:

@@ -19,12 +19,13 @@ import numpy as np
 import pytest
 from _scripts import run_cli
 
+import jaxins
 from jaxins import quaternion as quat
 from jaxins import reconstruct as rc
 from jaxins import simulate as sim
 from jaxins.cli import main
 from jaxins.records import write_record
-from jaxins.track import TrackSettings, _rpy_with_sigma, track
+from jaxins.tracking import TrackSettings, _rpy_with_sigma, track
 
 ROOT = Path(__file__).resolve().parents[1]
 MOTIONS = {
@@ -104,6 +105,25 @@ def test_smoother_no_worse_than_the_filter_on_average(runs):
         filt.append(np.sqrt(np.mean(_errors(forward, truth)[0][0] ** 2)))
         smooth.append(np.sqrt(np.mean(_errors(smoothed, truth)[0][0] ** 2)))
     assert np.mean(smooth) <= np.mean(filt)
+
+
+def test_the_top_level_track_takes_the_settings_as_keywords(runs):
+    """``jaxins.track(record, smooth=False)`` is ``track(record, TrackSettings(smooth=False))``
+    (the same numbers); keywords replace the fields of given settings; a name that is not a
+    field is refused before anything runs."""
+    record, _ = sim.simulate_motion(0, MOTIONS["300 deg/s, 1 g"], SENSOR)
+    by_keyword = jaxins.track(record, smooth=False)
+    assert by_keyword.settings == TrackSettings(smooth=False)
+    forward = runs["300 deg/s, 1 g", 0][1]
+    for name in ("inclination_deg", "inclination_deg_sigma", "yaw_deg"):
+        np.testing.assert_array_equal(by_keyword.trajectory[name], forward.trajectory[name])
+    assert jaxins.TrackSettings is TrackSettings and jaxins.track is track
+    with pytest.raises(TypeError, match=r"unknown option.*smoothed.*fields of TrackSettings"):
+        jaxins.track(record, smoothed=False)
+    with pytest.raises(TypeError, match="must be a TrackSettings"):
+        jaxins.track(record, {"smooth": False})
+    with pytest.raises(ValueError, match="gravity gate must be positive"):
+        jaxins.track(record, TrackSettings(smooth=False), gravity_gate=0.0)
 
 
 def test_position_withheld_without_aids_and_noted(runs):
@@ -343,7 +363,7 @@ def _check_figure(fig):
 def test_figures_have_titles_labelled_axes_and_a_rest_legend(runs):
     """The track figure, with the position withheld (2 panels) and reported (6 panels: a
     2 s motion between rests, where zero-velocity updates bound the drift)."""
-    from jaxins.track_plots import track_figure
+    from jaxins.tracking_plots import track_figure
 
     _, _, withheld = runs["100 deg/s, 0.5 g", 0]
     fig = track_figure(withheld)

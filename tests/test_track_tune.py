@@ -1,7 +1,7 @@
 """``jaxins tune --track``: the noise levels of ``jaxins track``'s model tuned on any record
 by the innovation likelihood, without the truth, and used by ``jaxins track --params``.
 
-The likelihood runs the track's own problem (:func:`jaxins.track.track_problem`) in the
+The likelihood runs the track's own problem (:func:`jaxins.tracking.track_problem`) in the
 form whose innovations are nearly independent: gravity readings that the track counts as
 correlated are read once per correlation time with one reading's σ.  The truth of simulated
 motion records checks that the tuned levels keep the attitude's σ honest.
@@ -18,7 +18,7 @@ import pytest
 from jaxins import simulate as sim
 from jaxins.cli import main
 from jaxins.records import write_record
-from jaxins.track import TrackSettings, thinned_rows, track, track_problem
+from jaxins.tracking import TrackSettings, thinned_rows, track, track_problem
 from tuning import TuneSettings, tune
 
 MOTION = sim.MotionConfig(duration_s=40.0, rest_s=6.0)

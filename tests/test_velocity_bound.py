@@ -19,7 +19,7 @@ from jaxins import quaternion as quat
 from jaxins import simulate as sim
 from jaxins.cli import main
 from jaxins.records import write_record
-from jaxins.track import TrackSettings, track
+from jaxins.tracking import TrackSettings, track
 
 A = att.ATTITUDE_STATE
 G = att.STANDARD_GRAVITY

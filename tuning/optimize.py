@@ -90,7 +90,7 @@ from jaxins._xla import walker_axis_compiled
 from jaxins.precision import float64_enabled
 from jaxins.reconstruct import ReconstructSettings
 from jaxins.record import ImuRecord
-from jaxins.track import TrackSettings
+from jaxins.tracking import TrackSettings
 from tuning.likelihood import (
     BlockProblem,
     NisSummary,
@@ -749,7 +749,7 @@ class TuneResult(NamedTuple):
             was tuned, its inputs from the smoothed attitude at the attitude optimum), for
             sampling their posteriors (:mod:`tuning.posterior`).
         prepared: the problem they were built on (:func:`jaxins.reconstruct.prepare`; for
-            a tracked record, :func:`jaxins.track.track_problem`'s, with no events).
+            a tracked record, :func:`jaxins.tracking.track_problem`'s, with no events).
         gated: with ``settings.nis``, per block and measurement, the updates the
             reconstruction's innovation gates would reject at the optimum
             (:func:`tuning.likelihood.gated_updates`; all 0: its log-likelihood is the
@@ -894,8 +894,8 @@ def tune_setup(record: ImuRecord, settings: TuneSettings | None = None) -> TuneS
 def track_setup(
     record: ImuRecord, track: TrackSettings | None = None, settings: TuneSettings | None = None
 ) -> TuneSetup:
-    """:func:`tune_setup` for :func:`jaxins.track.track`'s model of any record: the problem
-    of :func:`jaxins.track.track_problem` in its likelihood form (``independent=True``:
+    """:func:`tune_setup` for :func:`jaxins.tracking.track`'s model of any record: the problem
+    of :func:`jaxins.tracking.track_problem` in its likelihood form (``independent=True``:
     gravity readings that the track counts as correlated taken once per correlation time,
     each with one reading's σ), the track's levels (its motion allowance) as the references
     and prior centres, a decade wide (the gyro's white noise, measured at the rests:
@@ -906,7 +906,7 @@ def track_setup(
     likelihood would take the attitude's error for accelerometer noise.
     """
     from jaxins import outliers as outliers_mod
-    from jaxins.track import track_problem
+    from jaxins.tracking import track_problem
 
     s = TuneSettings() if settings is None else settings
     if s.start != "allan":
@@ -1003,7 +1003,7 @@ def tune(
     reference values); its RTS-smoothed states drive the translation block, which is then
     fitted.  See :mod:`tuning.likelihood` for what enters each likelihood.  The model is the
     launch problem (:func:`tune_setup`), or with ``track`` the model
-    :func:`jaxins.track.track` runs with those settings (:func:`track_setup`): its result
+    :func:`jaxins.tracking.track` runs with those settings (:func:`track_setup`): its result
     feeds ``jaxins track --params``.  ``setup``: that model already built (by
     :func:`tune_setup` or :func:`track_setup` with these settings).
     """

@@ -2,7 +2,7 @@
 
 Runs the cascade's attitude filter and RTS smoother on the record, and the translation block
 where zero-velocity updates at the rests or depth samples make the position observable
-(:mod:`jaxins.track`).  Writes ``track.csv`` (t, q0..q3, inclination, roll, pitch, yaw and,
+(:mod:`jaxins.tracking`).  Writes ``track.csv`` (t, q0..q3, inclination, roll, pitch, yaw and,
 where estimated, position and body velocity, each with its 1σ), ``result.json`` and
 ``track.png`` to ``--out``, and prints a summary (``--json``: the same as ``result.json``).
 """
@@ -72,7 +72,7 @@ _REST = (
 
 def register(subparsers: argparse._SubParsersAction) -> None:
     from jaxins.rest import RestSettings  # numpy only: --help stays fast
-    from jaxins.track import TrackSettings
+    from jaxins.tracking import TrackSettings
 
     defaults = TrackSettings()
     parser = subparsers.add_parser(
@@ -139,7 +139,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
 def _settings(args: argparse.Namespace):
     from jaxins.params_file import read_params_file
     from jaxins.rest import RestSettings
-    from jaxins.track import TrackSettings
+    from jaxins.tracking import TrackSettings
 
     for option, name, _, _ in _MOTION:
         if math.isnan(getattr(args, name)):
@@ -223,7 +223,7 @@ def _text(result, summary: dict) -> str:
 
 def run(args: argparse.Namespace) -> int:
     from jaxins.reconstruct import write_columns
-    from jaxins.track import track
+    from jaxins.tracking import track
 
     def say(message: str) -> None:
         print(f"jaxins track: {message}", file=sys.stderr, flush=True)
@@ -242,7 +242,7 @@ def run(args: argparse.Namespace) -> int:
         json.dump(doc, handle, indent=2, allow_nan=False)
         handle.write("\n")
     if not args.no_figures:
-        from jaxins.track_plots import save_figures
+        from jaxins.tracking_plots import save_figures
 
         save_figures(result, args.out, fmt=args.figure_format)
     for note in result.notes:

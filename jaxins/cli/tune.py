@@ -159,7 +159,7 @@ def _track_settings(args: argparse.Namespace):
             if given:
                 raise ValueError(f"{option} is an option of --track: add --track")
         return None
-    from jaxins.track import TrackSettings
+    from jaxins.tracking import TrackSettings
 
     if args.gravity_in_motion:
         raise ValueError(

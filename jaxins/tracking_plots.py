@@ -10,7 +10,7 @@ from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 
 from jaxins import rest as rest_mod
-from jaxins.track import TrackResult
+from jaxins.tracking import TrackResult
 
 __all__ = ["save_figures", "track_figure"]
 

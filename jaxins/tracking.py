@@ -631,24 +631,30 @@ def track_problem(
     )
 
 
-def track(record: ImuRecord, settings: TrackSettings | None = None) -> TrackResult:
+def track(record: ImuRecord, settings: TrackSettings | None = None, **options: Any) -> TrackResult:
     """Filter and smooth the attitude (and, where aided, the position) of any IMU record.
+
+    ``jaxins.track(record, zupt=True, smooth=False)`` is
+    ``jaxins.track(record, TrackSettings(zupt=True, smooth=False))``.
 
     Args:
         record: the record (canonical units: rad/s, m/s², depth m).
         settings: the options (default :class:`TrackSettings`).
+        **options: fields of :class:`TrackSettings`, replacing those of ``settings``.
 
     Returns:
         A :class:`TrackResult`.
 
     Raises:
-        ValueError: (one sentence) a record too short to track, or non-finite output.
+        TypeError: an option that is not a field of :class:`TrackSettings`.
+        ValueError: (one sentence) a record too short to track, a bad option value, or
+            non-finite output.
     """
     import jax
 
     from jaxins import reconstruct as rc
 
-    s = TrackSettings() if settings is None else settings
+    s = _settings(settings, options)
     built = track_problem(record, s)
     record, problem, rest, zupt_rows = built.record, built.problem, built.rest, built.zupt_rows
     zupt, use_depth, notes = built.zupt, built.use_depth, list(built.notes)
@@ -727,6 +733,20 @@ def track(record: ImuRecord, settings: TrackSettings | None = None) -> TrackResu
         notes=tuple(notes),
         correlated=built.correlated,
     )
+
+
+def _settings(settings: TrackSettings | None, options: Mapping[str, Any]) -> TrackSettings:
+    s = TrackSettings() if settings is None else settings
+    if not isinstance(s, TrackSettings):
+        raise TypeError(f"settings must be a TrackSettings, not {type(s).__name__}")
+    fields = {f.name for f in dataclasses.fields(TrackSettings)}
+    unknown = sorted(set(options) - fields)
+    if unknown:
+        raise TypeError(
+            f"track() got unknown option(s) {', '.join(unknown)}; "
+            f"the options are the fields of TrackSettings: {', '.join(sorted(fields))}"
+        )
+    return dataclasses.replace(s, **options) if options else s
 
 
 def _finite(x: float) -> float | None:
