@@ -11,7 +11,7 @@ accelerometer-bias walk (mg/√s) and a gyro-bias walk (°/s/√s) of the given 
 reconstructs each twice:
 
 * ``record``: the defaults, which read both walks at the rests
-  (:func:`jaxins.reconstruct.rest_bias_walk`) where they are larger than the declared ones;
+  (:func:`jaxins.rest_noise.rest_bias_walk`) where they are larger than the declared ones;
 * ``declared``: the declared walks given (``jaxins.noise_levels``: 0.1 mg/√s, 5.7e-4 °/s/√s),
   which is what every reconstruction ran before the rests were read.
 

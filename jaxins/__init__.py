@@ -41,6 +41,7 @@ _SUBMODULES = (
     "reconstruct",
     "records",
     "rest",
+    "rest_noise",
     "sampling",
     "simulate",
     "stamps",

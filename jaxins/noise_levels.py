@@ -101,7 +101,7 @@ class NoiseProperties(NamedTuple):
             None: the default stands.
         raised_by: the record channel whose bias random walk at the rests raises the level
             above its default, never below (``"gyro"``, ``"accel"``;
-            :func:`jaxins.reconstruct.rest_bias_walk`): a launch's rests resolve a walk only
+            :func:`jaxins.rest_noise.rest_bias_walk`): a launch's rests resolve a walk only
             well above the default's size, so a record shows that it is worse, not better.
         free: ``jaxins tune`` estimates it by default.
         prior_sd: the tuning prior's standard deviation of its natural log, where the record

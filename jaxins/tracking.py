@@ -89,14 +89,14 @@ _DEG = 180.0 / math.pi
 #: χ²₃ at 1 − 1e-3: a gravity reading further than this from the prediction is refused
 GRAVITY_NIS_GATE = 16.27
 #: the averaging times over which the rests' noise is measured beyond consecutive samples
-#: (:func:`jaxins.reconstruct.rest_noise`): none.  A launch's rests are a hanging pile's and
+#: (:func:`jaxins.rest_noise.rest_noise`): none.  A launch's rests are a hanging pile's and
 #: an embedded one's; a body's rests are not that still: at the first 10 s of x-io's walk,
 #: the gyro's Allan variance at 0.1 to 0.25 s is that of white noise 8 to 10 times what
 #: consecutive samples show, a standing person's sway, not the sensor.  The motion
 #: allowances (gyro noise ×3, 1 m/s² on each gravity reading) cover what the sensor adds
 REST_NOISE_TAUS: tuple[float, ...] = ()
 #: the averaging times at which the rests' bias random walks may raise the walks' levels
-#: (:func:`jaxins.reconstruct.rest_bias_walk`): none, for the same reason (a body's sway at
+#: (:func:`jaxins.rest_noise.rest_bias_walk`): none, for the same reason (a body's sway at
 #: seconds is not its sensor's bias), so the declared walks stand
 REST_WALK_TAUS: tuple[float, ...] = ()
 
@@ -363,7 +363,7 @@ def _motion_levels(
     """The given levels with the motion allowance applied to the record's own (where the
     user gave none).  ``in_motion=False``: for gravity read at rests and stances only, whose
     specific force is gravity plus white noise (no correlation scaling)."""
-    from jaxins.reconstruct import measure_noise
+    from jaxins.rest_noise import measure_noise
 
     depth = np.full(record.n, np.nan) if record.depth is None else record.depth
     measured = measure_noise(record.gyro, record.accel, depth, rest, taus=REST_NOISE_TAUS)
@@ -414,7 +414,8 @@ def heading_aid(
     :class:`TrackSettings`.  One sentence (ValueError) where the record has no usable
     magnetometer."""
     from jaxins import quaternion as quat
-    from jaxins.reconstruct import HeadingAid, rest_noise
+    from jaxins.reconstruct import HeadingAid
+    from jaxins.rest_noise import rest_noise
 
     if record.mag is None:
         raise ValueError("--mag needs magnetometer columns (mx, my, mz), and the record has none")

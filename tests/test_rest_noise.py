@@ -1,4 +1,4 @@
-"""The noise levels measured at the rests (``jaxins.reconstruct.rest_noise``), against noise
+"""The noise levels measured at the rests (``jaxins.rest_noise.rest_noise``), against noise
 of known spectrum, and a real unit's noise carried by simulated launches."""
 
 from __future__ import annotations
@@ -12,6 +12,7 @@ from _scripts import load_experiment
 
 from jaxins import montecarlo as mc
 from jaxins import reconstruct as rc
+from jaxins import rest_noise as rn
 
 RATE = 100.0
 
@@ -29,8 +30,8 @@ def test_white_noise_is_measured_at_its_level():
     rng = np.random.default_rng(1)
     x = 0.05 * rng.standard_normal((6000, 3))
     rows = _two_rests()
-    assert rc.rest_noise(x, rows, 0.0) == pytest.approx(0.05, rel=0.03)
-    assert rc.rest_noise(x, rows, 0.0, rate=RATE) == pytest.approx(0.05, rel=0.06)
+    assert rn.rest_noise(x, rows, 0.0) == pytest.approx(0.05, rel=0.03)
+    assert rn.rest_noise(x, rows, 0.0, rate=RATE) == pytest.approx(0.05, rel=0.06)
 
 
 def test_a_low_passed_unit_is_measured_by_what_it_integrates_to():
@@ -42,8 +43,8 @@ def test_a_low_passed_unit_is_measured_by_what_it_integrates_to():
     w = 0.05 * rng.standard_normal((6004, 3))
     x = sum(w[k : k + 6000] for k in range(5)) / 5.0
     rows = _two_rests()
-    assert rc.rest_noise(x, rows, 0.0) == pytest.approx(0.05 / 5, rel=0.05)
-    assert rc.rest_noise(x, rows, 0.0, rate=RATE) == pytest.approx(0.05, rel=0.08)
+    assert rn.rest_noise(x, rows, 0.0) == pytest.approx(0.05 / 5, rel=0.05)
+    assert rn.rest_noise(x, rows, 0.0, rate=RATE) == pytest.approx(0.05, rel=0.08)
 
 
 def test_a_rest_too_short_for_an_averaging_time_keeps_the_sample_estimate():
@@ -54,9 +55,9 @@ def test_a_rest_too_short_for_an_averaging_time_keeps_the_sample_estimate():
     x = sum(w[k : k + 6000] for k in range(5)) / 5.0
     rows = np.zeros(6000, dtype=bool)
     rows[:100] = rows[-100:] = True
-    assert rc._allan_sigma(x, rows, 50) is None
-    assert rc._allan_sigma(x, rows, 10) is not None
-    assert rc.rest_noise(x, rows, 0.0, rate=RATE) > 3 * rc.rest_noise(x, rows, 0.0)
+    assert rn._allan_sigma(x, rows, 50) is None
+    assert rn._allan_sigma(x, rows, 10) is not None
+    assert rn.rest_noise(x, rows, 0.0, rate=RATE) > 3 * rn.rest_noise(x, rows, 0.0)
 
 
 def test_the_declared_accelerometer_bias_walk_is_what_the_real_unit_shows(shared_dir):
@@ -116,7 +117,7 @@ def test_a_bias_walk_is_read_from_the_rests():
         read = []
         for _ in range(40):
             x = _walk_record(rng, walk)
-            read.append(rc.rest_bias_walk(x, rows, rc.rest_noise(x, rows, 0.0, rate=RATE), RATE))
+            read.append(rn.rest_bias_walk(x, rows, rn.rest_noise(x, rows, 0.0, rate=RATE), RATE))
         assert check(float(np.median(read))), (walk, np.median(read))
 
 
@@ -128,8 +129,8 @@ def test_rests_too_short_for_a_walk_leave_the_default():
     rows = np.zeros(4800, dtype=bool)
     rows[:200] = rows[-200:] = True
     x = _walk_record(np.random.default_rng(6), 5e-3)
-    assert rc.rest_bias_walk(x, rows, 0.06, RATE) is None
-    measured = rc.measure_noise(x, x, np.full(4800, np.nan), rows, rate=RATE)
+    assert rn.rest_bias_walk(x, rows, 0.06, RATE) is None
+    measured = rn.measure_noise(x, x, np.full(4800, np.nan), rows, rate=RATE)
     assert measured["accel_walk"] is None and measured["gyro_walk"] is None
     rows = np.zeros(4800, dtype=bool)
     rows[:400] = rows[-900:] = True
@@ -137,7 +138,7 @@ def test_rests_too_short_for_a_walk_leave_the_default():
     raised = 0
     for _ in range(40):
         x = _walk_record(rng, 0.0)
-        raised += rc.rest_bias_walk(x, rows, rc.rest_noise(x, rows, 0.0), RATE) > 0
+        raised += rn.rest_bias_walk(x, rows, rn.rest_noise(x, rows, 0.0), RATE) > 0
     assert raised <= 3, raised
 
 

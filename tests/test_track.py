@@ -21,7 +21,7 @@ from _scripts import run_cli
 
 import jaxins
 from jaxins import quaternion as quat
-from jaxins import reconstruct as rc
+from jaxins import rest_noise as rn
 from jaxins import simulate as sim
 from jaxins.cli import main
 from jaxins.records import write_record
@@ -156,7 +156,7 @@ def test_gravity_is_read_only_where_the_body_is_still(runs):
     fast = np.linalg.norm(result.record.gyro, axis=1) > s.quasi_static_rate
     assert not (rows & fast & ~result.rest).any() and (rows & ~result.rest).any()
     assert result.rest[~moving].mean() > 0.9 and not result.rest[moving][50:-50].any()
-    measured = rc.measure_noise(
+    measured = rn.measure_noise(
         result.record.gyro, result.record.accel, np.full(result.record.n, np.nan), result.rest
     )
     R = np.asarray(result.problem.attitude.measurements[0].R)
