@@ -33,6 +33,7 @@ _SUBMODULES = (
     "cascade",
     "consistency",
     "ekf",
+    "launch_summary",
     "noise_model",
     "outliers",
     "parameter_properties",

@@ -14,7 +14,7 @@ import pytest
 from _scripts import load_experiment
 
 import jaxins  # noqa: F401
-from jaxins import ekf
+from jaxins import ekf, launch_summary
 from jaxins import quaternion as quat
 from jaxins import reconstruct as rc
 from jaxins import simulate as sim
@@ -107,7 +107,7 @@ def test_every_long_axis_gives_the_launch_in_the_pile_frame(long_axis):
     error = np.asarray(v["final_position_m"]) - d
     assert np.all(np.abs(error) < 4 * np.asarray(s["final_position_m"]) + 0.02), error
     axis = {"y": "z", "-x": "y", "-z": "x"}[long_axis]  # the summary names the reference
-    assert f"tilt azimuth (from body {axis} at the start)" in rc.summary_markdown(r)
+    assert f"tilt azimuth (from body {axis} at the start)" in launch_summary.summary_markdown(r)
 
 
 @pytest.mark.parametrize(
@@ -476,18 +476,17 @@ def test_an_interval_of_the_record_reconstructs_the_same_launch(runs):
 
 
 def test_summary_numbers_keep_two_significant_figures_of_their_sigma():
-    assert rc.format_value(1.8974, 0.002, "g", 2) == "1.8974 ± 0.0020 g"
-    assert rc.format_value(36.1, 0.5, "m", 2) == "36.10 ± 0.50 m"
-    assert rc.format_value(5.546, None, "s") == "5.546 s"
-    assert (
-        rc.format_value([1.0, 2.0], [0.004, 0.2], "m", 2) == "(1.0000, 2.0000) ± (0.0040, 0.2000) m"
-    )
-    assert rc.format_value(None, 1.0, "m") == "not estimated"
+    assert launch_summary.format_value(1.8974, 0.002, "g", 2) == "1.8974 ± 0.0020 g"
+    assert launch_summary.format_value(36.1, 0.5, "m", 2) == "36.10 ± 0.50 m"
+    assert launch_summary.format_value(5.546, None, "s") == "5.546 s"
+    listed = launch_summary.format_value([1.0, 2.0], [0.004, 0.2], "m", 2)
+    assert listed == "(1.0000, 2.0000) ± (0.0040, 0.2000) m"
+    assert launch_summary.format_value(None, 1.0, "m") == "not estimated"
 
 
 def test_the_summary_opens_with_the_answer_and_its_95_percent_intervals(runs):
     _record, _truth, recon = runs[37]
-    text = rc.summary_markdown(recon)
+    text = launch_summary.summary_markdown(recon)
     head = text.split("RTS-smoothed")[0]
     for name in ("final inclination", "penetration of the IMU", "final depth of the IMU"):
         assert name in head
@@ -498,7 +497,7 @@ def test_the_summary_opens_with_the_answer_and_its_95_percent_intervals(runs):
     assert high == pytest.approx(v + 1.96 * e, abs=0.02 * e)
     p = rc.probability_over(v, e, recon.prepared.settings.tolerance_deg)
     assert p == pytest.approx(0.5 * math.erfc((3.0 - v) / (e * math.sqrt(2))))
-    assert f"P(inclination > 3°) {rc.format_probability(p, relation=True)}" in head
+    assert f"P(inclination > 3°) {launch_summary.format_probability(p, relation=True)}" in head
     assert rc.probability_over(None, 1.0, 3.0) is None
     assert rc.probability_over(4.0, 0.0, 3.0) == 1.0
 

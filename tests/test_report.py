@@ -485,7 +485,7 @@ def test_non_finite_predictive_samples_are_counted_not_hidden(launch, params_fil
 
 
 def test_probabilities_the_monte_carlo_cannot_resolve_are_bounds():
-    from jaxins.reconstruct import format_probability
+    from jaxins.launch_summary import format_probability
 
     assert format_probability(0.0) == "< 1e-6"
     assert format_probability(1.0) == "> 1 - 1e-6"

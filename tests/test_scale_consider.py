@@ -9,7 +9,7 @@ import dataclasses
 import numpy as np
 import pytest
 
-from jaxins import ekf
+from jaxins import ekf, launch_summary
 from jaxins import reconstruct as rc
 from jaxins import simulate as sim
 
@@ -155,7 +155,7 @@ def test_an_exact_gauge_agrees_with_the_imu(launch):
     travel = truth.final_depth_m - truth.depth[0]
     assert imu == pytest.approx(travel, abs=3 * sd)
     assert not any("The depth gauge changes by" in note for note in with_scale.notes)
-    assert "are not in the final depth's σ" in rc.summary_markdown(with_scale)
+    assert "are not in the final depth's σ" in launch_summary.summary_markdown(with_scale)
 
 
 def test_an_accelerometer_off_its_scale_at_rest_raises_the_allowance(launch):
@@ -184,7 +184,8 @@ def test_an_imu_clock_off_its_rate_is_not_blamed_on_the_gauge_alone(launch):
     gauge, imu, _sd = recon.gauge_check
     assert gauge / imu == pytest.approx(1 / 1.01**2, abs=0.003)
     assert any("its clock away from the rate" in note for note in recon.notes)
-    assert "the final depth's σ allows for the gauge's scale" in rc.summary_markdown(recon)
+    text = launch_summary.summary_markdown(recon)
+    assert "the final depth's σ allows for the gauge's scale" in text
     for key in ("penetration_m", "impact_speed_m_s"):
         error = recon.values[key] - getattr(truth, key)
         assert abs(error) < 2 * recon.sigma[key], key
@@ -228,7 +229,7 @@ def test_a_gauge_scale_declared_widens_the_depths(launch):
     assert abs(error) < 2 * widened.sigma["final_depth_m"]
     expected = np.hypot(plain.sigma["final_depth_m"], 0.003 * plain.values["final_depth_m"])
     assert widened.sigma["final_depth_m"] == pytest.approx(expected, rel=1e-6)
-    assert "allows for 0.3 % (1σ) of it" in rc.summary_markdown(widened)
+    assert "allows for 0.3 % (1σ) of it" in launch_summary.summary_markdown(widened)
     exact = rc.reconstruct(record, declared)
     pen = "penetration_m"
     added = np.sqrt(exact.sigma[pen] ** 2 - with_scale.sigma[pen] ** 2)

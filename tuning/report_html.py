@@ -23,7 +23,7 @@ from matplotlib.figure import Figure
 from matplotlib.ticker import MaxNLocator
 
 import jaxins
-from jaxins.reconstruct import format_probability, sigma_decimals
+from jaxins.launch_summary import format_probability, sigma_decimals
 from jaxins.reconstruct_plots import mark_events
 from tuning.report import HOLD_FRACTION, HOLD_SPREAD, QUANTITIES, PosteriorReport
 

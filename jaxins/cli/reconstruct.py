@@ -190,6 +190,7 @@ def settings_from_args(args: argparse.Namespace):
 
 
 def run(args: argparse.Namespace) -> int:
+    from jaxins import launch_summary
     from jaxins import reconstruct as rc
 
     def say(message: str) -> None:
@@ -207,7 +208,7 @@ def run(args: argparse.Namespace) -> int:
     os.makedirs(args.out, exist_ok=True)
     say(f"writing the trajectory, summary and figures to {args.out}")
     rc.write_trajectory(os.path.join(args.out, "trajectory.csv"), recon)
-    text = rc.summary_markdown(recon)
+    text = launch_summary.summary_markdown(recon)
     with open(os.path.join(args.out, "summary.md"), "w", encoding="utf-8") as handle:
         handle.write(text)
     with open(os.path.join(args.out, "result.json"), "w", encoding="utf-8") as handle:

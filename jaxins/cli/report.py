@@ -230,7 +230,7 @@ def _run(args: argparse.Namespace, walker_by_walker, walker_axis: bool) -> int:
                 )
         p = report.p_inclination_over_tolerance
         if p is not None:
-            from jaxins.reconstruct import format_probability
+            from jaxins.launch_summary import format_probability
 
             relation = format_probability(p, relation=True)
             print(f"P(inclination > {report.tolerance_deg:g} deg) {relation}")

@@ -181,7 +181,7 @@ def _settings(args: argparse.Namespace):
 
 
 def _text(result, summary: dict) -> str:
-    from jaxins.reconstruct import format_value
+    from jaxins.launch_summary import format_value
 
     lines = [
         f"jaxins track: {summary['source'] or 'record'}: {summary['samples']} samples, "
