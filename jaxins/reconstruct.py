@@ -92,6 +92,7 @@ __all__ = [
     "check_gaps",
     "check_health",
     "check_memory",
+    "forward_attitude",
     "gauge_disagrees",
     "inclination_interval",
     "memory_needed",
@@ -536,6 +537,31 @@ def attitude_filter(
     (:class:`jaxins.attitude.HeadingMeasurement`).  ``result.loglik`` is its innovation
     log-likelihood, the one :mod:`tuning` maximises."""
     return ekf.filter(*_attitude_problem(attitude, inputs), store=store)
+
+
+def _tilt_kept(x: Array, P: Array, M: None, u: Array) -> tuple:
+    q = att.ATTITUDE_STATE.quaternion
+    rotation = quat.rotation_covariance(x[q], P[q, q])
+    return x[q], rotation[0, 0] + rotation[1, 1]
+
+
+def _nothing_kept(info: ekf.MeasurementInfo) -> tuple:
+    return ()
+
+
+def forward_attitude(
+    attitude: ekf.EKFParams, inputs: CoreInputs
+) -> tuple[Float[Array, "n 4"], Float[Array, " n"]]:
+    """The attitude block's forward filter (:func:`attitude_filter`), keeping only each
+    sample's quaternion and the variance of its tilt (the navigation-frame rotation error's
+    about x and y, rad², summed): a few numbers a sample, whatever the record's length."""
+    run = ekf.filter_smooth(
+        *_attitude_problem(attitude, inputs, lazy=True),
+        keep=_tilt_kept,
+        keep_info=_nothing_kept,
+        smooth=False,
+    )
+    return run.kept
 
 
 def _attitude_problem(attitude: ekf.EKFParams, inputs: CoreInputs, *, lazy: bool = False) -> tuple:

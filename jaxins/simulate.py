@@ -84,6 +84,7 @@ __all__ = [
     "SOIL_ONSETS",
     "BenchConfig",
     "BenchTruth",
+    "DriveConfig",
     "LaunchConfig",
     "LaunchTruth",
     "MotionConfig",
@@ -94,6 +95,7 @@ __all__ = [
     "sample_sensor_config",
     "sensed",
     "simulate_bench",
+    "simulate_drive",
     "simulate_launch",
     "simulate_motion",
     "terminal_velocity",
@@ -1196,12 +1198,46 @@ def simulate_motion(
     accel_shape = np.gradient(np.gradient(path, dt, axis=0), dt, axis=0)
     scale = motion.peak_acceleration_g * motion.g / max(float(np.max(np.abs(accel_shape))), 1e-12)
     p_fine = scale * path
-    v_fine = np.gradient(p_fine, dt, axis=0)
-    a_fine = np.gradient(v_fine, dt, axis=0)
     euler = np.radians([motion.heading_deg + 90.0, motion.tilt_deg, 0.0])
     q0 = jnp.asarray(quat.quaternion_from_euler(euler, "z"))
     q_fine = np.asarray(_integrate_rotation(q0, jnp.asarray(omega), jnp.asarray(dt)))
-    f_nav = a_fine + np.array([0.0, 0.0, motion.g])
+    field = None
+    if motion.field_ut is not None:
+        third = (end - start) / 3.0
+        bump = _envelope(np.arange(n) / rate, start + third, end - third, motion.ramp_s)
+        field = np.asarray(motion.field_ut, dtype=float)[None, :] + np.outer(
+            bump, [0.0, motion.mag_disturbance_ut, 0.0]
+        )
+    return _free_body(
+        seed, rng, motion, sensor, omega, q_fine, p_fine, (start, end), field, motion.mag_noise_ut
+    )
+
+
+def _free_body(
+    seed: int,
+    rng: np.random.Generator,
+    config: MotionConfig | DriveConfig,
+    sensor: SensorConfig,
+    omega: np.ndarray,
+    q_fine: np.ndarray,
+    p_fine: np.ndarray,
+    span: tuple[float, float],
+    field: np.ndarray | None,
+    mag_noise_ut: float,
+    vibration: np.ndarray | None = None,
+) -> tuple[ImuRecord, MotionTruth]:
+    """The record and truth of a body whose body rate ``omega`` (per fine step), attitude
+    ``q_fine`` and position ``p_fine`` (m, per fine stamp) are given on a grid ``substeps``
+    times finer than the IMU's: each sample the interval mean of the rate and the specific
+    force, ``vibration`` (m/s², per sample, or None) added to the force, the magnetometer
+    reading ``field`` (µT, navigation frame, per sample) where given."""
+    rate = float(sensor.imu_rate_hz)
+    m = config.substeps
+    dt = 1.0 / (rate * m)
+    n = omega.shape[0] // m + 1
+    v_fine = np.gradient(p_fine, dt, axis=0)
+    a_fine = np.gradient(v_fine, dt, axis=0)
+    f_nav = a_fine + np.array([0.0, 0.0, config.g])
     f_fine = np.asarray(quat.rotate_inverse(jnp.asarray(q_fine), jnp.asarray(f_nav)))
     # interval means over (t[k-1], t[k]]: the rate is per fine step, the force per fine stamp
     # (the trapezoid over each step)
@@ -1224,37 +1260,163 @@ def simulate_motion(
         w_read, f_read = w_mean.copy(), f_mean.copy()
         w_read[1:] = sensed(omega, m, sensor)
         f_read[1:] = sensed(f_steps, m, sensor)
+    if vibration is not None:
+        f_read = f_read + vibration
     outputs = _apply_sensor(
         key, _sensor_params(sensor), jnp.asarray(w_read), jnp.asarray(f_read), -p[:, 2], no_gauge
     )
     mag = None
-    if motion.field_ut is not None:
-        third = (end - start) / 3.0
-        bump = _envelope(t, start + third, end - third, motion.ramp_s)
-        field = np.asarray(motion.field_ut, dtype=float)[None, :] + np.outer(
-            bump, [0.0, motion.mag_disturbance_ut, 0.0]
-        )
+    if field is not None:
         mag = np.asarray(quat.rotate_inverse(jnp.asarray(q), jnp.asarray(field)))
-        mag = mag + motion.mag_noise_ut * rng.standard_normal((n, 3))
+        mag = mag + mag_noise_ut * rng.standard_normal((n, 3))
+    name = "simulate_drive" if isinstance(config, DriveConfig) else "simulate_motion"
     record = ImuRecord(
         t=t,
         gyro=np.asarray(outputs[0]),
         accel=np.asarray(outputs[1]),
         mag=mag,
-        source=f"jaxins.simulate.simulate_motion(seed={seed})",
+        source=f"jaxins.simulate.{name}(seed={seed})",
     )
     common = _common_truth(
         t=t, q=q, p=p, v=v, a=a_mean, omega=w_mean, f=f_mean, sensor=sensor, outputs=outputs,
-        long_axis="z", g=motion.g, seed=seed, config=motion,
+        long_axis="z", g=config.g, seed=seed, config=config,
     )  # fmt: skip
     truth = MotionTruth(
         **common,
-        motion_start=start,
-        motion_end=end,
+        motion_start=span[0],
+        motion_end=span[1],
         peak_rate_deg_s=float(np.degrees(np.max(np.linalg.norm(omega, axis=1)))),
-        peak_acceleration_g=float(np.max(np.linalg.norm(a_fine, axis=1)) / motion.g),
+        peak_acceleration_g=float(np.max(np.linalg.norm(a_fine, axis=1)) / config.g),
     )
     return record, truth
+
+
+@dataclass(frozen=True)
+class DriveConfig:
+    """A land vehicle on a level road between two stops, the IMU fixed to its body (x
+    forward, y left, z up).
+
+    The drive: at rest for ``rest_s``; speeding up at a rate drawn from ``accel_m_s2`` to a
+    cruise speed drawn from ``speed_m_s``; ``turns`` legs, each a straight of ``straight_s``
+    then a turn of ``turn_deg`` (left or right) at a yaw rate of ``yaw_rate_rad_s`` (its
+    centripetal acceleration the speed times the yaw rate: 0.8 to 6 m/s² by default); a last
+    straight; braking at ``brake_m_s2`` to rest; at rest for ``rest_s``, or to ``duration_s``
+    where that is longer (a record of a given length).  Each change of
+    acceleration or yaw rate is spread over ``smoothing_s`` (a moving mean).  The body rolls
+    out of the turn and pitches against the acceleration on its suspension,
+    ``roll_deg_per_m_s2`` and ``pitch_deg_per_m_s2`` degrees per m/s² (a car's 3–6°/g of roll
+    and 1–3°/g of pitch).  ``vibration_m_s2``: the RMS of white vibration added to the
+    specific force while the vehicle moves (the engine and the road).  A sustained
+    acceleration at a low rate is what sets a vehicle apart from a hand-held body: a 0.3 g
+    turn changes ``|f|`` by only 0.43 m/s² while turning it 17° from the vertical.
+    """
+
+    rest_s: float = 10.0
+    speed_m_s: tuple[float, float] = (8.0, 20.0)
+    accel_m_s2: tuple[float, float] = (1.5, 3.0)
+    brake_m_s2: tuple[float, float] = (2.0, 4.0)
+    turns: int = 3
+    straight_s: tuple[float, float] = (3.0, 8.0)
+    turn_deg: tuple[float, float] = (60.0, 180.0)
+    yaw_rate_rad_s: tuple[float, float] = (0.1, 0.3)
+    smoothing_s: float = 1.0
+    roll_deg_per_m_s2: float = 0.5
+    pitch_deg_per_m_s2: float = 0.3
+    vibration_m_s2: float = 0.0
+    duration_s: float | None = None
+    substeps: int = 10
+    g: float = G0
+
+    def __post_init__(self) -> None:
+        _check(self.rest_s > self.smoothing_s > 0, "rest_s must exceed smoothing_s > 0")
+        _check(
+            self.duration_s is None or self.duration_s > 0, "duration_s must be positive or None"
+        )
+        for name in (
+            "speed_m_s",
+            "accel_m_s2",
+            "brake_m_s2",
+            "straight_s",
+            "turn_deg",
+            "yaw_rate_rad_s",
+        ):
+            lo, hi = getattr(self, name)
+            _check(0 < lo <= hi, f"{name} must be a range 0 < low <= high, got {(lo, hi)}")
+        _check(self.turns >= 0, "turns must be >= 0")
+        _check(self.vibration_m_s2 >= 0, "vibration_m_s2 must be >= 0")
+        _check(self.substeps >= 2, "substeps must be at least 2")
+
+
+def simulate_drive(
+    seed: int, drive: DriveConfig | None = None, sensor: SensorConfig | None = None
+) -> tuple[ImuRecord, MotionTruth]:
+    """Simulate an IMU in a land vehicle (:class:`DriveConfig`): the record and its ground
+    truth, as :func:`simulate_motion` (interval means of the rate and specific force on a
+    finer grid; no depth).  ``seed`` draws the drive and the sensor noise."""
+    drive = DriveConfig() if drive is None else drive
+    sensor = SensorConfig() if sensor is None else sensor
+    _check(abs(drive.g - sensor.g) < 1e-12, "drive.g and sensor.g must agree (both set g)")
+    rng = np.random.default_rng(seed)
+    rate = float(sensor.imu_rate_hz)
+    dt = 1.0 / (rate * drive.substeps)
+    speed = rng.uniform(*drive.speed_m_s)
+    accel, brake = rng.uniform(*drive.accel_m_s2), rng.uniform(*drive.brake_m_s2)
+    # (duration s, acceleration m/s², yaw rate rad/s)
+    legs = [(drive.rest_s, 0.0, 0.0), (speed / accel, accel, 0.0)]
+    for _ in range(drive.turns):
+        legs.append((rng.uniform(*drive.straight_s), 0.0, 0.0))
+        turn = math.radians(rng.uniform(*drive.turn_deg)) * rng.choice([-1.0, 1.0])
+        yaw_rate = math.copysign(rng.uniform(*drive.yaw_rate_rad_s), turn)
+        legs.append((turn / yaw_rate, 0.0, yaw_rate))
+    legs += [(rng.uniform(*drive.straight_s), 0.0, 0.0), (speed / brake, -brake, 0.0)]
+    moved = sum(leg[0] for leg in legs)
+    legs.append((max(drive.rest_s, (drive.duration_s or 0.0) - moved), 0.0, 0.0))
+    # on whole fine steps, the braking's rate set so that it ends the drive at rest exactly
+    steps = [max(round(duration / dt), 1) for duration, _, _ in legs]
+    if drive.duration_s is not None:
+        steps[-1] = max(steps[-1], round(drive.duration_s / dt) - sum(steps[:-1]))
+    legs[-2] = (legs[-2][0], -accel * steps[1] / steps[-2], 0.0)
+    m = drive.substeps
+    n = -(-sum(steps) // m) + 1
+    fine = np.arange((n - 1) * m + 1) * dt
+    along, yaw_rate = np.zeros(fine.shape[0] - 1), np.zeros(fine.shape[0] - 1)
+    start = 0
+    for count, (_, a, w) in zip(steps, legs, strict=True):
+        along[start : start + count], yaw_rate[start : start + count] = a, w
+        start += count
+    width = max(round(drive.smoothing_s / dt), 1)
+    kernel = np.ones(width) / width
+    along, yaw_rate = np.convolve(along, kernel, "same"), np.convolve(yaw_rate, kernel, "same")
+    # per fine step: the speed and heading at the stamps
+    v = np.maximum(np.concatenate([[0.0], np.cumsum(along) * dt]), 0.0)  # never backwards
+    heading = rng.uniform(0.0, 2.0 * math.pi) + np.concatenate([[0.0], np.cumsum(yaw_rate) * dt])
+    yaw_rate = np.gradient(heading, dt)
+    along = np.gradient(v, dt)
+    velocity = np.stack([v * np.cos(heading), v * np.sin(heading), np.zeros_like(v)], axis=-1)
+    p_fine = np.concatenate(
+        [np.zeros((1, 3)), np.cumsum(0.5 * (velocity[1:] + velocity[:-1]), axis=0) * dt]
+    )
+    lateral = v * yaw_rate
+    roll = math.radians(drive.roll_deg_per_m_s2) * lateral  # outwards: left side up in a left turn
+    pitch = -math.radians(drive.pitch_deg_per_m_s2) * along  # nose up when speeding up
+
+    def about(axis: int, angle: np.ndarray) -> Array:
+        phi = np.zeros((angle.shape[0], 3))
+        phi[:, axis] = angle
+        return quat.from_rotation_vector(jnp.asarray(phi))
+
+    q_fine = np.asarray(
+        quat.multiply(quat.multiply(about(2, heading), about(1, pitch)), about(0, roll))
+    )
+    turned = quat.multiply(quat.conjugate(jnp.asarray(q_fine[:-1])), jnp.asarray(q_fine[1:]))
+    omega = np.asarray(quat.to_rotation_vector(turned)) / dt
+    moving = v[::m] > 1e-6  # m/s: the braking ends at rest to round-off
+    vibration = None
+    if drive.vibration_m_s2 > 0:
+        vibration = drive.vibration_m_s2 * rng.standard_normal((n, 3)) * moving[:, None]
+    half = 0.5 * drive.smoothing_s
+    span = (drive.rest_s - half, sum(steps[:-1]) * dt + half)
+    return _free_body(seed, rng, drive, sensor, omega, q_fine, p_fine, span, None, 0.0, vibration)
 
 
 # --------------------------------------------------------------------------------------------

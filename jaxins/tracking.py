@@ -19,6 +19,18 @@ with what a record in free motion needs instead of a launch's events:
   (README), with the gyro allowance below, the tilt's RMS error is 0.16–0.79 times its σ
   on all eight, where it had been 4 to 7 times on five with one quasi-static reading per
   0.25 s each taken as independent;
+* **no gravity where the body accelerates steadily**: a vehicle's acceleration along its road
+  or in a turn lasts seconds at a low rate, and the gates above let it through (a 0.3 g turn
+  changes ``|f|`` by 0.43 m/s² and turns it 17° from the vertical).  A forward pass gives the
+  navigation-frame acceleration; where it averages more than
+  :attr:`TrackSettings.sustained_gate` over the :attr:`TrackSettings.sustained_window`
+  before or after a sample, that sample is not read as gravity, and a rest whose force,
+  turned by the attitude just before it, is that far from gravity is no rest (a vehicle
+  speeding up steadily reads as still).  Twice, the second time on the attitude the first
+  left undragged.  On simulated drives (:func:`jaxins.simulate.simulate_drive`) the
+  inclination had been 3.7–5.1° off with a σ of 0.9–2.3° (41–93 % of the samples beyond
+  2σ); it is now within 2σ at every sample.  The rests are cut where their force turns
+  (:func:`steady_pieces`), so that the attitude is levelled on the still part of the first;
 * **a motion allowance decided in advance** (:class:`TrackSettings`): the gravity reading's
   σ (before the scaling) is the accelerometer's noise at rest and ``accel_motion_sigma``
   in quadrature (the acceleration the gates let through: a horizontal 3 m/s² changes
@@ -64,6 +76,7 @@ from functools import cached_property
 from typing import TYPE_CHECKING, Any, NamedTuple
 
 import numpy as np
+from jaxtyping import Bool, Float
 
 from jaxins import noise_levels
 from jaxins import rest as rest_mod
@@ -77,7 +90,10 @@ __all__ = [
     "TrackProblem",
     "TrackResult",
     "TrackSettings",
+    "accelerating_pieces",
     "gravity_rows",
+    "steady_pieces",
+    "sustained_rows",
     "thinned_rows",
     "track",
     "track_problem",
@@ -88,6 +104,12 @@ STANDARD_GRAVITY = 9.80665
 _DEG = 180.0 / math.pi
 #: χ²₃ at 1 − 1e-3: a gravity reading further than this from the prediction is refused
 GRAVITY_NIS_GATE = 16.27
+#: :attr:`TrackSettings.sustained_gate` is not applied where 2σ of the first pass's tilt, as
+#: an acceleration ``g δθ``, exceeds this many gates (2 m/s² at the default 0.5): chosen
+#: between 3, at which a simulated drive with vibration kept a steady-acceleration "rest"
+#: (15 % of its samples beyond 2σ), and 6, at which BROAD's trial 31 lost the readings that
+#: held its tilt through fast motion (1.82 to 3.25°)
+UNKNOWN_TILT_GATES = 4.0
 #: the averaging times over which the rests' noise is measured beyond consecutive samples
 #: (:func:`jaxins.rest_noise.rest_noise`): none.  A launch's rests are a hanging pile's and
 #: an embedded one's; a body's rests are not that still: at the first 10 s of x-io's walk,
@@ -168,6 +190,21 @@ class TrackSettings:
             force (:class:`jaxins.attitude.VelocityBoundMeasurement`), which holds the tilt
             through motion where gravity cannot be read; its noise is the accelerometer's
             at rest and ``accel_scale_noise`` times the specific force.  None: no bound.
+        sustained_gate, sustained_window, sustained_rate: gravity is not read where the body
+            accelerates steadily: outside the rests, where a forward pass's navigation-frame
+            acceleration averages more than ``sustained_gate`` (m/s²) over the
+            ``sustained_window`` (s) before or after the sample while ``|ω|`` averages at
+            most ``sustained_rate`` (rad/s) over it (:func:`sustained_rows`: a vehicle turns
+            at 0.1–0.5 rad/s; a hand turning faster makes the pass's own tilt error, which
+            the gate would take for an acceleration); at a rest, where its mean
+            force, turned by the attitude just before it, is that far from gravity
+            (:func:`accelerating_pieces`; then it is not taken for a rest either).  A
+            vehicle's acceleration along its road or in a turn lasts seconds, and the gates
+            of ``|f|`` and ``|ω|`` let it through (a 0.3 g turn changes ``|f|`` by 0.43 m/s²),
+            but the accelerometer cannot tell it from a tilt.  Not applied where 2σ of the
+            pass's tilt, as an acceleration ``g δθ``, exceeds :data:`UNKNOWN_TILT_GATES`
+            gates (a record with no rest to level on, at its start; long fast motion).
+            ``inf``: no such gate.
         accel_bias_states: carry the accelerometer biases in the attitude block.
         attitude, translation: noise levels and model options given (names as
             :data:`jaxins.reconstruct.ATTITUDE_TUNABLE`, SI units): they replace the
@@ -204,6 +241,9 @@ class TrackSettings:
     heading_nis_gate: float = 10.83
     velocity_bound: float | None = None
     velocity_correlation: float = 1.0
+    sustained_gate: float = 0.5
+    sustained_window: float = 4.0
+    sustained_rate: float = 0.5
     accel_bias_states: bool = True
     attitude: Mapping[str, Any] = field(default_factory=dict)
     translation: Mapping[str, Any] = field(default_factory=dict)
@@ -236,6 +276,9 @@ class TrackSettings:
             "stance_threshold",
             "stance_padding",
             "velocity_correlation",
+            "sustained_gate",
+            "sustained_window",
+            "sustained_rate",
         ):
             value = getattr(self, name)
             if not (value > 0):
@@ -512,6 +555,89 @@ def thinned_rows(t: np.ndarray, rows: np.ndarray, every: float) -> np.ndarray:
     return keep
 
 
+def steady_pieces(record: ImuRecord, run: tuple[int, int], window: float) -> list[tuple[int, int]]:
+    """A rest ``run`` (``[a, b)`` samples) cut where its specific force turns: at rest the
+    force is constant in body axes, so each piece keeps the mean force of its first
+    ``window`` seconds to within the noise of such a mean (and 0.05 m/s²).  A run whose force
+    turns without the gyro turning (a vehicle setting off, which the rest detector's
+    ``| |f| - g |`` test lets through) is cut there."""
+    a, b = run
+    f = np.asarray(record.accel[a:b], dtype=float)
+    w = max(round(window * record.sample_rate), 1)
+    if b - a < 2 * w:
+        return [run]
+    c = np.concatenate([np.zeros((1, 3)), np.cumsum(f, axis=0)])
+    means = (c[w:] - c[:-w]) / w  # means[i]: samples i .. i + w - 1
+    sigma = max(rest_mod.robust_noise(f[:, i]) for i in range(3))
+    tolerance = max(0.05, 6.0 * sigma / math.sqrt(w))
+    pieces, start = [], 0
+    while start < means.shape[0]:
+        off = np.flatnonzero(np.linalg.norm(means[start:] - means[start], axis=1) > tolerance)
+        end = b - a if off.size == 0 else start + max(int(off[0]), w)
+        pieces.append((a + start, a + end))
+        start = end
+    return pieces
+
+
+def accelerating_pieces(
+    record: ImuRecord,
+    pieces: list[tuple[int, int]],
+    q: Float[np.ndarray, "n 4"],
+    gate: float | Float[np.ndarray, " n"],
+    *,
+    g: float,
+) -> Bool[np.ndarray, " n"]:
+    """The rest pieces (:func:`steady_pieces`) whose mean specific force, turned into the
+    navigation frame by the attitude ``q`` just before the piece (a forward pass, which has not
+    read the piece), is more than ``gate`` (m/s²) from gravity: a body accelerating steadily,
+    not at rest."""
+    gate = np.broadcast_to(np.asarray(gate, dtype=float), (record.n,))
+    out = np.zeros(record.n, dtype=bool)
+    for a, b in pieces:
+        if a == 0:
+            continue
+        a_n = rest_mod.navigation_acceleration(
+            q[a - 1 : a], np.mean(record.accel[a:b], axis=0)[None], g=g
+        )
+        out[a:b] = np.linalg.norm(a_n) > gate[a - 1]
+    return out
+
+
+def sustained_rows(
+    t: Float[np.ndarray, " n"],
+    accel_n: Float[np.ndarray, "n 3"],
+    window: float,
+    gate: float | Float[np.ndarray, " n"],
+    *,
+    rate: Float[np.ndarray, " n"] | None = None,
+    max_rate: float = math.inf,
+) -> Bool[np.ndarray, " n"]:
+    """The samples next to which the navigation-frame acceleration ``accel_n`` (m/s², as
+    :func:`jaxins.rest.navigation_acceleration` gives it), averaged over the ``window``
+    seconds before them or the ``window`` seconds after them (the velocity change over it
+    divided by its length), exceeds ``gate`` (m/s²) in size: both sides, so that a sample at
+    the start or the end of a sustained acceleration is not averaged with the still body
+    beside it.  With the body's ``rate`` (``|ω|``, rad/s), only a side over which it
+    averages at most ``max_rate`` counts."""
+    t = np.asarray(t, dtype=float)
+    steps = np.diff(t)
+    rate = np.zeros(t.shape[0]) if rate is None else np.asarray(rate, dtype=float)
+    turned = np.concatenate([[0.0], np.cumsum(rate[1:] * steps)])
+    change = np.concatenate([np.zeros((1, 3)), np.cumsum(accel_n[1:] * steps[:, None], axis=0)])
+    k = np.arange(t.shape[0])
+    before = np.searchsorted(t, t - window, side="left")
+    after = np.searchsorted(t, t + window, side="right") - 1
+    out = np.zeros(t.shape[0], dtype=bool)
+    for lo, hi in ((before, k), (k, after)):
+        span = t[hi] - t[lo]
+        full = span >= 0.5 * window  # a side the record cuts short to under half is not used
+        with np.errstate(invalid="ignore", divide="ignore"):
+            mean = np.linalg.norm(change[hi] - change[lo], axis=1) / span
+            slow = (turned[hi] - turned[lo]) / span <= max_rate
+        out |= full & slow & (mean > gate)
+    return out
+
+
 def track_problem(
     record: ImuRecord, settings: TrackSettings | None = None, *, independent: bool = False
 ) -> TrackProblem:
@@ -527,7 +653,6 @@ def track_problem(
     settings cannot track.
     """
     from jaxins import reconstruct as rc
-    from jaxins.attitude import ATTITUDE_STATE
 
     s = TrackSettings() if settings is None else settings
     if record.n < 10:
@@ -562,9 +687,10 @@ def track_problem(
         translation=translation,
     )
     level_rows = None
+    pieces = [piece for run in runs for piece in steady_pieces(record, run, s.rest.window)]
     if runs:
         level_rows = np.zeros(record.n, dtype=bool)
-        level_rows[slice(*runs[0])] = True
+        level_rows[slice(*pieces[0])] = True
     build = functools.partial(
         rc.build_problem,
         record,
@@ -579,9 +705,14 @@ def track_problem(
 
     def first_pass() -> np.ndarray:
         """The attitude (quaternions) of a forward gravity-only pass on the problem so far."""
+        return forward_tilt()[0]
+
+    def forward_tilt() -> tuple[np.ndarray, np.ndarray]:
+        """The attitude (quaternions) of a forward gravity-only pass on the problem so far,
+        and the σ of its tilt (the horizontal rotation error's, rad, both axes together)."""
         first = build(settings=model, gravity_rows=gravity, zupt_rows=zupt_rows)
-        forward = rc.attitude_filter(first.attitude, first.inputs, store="marginal")
-        return np.asarray(forward.x_post)[:, ATTITUDE_STATE.quaternion]
+        q, tilt_variance = rc.forward_attitude(first.attitude, first.inputs)
+        return np.asarray(q), np.sqrt(np.asarray(tilt_variance))
 
     if s.stances:
         a_n = rest_mod.navigation_acceleration(first_pass(), record.accel, g=s.g)
@@ -595,8 +726,49 @@ def track_problem(
         static, _ = _motion_levels(record, rest, s, in_motion=False)
         model = dataclasses.replace(model, attitude=static)
         gravity_correlated = False
-    elif independent and gravity_correlated:
-        gravity = thinned_rows(record.t, gravity, s.gravity_correlation)
+    else:
+        if math.isfinite(s.sustained_gate):
+            gate, candidates = None, gravity
+            for _ in range(2):  # a second time on an attitude the first did not drag
+                q, tilt_sigma = forward_tilt()
+                a_n = rest_mod.navigation_acceleration(q, record.accel, g=s.g)
+                if gate is None:
+                    # a tilt error δθ shows as an acceleration g δθ: where 2σ of the first
+                    # pass's tilt (which read every candidate, so that its σ does not grow
+                    # with the readings refused) is more than four gates, the pass cannot
+                    # tell a vehicle's 1-4 m/s² from its own error, and nothing is refused
+                    # there (a record without a rest, at its start; long fast motion)
+                    unknown = 2.0 * s.g * tilt_sigma > UNKNOWN_TILT_GATES * s.sustained_gate
+                    gate = np.where(unknown, np.inf, s.sustained_gate)
+                moving = sustained_rows(
+                    record.t,
+                    a_n,
+                    s.sustained_window,
+                    gate,
+                    rate=np.linalg.norm(record.gyro, axis=1),
+                    max_rate=s.sustained_rate,
+                )
+                steady = accelerating_pieces(record, pieces[1:], q, gate, g=s.g)
+                gravity = gravity & ~(steady | (moving & ~rest))
+                zupt_rows = zupt_rows & ~steady
+            refused = int(np.count_nonzero(candidates & ~gravity))
+            if refused:
+                not_rest = int(np.count_nonzero(steady))
+                notes.append(
+                    f"{refused} gravity readings ({refused / record.sample_rate:.3g} s) were "
+                    "left out where the body accelerated steadily (its velocity changing by "
+                    f"more than {s.sustained_gate:g} m/s² over {s.sustained_window:g} s, as a "
+                    "vehicle's does): the accelerometer cannot tell that from a tilt"
+                    + (
+                        f"; {not_rest} samples that looked at rest were among them, and are "
+                        "not taken for rests."
+                        if not_rest
+                        else "."
+                    )
+                )
+            rest = rest & ~steady
+        if independent and gravity_correlated:
+            gravity = thinned_rows(record.t, gravity, s.gravity_correlation)
     heading = None
     if s.magnetometer and not independent:
         heading, left_out = heading_aid(record, rest, level_rows, first_pass(), s)

@@ -520,3 +520,51 @@ def test_bundled_launch_reads_back_consistently():
     bench = sim.read_truth(ROOT / "data" / "bench")
     assert bench.kind == "bench" and bench.long_axis == "x"
     assert bench.t[-1] == pytest.approx(600.0)
+
+
+# --------------------------------------------------------------------------------------------
+# a land vehicle
+
+
+def test_a_drive_is_a_vehicle_on_a_level_road():
+    """Noise-free, :func:`jaxins.simulate.simulate_drive`'s record integrates back to its
+    truth (:func:`jaxins.strapdown.strapdown`: attitude and path), starts and ends at rest,
+    keeps to the road's plane, turns with a centripetal acceleration of the speed times the
+    yaw rate, and holds the accelerations that the gates of ``|f|`` let through: sustained,
+    with ``|f|`` within 0.5 m/s² of g while the force is turned up to several degrees."""
+    from jaxins import quaternion as quat
+    from jaxins.strapdown import strapdown
+
+    exact = sim.SensorConfig(
+        gyro_bias_deg_s=(0.0, 0.0, 0.0),
+        gyro_arw_deg_sqrt_h=0.0,
+        gyro_lsb_deg_s=0.0,
+        gyro_range_deg_s=2000.0,
+        accel_bias_mg=(0.0, 0.0, 0.0),
+        accel_vrw_g_sqrt_hz=0.0,
+        accel_lsb_mg=0.0,
+        accel_range_g=16.0,
+    )
+    record, truth = sim.simulate_drive(1, sim.DriveConfig(), exact)
+    v = truth.velocity_n
+    rest = (truth.t < truth.motion_start) | (truth.t > truth.motion_end + 0.5)
+    assert np.abs(v[rest]).max() < 1e-9 and np.abs(truth.position_n[:, 2]).max() < 1e-9
+    speed = np.linalg.norm(v, axis=1)
+    assert 8.0 <= speed.max() <= 20.0 + 1e-9
+    dead = strapdown(record.t, record.gyro, record.accel, q0=truth.q[0], v0=v[0])
+    turned = quat.multiply(quat.conjugate(jnp.asarray(truth.q)), dead.q)
+    assert np.degrees(np.abs(np.asarray(quat.to_rotation_vector(turned))).max()) < 0.05
+    assert np.abs(np.asarray(dead.position) - truth.position_n).max() < 0.5  # of about a km
+    # in the turns the acceleration is the centripetal speed x yaw rate
+    yaw_rate = truth.angular_rate_b[:, 2]
+    turning = np.abs(yaw_rate) > 0.08
+    centripetal = np.linalg.norm(truth.acceleration_n[turning, :2], axis=1)
+    np.testing.assert_allclose(centripetal, np.abs(speed * yaw_rate)[turning], rtol=0.03, atol=0.05)
+    tilt_of_f = np.degrees(
+        np.arccos(truth.specific_force_b[:, 2] / np.linalg.norm(truth.specific_force_b, axis=1))
+    )
+    near_g = np.abs(np.linalg.norm(truth.specific_force_b, axis=1) - G) < 0.5
+    inclination = np.degrees(np.asarray(quat.inclination(jnp.asarray(truth.q), "z")))
+    assert (tilt_of_f[near_g] - inclination[near_g]).max() > 10.0
+    assert inclination.max() < 3.0  # a car's roll and pitch on its suspension
+    assert np.abs(record.accel - truth.specific_force_b).max() < 1e-9

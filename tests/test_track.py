@@ -126,6 +126,107 @@ def test_the_top_level_track_takes_the_settings_as_keywords(runs):
         jaxins.track(record, TrackSettings(smooth=False), gravity_gate=0.0)
 
 
+#: drives as long as :data:`MOTIONS` (so that the filters compiled for those serve): one turn
+DRIVE = sim.DriveConfig(
+    rest_s=6.0,
+    turns=1,
+    speed_m_s=(10.0, 15.0),
+    straight_s=(2.0, 3.0),
+    turn_deg=(90.0, 120.0),
+    yaw_rate_rad_s=(0.2, 0.3),
+    duration_s=40.0,
+)
+
+
+@pytest.fixture(scope="module")
+def drives():
+    """Two simulated drives (:data:`DRIVE`; the second with 0.3 m/s² of vibration while
+    moving), each tracked with the defaults, smoothed and forward, and smoothed without the
+    gate on sustained accelerations."""
+    out = {}
+    for seed in (0, 2):
+        drive = dataclasses.replace(DRIVE, vibration_m_s2=0.15 * seed)
+        record, truth = sim.simulate_drive(seed, drive, SENSOR)
+        assert record.n == 4001 and truth.motion_end < 37.0  # ends at rest
+        out[seed] = (
+            truth,
+            track(record),
+            track(record, smooth=False),
+            track(record, sustained_gate=math.inf),
+        )
+    return out
+
+
+def _inclination_z(result, truth):
+    incl = np.degrees(np.asarray(quat.inclination(truth.q, "z")))
+    cols = result.trajectory
+    return (cols["inclination_deg"] - incl) / cols["inclination_deg_sigma"]
+
+
+def test_a_vehicle_s_steady_acceleration_is_not_read_as_gravity(drives):
+    """A car speeding up, turning at 0.2–0.3 rad/s and braking: its accelerations last
+    seconds at a low rate, and the gates of ``|f|`` and ``|ω|`` let them through.  Read as
+    gravity (smoothed), 88 % and 41 % of the samples were beyond 2σ of the inclination (max
+    |z| 5.8 and 4.1); without them it is within 3σ at every sample (measured: max |z| 0.2),
+    forward and smoothed, and a note says how many readings were left out."""
+    for truth, smoothed, forward, ungated in drives.values():
+        for result in (smoothed, forward):
+            assert np.abs(_inclination_z(result, truth)).max() < 3.0
+        assert any("accelerated steadily" in note for note in smoothed.notes)
+        assert np.mean(np.abs(_inclination_z(ungated, truth)) > 2.0) > 0.25
+        assert not any("accelerated steadily" in note for note in ungated.notes)
+
+
+def test_a_rest_is_cut_where_its_force_turns_and_a_steady_acceleration_is_no_rest():
+    """10 s still, then 8 s speeding up at 2 m/s² along body x with no rotation: the rest
+    detector's ``| |f| - g |`` test (0.2 m/s² here) takes all 18 s for one rest.  The force
+    turns by 11.5° at the start of the acceleration, where :func:`steady_pieces` cuts it;
+    turned by the attitude before it, the second piece is 2 m/s² from gravity
+    (:func:`accelerating_pieces`) and the first is not."""
+    from jaxins.record import ImuRecord
+    from jaxins.rest import noise_scaled_rest
+    from jaxins.tracking import accelerating_pieces, steady_pieces
+
+    rate, g = 100.0, 9.80665
+    t = np.arange(0.0, 18.0, 1.0 / rate)
+    ramp = np.clip(t - 10.0, 0.0, 0.3) / 0.3  # the acceleration sets in over 0.3 s
+    rng = np.random.default_rng(0)
+    accel = np.stack([2.0 * ramp, np.zeros_like(t), np.full_like(t, g)], -1)
+    accel += 0.02 * rng.standard_normal(accel.shape)
+    gyro = 0.002 * rng.standard_normal(accel.shape)
+    record = ImuRecord(t=t, gyro=gyro, accel=accel)
+    rest = noise_scaled_rest(t, gyro, accel, g=g)
+    assert rest.all()
+    pieces = steady_pieces(record, (0, record.n), 0.5)
+    assert len(pieces) >= 2 and pieces[0][0] == 0
+    assert 9.5 <= t[pieces[0][1]] <= 10.3
+    level = np.tile([1.0, 0.0, 0.0, 0.0], (record.n, 1))
+    flagged = accelerating_pieces(record, pieces[1:], level, 0.5, g=g)
+    assert not flagged[: pieces[0][1]].any() and flagged[t > 10.5].all()
+
+
+def test_sustained_rows_flag_a_steady_acceleration_not_an_oscillation():
+    """The navigation-frame acceleration averaged over 4 s before or after each sample: a
+    block of 2 m/s² for 6 s is flagged throughout, and from 3 s before it to 3 s after (where
+    a side's average passes 0.5 m/s²); a 1 Hz swing of 3 m/s² (a hand's) is not, nor the
+    block where the body turns faster than the rate limit."""
+    from jaxins.tracking import sustained_rows
+
+    t = np.arange(0.0, 30.0, 0.01)
+    block = ((t >= 10.0) & (t < 16.0)).astype(float)
+    a_n = np.stack([2.0 * block, np.zeros_like(t), np.zeros_like(t)], -1)
+    flagged = sustained_rows(t, a_n, 4.0, 0.5)
+    assert flagged[(t >= 7.1) & (t < 18.9)].all()
+    assert not flagged[t < 6.9].any() and not flagged[t > 19.1].any()
+    swing = np.stack([3.0 * np.sin(2 * np.pi * t), np.zeros_like(t), np.zeros_like(t)], -1)
+    assert not sustained_rows(t, swing, 4.0, 0.5).any()
+    # the same block while the body turns at 1 rad/s: not a vehicle's (and where a first
+    # pass's own tilt error grows), left to the other gates
+    fast = np.ones_like(t)
+    assert not sustained_rows(t, a_n, 4.0, 0.5, rate=fast, max_rate=0.5).any()
+    assert sustained_rows(t, a_n, 4.0, 0.5, rate=0.3 * fast, max_rate=0.5).sum() == flagged.sum()
+
+
 def test_position_withheld_without_aids_and_noted(runs):
     """A free motion of 28 s between two rests: the horizontal position drifts with the
     attitude's error, which the open-loop translation block holds only as an allowance
@@ -204,6 +305,7 @@ def test_cli_writes_track_csv_result_json_and_figure(motion_csv, tmp_path, capsy
         (["--gravity-gate", "0"], "gravity gate must be positive"),
         (["--gyro-motion-factor", "nan"], "--gyro-motion-factor must be a number"),
         (["--accel-scale-noise", "-1"], "accelerometer's scale noise must be a number >= 0"),
+        (["--sustained-window", "0"], "sustained window must be positive"),
         (["--mag", "--mag-gate", "0"], "mag gate must be positive"),
     ],
 )

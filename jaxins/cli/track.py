@@ -44,6 +44,12 @@ _MOTION = (
     ("--gravity-correlation", "gravity_correlation", "S",
      "the acceleration the gates let through is correlated over this time: each gravity "
      "reading's sigma is scaled by sqrt(time x rate)"),
+    ("--sustained-gate", "sustained_gate", "M_S2",
+     "no gravity where the navigation-frame acceleration averages more than this over the "
+     "sustained window before or after (a vehicle's; inf: none)"),
+    ("--sustained-window", "sustained_window", "S", "the window of --sustained-gate"),
+    ("--sustained-rate", "sustained_rate", "RAD_S",
+     "--sustained-gate only where |omega| averages at most this over the window"),
     ("--mag-motion-sigma", "mag_motion_sigma", "RAD",
      "with --mag: the heading error one reading may carry (disturbances, soft iron), rad"),
     ("--mag-correlation", "mag_correlation", "S",
