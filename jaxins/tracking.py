@@ -24,12 +24,13 @@ with what a record in free motion needs instead of a launch's events:
   changes ``|f|`` by 0.43 m/s² and turns it 17° from the vertical).  A forward pass gives the
   navigation-frame acceleration; where it averages more than
   :attr:`TrackSettings.sustained_gate` over the :attr:`TrackSettings.sustained_window`
-  before or after a sample, that sample is not read as gravity, and a rest whose force,
-  turned by the attitude just before it, is that far from gravity is no rest (a vehicle
-  speeding up steadily reads as still).  Twice, the second time on the attitude the first
-  left undragged.  On simulated drives (:func:`jaxins.simulate.simulate_drive`) the
-  inclination had been 3.7–5.1° off with a σ of 0.9–2.3° (41–93 % of the samples beyond
-  2σ); it is now within 2σ at every sample.  The rests are cut where their force turns
+  before or after a sample while the body turns slowly, that sample is not read as gravity,
+  and a rest whose force, turned by the attitude just before it, is that far from gravity
+  is no rest (a vehicle speeding up steadily reads as still).  Twice, the second time on the
+  attitude the first left undragged.  On simulated drives
+  (:func:`jaxins.simulate.simulate_drive`, ``experiments/drives.py``) the inclination had
+  been 3.1–5.1° off with a σ of 0.9–2.6° (27–92 % of the samples beyond 2σ); it is now
+  within 2σ at every sample.  The rests are cut where their force turns
   (:func:`steady_pieces`), so that the attitude is levelled on the still part of the first;
 * **a motion allowance decided in advance** (:class:`TrackSettings`): the gravity reading's
   σ (before the scaling) is the accelerometer's noise at rest and ``accel_motion_sigma``
@@ -195,9 +196,9 @@ class TrackSettings:
             acceleration averages more than ``sustained_gate`` (m/s²) over the
             ``sustained_window`` (s) before or after the sample while ``|ω|`` averages at
             most ``sustained_rate`` (rad/s) over it (:func:`sustained_rows`: a vehicle turns
-            at 0.1–0.5 rad/s; a hand turning faster makes the pass's own tilt error, which
-            the gate would take for an acceleration); at a rest, where its mean
-            force, turned by the attitude just before it, is that far from gravity
+            at 0.1–0.5 rad/s; a hand turning faster gives the pass a tilt error of its own,
+            which the gate would take for an acceleration); at a rest, where its mean force,
+            turned by the attitude just before it, is that far from gravity
             (:func:`accelerating_pieces`; then it is not taken for a rest either).  A
             vehicle's acceleration along its road or in a turn lasts seconds, and the gates
             of ``|f|`` and ``|ω|`` let it through (a 0.3 g turn changes ``|f|`` by 0.43 m/s²),
