@@ -729,8 +729,11 @@ def track_problem(
         gravity_correlated = False
     else:
         if math.isfinite(s.sustained_gate):
-            gate, candidates = None, gravity
-            for _ in range(2):  # a second time on an attitude the first did not drag
+            gate, candidates, zupt_candidates = None, gravity, zupt_rows
+            # twice: the second pass does not read what the first refused, so that its
+            # attitude is not dragged by those readings, and it judges every candidate anew
+            # (a rest refused on the first pass's dragged attitude is read again)
+            for _ in range(2):
                 q, tilt_sigma = forward_tilt()
                 a_n = rest_mod.navigation_acceleration(q, record.accel, g=s.g)
                 if gate is None:
@@ -750,8 +753,8 @@ def track_problem(
                     max_rate=s.sustained_rate,
                 )
                 steady = accelerating_pieces(record, pieces[1:], q, gate, g=s.g)
-                gravity = gravity & ~(steady | (moving & ~rest))
-                zupt_rows = zupt_rows & ~steady
+                gravity = candidates & ~(steady | (moving & ~rest))
+                zupt_rows = zupt_candidates & ~steady
             refused = int(np.count_nonzero(candidates & ~gravity))
             if refused:
                 not_rest = int(np.count_nonzero(steady))
