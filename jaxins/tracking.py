@@ -204,7 +204,8 @@ class TrackSettings:
             of ``|f|`` and ``|ω|`` let it through (a 0.3 g turn changes ``|f|`` by 0.43 m/s²),
             but the accelerometer cannot tell it from a tilt.  Not applied where 2σ of the
             pass's tilt, as an acceleration ``g δθ``, exceeds :data:`UNKNOWN_TILT_GATES`
-            gates (a record with no rest to level on, at its start; long fast motion).
+            gates (a record with no rest to level on, at its start; long fast motion), nor
+            with a velocity bound (a body within reach does not accelerate steadily).
             ``inf``: no such gate.
         accel_bias_states: carry the accelerometer biases in the attitude block.
         attitude, translation: noise levels and model options given (names as
@@ -728,7 +729,8 @@ def track_problem(
         model = dataclasses.replace(model, attitude=static)
         gravity_correlated = False
     else:
-        if math.isfinite(s.sustained_gate):
+        # a body held within reach (the velocity bound) does not accelerate steadily
+        if math.isfinite(s.sustained_gate) and s.velocity_bound is None:
             gate, candidates, zupt_candidates = None, gravity, zupt_rows
             # twice: the second pass does not read what the first refused, so that its
             # attitude is not dragged by those readings, and it judges every candidate anew
