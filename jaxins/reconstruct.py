@@ -549,6 +549,7 @@ def _nothing_kept(info: ekf.MeasurementInfo) -> tuple:
     return ()
 
 
+@jax.jit
 def forward_attitude(
     attitude: ekf.EKFParams, inputs: CoreInputs
 ) -> tuple[Float[Array, "n 4"], Float[Array, " n"]]:

@@ -528,17 +528,43 @@ def test_the_inclination_interval_holds_the_truth_near_the_vertical():
     assert rc.inclination_interval(1.5, 1e-5) == pytest.approx((1.5 - 1.96e-5, 1.5 + 1.96e-5))
 
 
-def test_segmented_smoother_gives_the_same_numbers(runs):
-    """:func:`jaxins.ekf.filter_smooth` by segments (577 samples, which do not divide the
-    record) against one segment, and without smoothing against :func:`jaxins.ekf.filter`:
-    the same steps in the same order, so the same numbers to round-off; the translation
-    block's scale-error and gauge runs too (batched with it, segmented alike)."""
+def test_segmented_smoother_gives_the_same_numbers_in_memory_that_grows_only_by_what_is_kept(
+    runs,
+):
+    """:func:`jaxins.reconstruct.reconstruct_core` by segments of 64 samples against one
+    segment: the same steps in the same order, so the same numbers to round-off; and the same
+    scratch memory (XLA's temporaries) for the record and for its first half: only what
+    :class:`jaxins.reconstruct.CoreResult` keeps grows with the length, at most 580 bytes a
+    sample (float64), not the ~8 kB of every step's covariances.  Without the scale-error and
+    gauge runs, which a record of more than ``SCALE_RUNS_UP_TO`` samples skips (with them:
+    1,227 bytes a sample kept and about 860 of scratch; the peak grows by about 1.3 kB,
+    ``BYTES_PER_SAMPLE``; they are batched with the translation block and segmented alike).
+    Without smoothing, :func:`jaxins.ekf.filter_smooth` by segments of 577 samples (which do
+    not divide the record) against :func:`jaxins.ekf.filter`.  (One test: the segmented
+    program compiled for its memory is the one whose numbers are compared.)"""
     _record, _truth, recon = runs[5]
     prep = recon.prepared
-    inputs = prep.inputs
-    assert inputs.accel_scale is not None
-    whole = rc.reconstruct_core(prep.attitude, prep.translation, inputs)
-    parts = rc.reconstruct_core(prep.attitude, prep.translation, inputs, segment=577)
+    n = prep.inputs.t.shape[0]
+    single = prep.inputs._replace(accel_scale=None)
+
+    def compiled(m):
+        inputs = jax.tree.map(lambda a: a[:m] if a.ndim and a.shape[0] == n else a, single)
+        return rc.reconstruct_core.lower(
+            prep.attitude, prep.translation, inputs, segment=64
+        ).compile()
+
+    segmented, half = compiled(n), compiled(n // 2)
+    whole_memory, half_memory = segmented.memory_analysis(), half.memory_analysis()
+    assert whole_memory.temp_size_in_bytes <= 1.1 * half_memory.temp_size_in_bytes + 1e5
+    kept = whole_memory.output_size_in_bytes - half_memory.output_size_in_bytes
+    assert kept / (n - n // 2) <= 580, kept / (n - n // 2)
+
+    # the reconstruction's own run (compiled for it): its first translation run is the
+    # record as read, without the scale-error and gauge runs beside it
+    whole = rc.reconstruct_core(prep.attitude, prep.translation, prep.inputs)
+    assert whole.translation_variants is not None
+    whole = whole._replace(translation_variants=None)
+    parts = segmented(prep.attitude, prep.translation, single)
     for (path, a), b in zip(
         jax.tree_util.tree_leaves_with_path(whole), jax.tree.leaves(parts), strict=True
     ):
@@ -554,33 +580,6 @@ def test_segmented_smoother_gives_the_same_numbers(runs):
     np.testing.assert_allclose(np.asarray(run.P_final), np.asarray(forward.P_final), rtol=1e-12)
     first = np.diagonal(np.asarray(run.P_first))
     np.testing.assert_allclose(first, np.asarray(forward.P_post[0]), rtol=1e-12)
-
-
-def test_memory_of_a_segmented_run_grows_only_by_what_is_kept(runs):
-    """Smoothed by segments of 64 samples, ``reconstruct_core`` needs the same scratch
-    memory (XLA's temporaries) for a record and for its first half: only what
-    :class:`jaxins.reconstruct.CoreResult` keeps grows with the length, at most 580 bytes a
-    sample (float64), not the ~8 kB of every step's covariances.  Without the scale-error
-    and gauge runs, which a record of more than ``SCALE_RUNS_UP_TO`` samples skips (with
-    them: 1,227 bytes a sample kept and about 860 of scratch; the peak grows by about 1.3 kB,
-    ``BYTES_PER_SAMPLE``).
-    """
-    _record, _truth, recon = runs[5]
-    prep = recon.prepared
-    n = prep.inputs.t.shape[0]
-    single = prep.inputs._replace(accel_scale=None)
-
-    def analysis(m):
-        inputs = jax.tree.map(lambda a: a[:m] if a.ndim and a.shape[0] == n else a, single)
-        compiled = rc.reconstruct_core.lower(
-            prep.attitude, prep.translation, inputs, segment=64
-        ).compile()
-        return compiled.memory_analysis()
-
-    whole, half = analysis(n), analysis(n // 2)
-    assert whole.temp_size_in_bytes <= 1.1 * half.temp_size_in_bytes + 1e5
-    per_sample = (whole.output_size_in_bytes - half.output_size_in_bytes) / (n - n // 2)
-    assert per_sample <= 580, per_sample
 
 
 def test_a_gyro_clipped_by_a_fast_spin_leaves_an_honest_inclination():

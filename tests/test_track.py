@@ -488,23 +488,21 @@ def test_figures_have_titles_labelled_axes_and_a_rest_legend(runs):
         assert abs(value) < 3 * sd + 1e-3
 
 
-def test_float32_track_matches_float64_or_refuses(motion_csv, tmp_path):
+def test_float32_track_matches_float64_or_refuses(motion_csv, tmp_path, capsys):
     """``JAXINS_X64=0 jaxins track --mag`` (float32 throughout) on a simulated motion:
     healthy and within 0.05° of float64 in the final inclination and yaw (measured 5e-7° and
     3e-5°), or one sentence."""
     path, _ = motion_csv
-    results = {}
-    for x64 in ("0", "1"):
-        argv = ["track", str(path), "--mag", "--json", "--no-figures"]
-        argv += ["--out", str(tmp_path / x64)]
-        results[x64] = run_cli(*argv, JAXINS_X64=x64)
-    assert results["1"].returncode == 0, results["1"].stderr
-    f64 = json.loads(results["1"].stdout)
-    if results["0"].returncode == 0:
-        f32 = json.loads(results["0"].stdout)
+    argv = ["track", str(path), "--mag", "--json", "--no-figures", "--out"]
+    done = run_cli(*argv, str(tmp_path / "f32"), JAXINS_X64="0")
+    # float64 in this process (its programs compiled for the other motions of this length)
+    assert main([*argv, str(tmp_path / "f64")]) == 0
+    f64 = json.loads(capsys.readouterr().out)
+    if done.returncode == 0:
+        f32 = json.loads(done.stdout)
         for key in ("inclination_deg", "yaw_deg"):
             a, b = f32["final"][key], f64["final"][key]
             assert abs(a - b) < 0.05, (key, a, b)
     else:
-        err = results["0"].stderr.strip().splitlines()
-        assert results["0"].returncode == 2 and "float64" in err[-1]
+        err = done.stderr.strip().splitlines()
+        assert done.returncode == 2 and "float64" in err[-1]

@@ -137,24 +137,23 @@ def test_a_bound_the_motion_exceeds_is_noted():
     assert any("velocity bound may not hold" in n for n in result.notes)
 
 
-def test_float32_bound_matches_float64(tmp_path):
+def test_float32_bound_matches_float64(tmp_path, capsys):
     """``JAXINS_X64=0 jaxins track --velocity-bound 1`` (float32 throughout): within 0.05° of
     float64 in the final inclination, or one sentence."""
     record, _ = sim.simulate_motion(1, MOTIONS["100 deg/s, 0.5 g"], SENSOR)
     path = tmp_path / "motion.csv"
     write_record(path, record)
-    results = {}
-    for x64 in ("0", "1"):
-        argv = ["track", str(path), "--velocity-bound", "1", "--json", "--no-figures"]
-        results[x64] = run_cli(*argv, "--out", str(tmp_path / x64), JAXINS_X64=x64)
-    assert results["1"].returncode == 0, results["1"].stderr
-    f64 = json.loads(results["1"].stdout)["final"]["inclination_deg"]
-    if results["0"].returncode == 0:
-        f32 = json.loads(results["0"].stdout)["final"]["inclination_deg"]
+    argv = ["track", str(path), "--velocity-bound", "1", "--json", "--no-figures", "--out"]
+    done = run_cli(*argv, str(tmp_path / "f32"), JAXINS_X64="0")
+    # float64 in this process (its programs compiled for the other motions of this length)
+    assert main([*argv, str(tmp_path / "f64")]) == 0
+    f64 = json.loads(capsys.readouterr().out)["final"]["inclination_deg"]
+    if done.returncode == 0:
+        f32 = json.loads(done.stdout)["final"]["inclination_deg"]
         assert abs(f32 - f64) < 0.05, (f32, f64)
     else:
-        err = results["0"].stderr.strip().splitlines()
-        assert results["0"].returncode == 2 and "float64" in err[-1]
+        err = done.stderr.strip().splitlines()
+        assert done.returncode == 2 and "float64" in err[-1]
 
 
 @pytest.mark.parametrize(
