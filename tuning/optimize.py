@@ -64,10 +64,13 @@ columns) run on a thread pool, one per core.
 from __future__ import annotations
 
 import dataclasses
+import functools
+import itertools
 import math
 import os
 import threading
 import time
+import weakref
 from collections.abc import Callable, Mapping, Sequence
 from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass, field
@@ -319,47 +322,90 @@ class Evaluator:
         return [(value, grad.copy()) for value, grad in (found[u.tobytes()] for u in us)]
 
 
-def _objective(evaluator: Evaluator, shift: float, lower: np.ndarray, upper: np.ndarray):
-    """``F(y, (u0, A)) = -(log posterior(u0 + A y) - shift)`` for optimistix, through a
-    callback; ``+inf`` outside the box ``[lower, upper]`` (no filter run there).
+class _Objective:
+    """A fit's objective for the compiled solve (:func:`_solve`): registered under
+    ``token`` in :data:`_OBJECTIVES` for as long as the fit holds it.  The solve receives the
+    token as an argument and its callback looks the objective up, so that one program serves
+    every fit of the same shape."""
+
+    __slots__ = ("__weakref__", "evaluator", "lower", "shift", "token", "upper")
+
+    def __init__(self, evaluator: Evaluator, shift: float, lower, upper) -> None:
+        self.evaluator, self.shift, self.lower, self.upper = evaluator, shift, lower, upper
+        self.token = next(_TOKENS)
+        _OBJECTIVES[self.token] = self
+
+
+_OBJECTIVES: weakref.WeakValueDictionary[int, _Objective] = weakref.WeakValueDictionary()
+_TOKENS = itertools.count()
+
+
+def _host(y, u0, A, token):
+    """``F`` and its gradient in ``y`` on the host (:func:`_objective`), rows of a batch at
+    once (the starts of :func:`jax.vmap`)."""
+    o = _OBJECTIVES[int(np.asarray(token).flat[0])]
+    evaluator, shift, lower, upper = o.evaluator, o.shift, o.lower, o.upper
+    k = lower.shape[0]
+    y = np.asarray(y, dtype=np.float64)
+    Y = y.reshape(-1, k)
+    U0 = np.broadcast_to(np.asarray(u0, dtype=np.float64), y.shape).reshape(-1, k)
+    As = np.broadcast_to(np.asarray(A, dtype=np.float64), (*y.shape, k)).reshape(-1, k, k)
+    us = U0 + np.einsum("bij,bj->bi", As, Y)
+    inside = np.all((us >= lower) & (us <= upper), axis=1)
+    results = [(-math.inf, np.zeros(k))] * us.shape[0]
+    if inside.any():
+        for j, r in zip(np.flatnonzero(inside), evaluator.many(us[inside]), strict=True):
+            results[j] = r
+    f = np.array([shift - v for v, _ in results]).reshape(y.shape[:-1])
+    g = np.stack([-(As[j].T @ r[1]) for j, r in enumerate(results)]).reshape(y.shape)
+    return f, g
+
+
+def _call(y, args):
+    u0, A, token = args
+    shapes = (jax.ShapeDtypeStruct((), y.dtype), jax.ShapeDtypeStruct(y.shape, y.dtype))
+    return jax.pure_callback(_host, shapes, y, u0, A, token, vmap_method="broadcast_all")
+
+
+@jax.custom_jvp
+def _objective(y, args):
+    """``F(y, (u0, A, token)) = -(log posterior(u0 + A y) - shift)`` for optimistix, through
+    a callback to the objective registered under ``token`` (:data:`_OBJECTIVES`); ``+inf``
+    outside the box ``[lower, upper]`` (no filter run there).
 
     ``u0`` (where the cycle starts) and ``A`` (its whitening) are constants of the
     optimisation: their tangents are ignored.
     """
-    k = lower.shape[0]
+    return _call(y, args)[0]
 
-    def host(y, u0, A):
-        y = np.asarray(y, dtype=np.float64)
-        Y = y.reshape(-1, k)
-        U0 = np.broadcast_to(np.asarray(u0, dtype=np.float64), y.shape).reshape(-1, k)
-        As = np.broadcast_to(np.asarray(A, dtype=np.float64), (*y.shape, k)).reshape(-1, k, k)
-        us = U0 + np.einsum("bij,bj->bi", As, Y)
-        inside = np.all((us >= lower) & (us <= upper), axis=1)
-        results = [(-math.inf, np.zeros(k))] * us.shape[0]
-        if inside.any():
-            for j, r in zip(np.flatnonzero(inside), evaluator.many(us[inside]), strict=True):
-                results[j] = r
-        f = np.array([shift - v for v, _ in results]).reshape(y.shape[:-1])
-        g = np.stack([-(As[j].T @ r[1]) for j, r in enumerate(results)]).reshape(y.shape)
-        return f, g
 
-    def call(y, args):
-        u0, A = args
-        shapes = (jax.ShapeDtypeStruct((), y.dtype), jax.ShapeDtypeStruct(y.shape, y.dtype))
-        return jax.pure_callback(host, shapes, y, u0, A, vmap_method="broadcast_all")
+@_objective.defjvp
+def _objective_jvp(primals, tangents):
+    y, args = primals
+    ty, _ = tangents
+    f, g = _call(y, args)
+    return f, jnp.sum(g * ty)
 
-    @jax.custom_jvp
-    def F(y, args):
-        return call(y, args)[0]
 
-    @F.defjvp
-    def F_jvp(primals, tangents):
-        y, args = primals
-        ty, _ = tangents
-        f, g = call(y, args)
-        return f, jnp.sum(g * ty)
+@functools.cache
+def _solve(steps: int, rtol: float, atol: float, gtol: float) -> Callable:
+    """One cycle of :class:`TrustBFGS` from each row of ``u0s`` in the coordinates whitened
+    by ``As``, on the objective of ``token``: compiled once a process for each shape and
+    these options, not once a fit (its tracing and compilation took about 2.5 s)."""
+    solver = TrustBFGS(rtol=rtol, atol=atol, gtol=gtol)
 
-    return F
+    @jax.jit
+    def run(u0s, As, token):
+        def one(u0, A):
+            y0 = jnp.zeros(u0s.shape[-1], u0s.dtype)
+            sol = optx.minimise(
+                _objective, solver, y0, args=(u0, A, token), max_steps=steps, throw=False
+            )
+            return sol.value, sol.stats["num_steps"]
+
+        return jax.vmap(one)(u0s, As)
+
+    return run
 
 
 def _fd_hessians(
@@ -555,20 +601,11 @@ def _fit(problem, parameters, ev, opts, t0) -> BlockFit:
     # the box holds every start with room to spare, however narrow the prior
     half = np.maximum(half, 2.0 * np.max(np.abs(starts - ref), axis=0))
     lower, upper = ref - half, ref + half
-    F = _objective(ev, lp_ref, lower, upper)
-    solver = TrustBFGS(rtol=opts.rtol, atol=opts.atol, gtol=opts.gtol)
+    run = _solve(opts.cycle_steps, opts.rtol, opts.atol, opts.gtol)
+    objective = _Objective(ev, lp_ref, lower, upper)  # registered while this fit runs
+    token = jnp.asarray(objective.token)
     scale0 = np.diag(np.where(np.isfinite(prior_sd), prior_sd, 1.0))
     floor_prior = float(np.min(1.0 / np.square(prior_sd)))
-
-    @jax.jit
-    def run(u0s, As):
-        def one(u0, A):
-            sol = optx.minimise(
-                F, solver, jnp.zeros(k), args=(u0, A), max_steps=opts.cycle_steps, throw=False
-            )
-            return sol.value, sol.stats["num_steps"]
-
-        return jax.vmap(one)(u0s, As)
 
     # cycles of BFGS, each in coordinates whitened by the Hessian where it starts
     us = starts.copy()
@@ -584,7 +621,7 @@ def _fit(problem, parameters, ev, opts, t0) -> BlockFit:
         As = np.stack(
             [_whitening(h, max(floor_prior, 1e-10 * float(np.max(np.abs(h))), 1e-12)) for h in H]
         )
-        ys, taken = run(jnp.asarray(us[rows]), jnp.asarray(As))
+        ys, taken = run(jnp.asarray(us[rows]), jnp.asarray(As), token)
         m = len(todo)
         A_last[todo] = As[:m]
         us[todo] = us[todo] + np.einsum("bij,bj->bi", As[:m], np.asarray(ys)[:m])
