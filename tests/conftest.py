@@ -2,7 +2,8 @@
 
 from __future__ import annotations
 
-from collections.abc import Callable
+import contextlib
+from collections.abc import Callable, Iterator
 from pathlib import Path
 
 import jax
@@ -25,6 +26,28 @@ def shared_dir() -> Path:
     if not SHARED.is_dir():
         pytest.skip(f"{SHARED} is absent")
     return SHARED
+
+
+@pytest.fixture
+def compilations() -> Callable[[], contextlib.AbstractContextManager[list[float]]]:
+    """``with compilations() as compiled:``: the XLA compilations made inside the block (a
+    list of their durations, s), from JAX's monitoring events."""
+
+    @contextlib.contextmanager
+    def count() -> Iterator[list[float]]:
+        seconds: list[float] = []
+
+        def listen(event: str, duration: float, **_) -> None:
+            if event == "/jax/core/compile/backend_compile_duration":
+                seconds.append(duration)
+
+        jax.monitoring.register_event_duration_secs_listener(listen)
+        try:
+            yield seconds
+        finally:
+            jax.monitoring.unregister_event_duration_listener(listen)
+
+    return count
 
 
 @pytest.fixture

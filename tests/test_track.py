@@ -79,6 +79,18 @@ def runs():
     return tracked_motions(3, TrackSettings(smooth=False), TrackSettings())
 
 
+def test_a_track_compiles_nothing_for_a_record_of_a_length_tracked_before(runs, compilations):
+    """Tracked after the 3 × 3 motions of :func:`runs` (every pass compiled for their
+    length), a new motion of that length compiles nothing, smoothed or forward: the passes
+    that judge the gravity readings ran their filter's scan outside any compiled program,
+    compiling it anew on every call (2.2 s of a warm 40 s track's 2.3)."""
+    record, _ = sim.simulate_motion(11, MOTIONS["300 deg/s, 1 g"], SENSOR)
+    for settings in (TrackSettings(smooth=False), TrackSettings()):
+        with compilations() as compiled:
+            track(record, settings)
+        assert compiled == [], settings
+
+
 def test_attitude_sigma_holds_the_error_over_seeds_and_motions(runs):
     """Over 3 motions × 3 seeds (rotations to 500 °/s, accelerations to 2 g, 100 Hz, gyro
     scale errors of 0.2-0.4 %), the smoothed attitude against the truth.  Measured: the

@@ -184,7 +184,7 @@ def test_nis_flags_the_hand_set_defaults(launch, launch_fit):
     assert gravity.mean < gravity.lower and not gravity.consistent
 
 
-def test_starts_agree_and_disagreement_is_reported(bench_fit, launch_fit, launch):
+def test_starts_agree_and_disagreement_is_reported(bench_fit, launch_fit, launch, compilations):
     for fit in (bench_fit.attitude, launch_fit.attitude, launch_fit.translation):
         assert len(fit.starts) >= 2 and fit.agree
         assert all(s.successful for s in fit.starts)
@@ -196,6 +196,12 @@ def test_starts_agree_and_disagreement_is_reported(bench_fit, launch_fit, launch
     short = fit_block(problem, FitOptions(max_steps=2, cycle_steps=2))
     assert not short.agree
     assert not all(s.successful for s in short.starts)
+    # the same fit again: its BFGS cycles run the program compiled for the first (one a
+    # shape and options, not one a fit) and reach the same points
+    with compilations() as compiled:
+        again = fit_block(problem, FitOptions(max_steps=2, cycle_steps=2))
+    assert compiled == []
+    np.testing.assert_array_equal(again.u, short.u)
 
 
 # ------------------------------------------------------------------------------------------
