@@ -531,20 +531,21 @@ def test_the_inclination_interval_holds_the_truth_near_the_vertical():
 def test_segmented_smoother_gives_the_same_numbers_in_memory_that_grows_only_by_what_is_kept(
     runs,
 ):
-    """:func:`jaxins.reconstruct.reconstruct_core` by segments of 64 samples against one
-    segment: the same steps in the same order, so the same numbers to round-off; and the same
-    scratch memory (XLA's temporaries) for the record and for its first half: only what
-    :class:`jaxins.reconstruct.CoreResult` keeps grows with the length, at most 580 bytes a
-    sample (float64), not the ~8 kB of every step's covariances.  Without the scale-error and
-    gauge runs, which a record of more than ``SCALE_RUNS_UP_TO`` samples skips (with them:
-    1,227 bytes a sample kept and about 860 of scratch; the peak grows by about 1.3 kB,
-    ``BYTES_PER_SAMPLE``; they are batched with the translation block and segmented alike).
-    Without smoothing, :func:`jaxins.ekf.filter_smooth` by segments of 577 samples (which do
-    not divide the record) against :func:`jaxins.ekf.filter`.  (One test: the segmented
-    program compiled for its memory is the one whose numbers are compared.)"""
+    """:func:`jaxins.reconstruct.reconstruct_core` by segments of 64 samples (which do not
+    divide the record) against one segment: the same steps in the same order, so the same
+    numbers to round-off; and the same scratch memory (XLA's temporaries) for the record and
+    for its first half: only what :class:`jaxins.reconstruct.CoreResult` keeps grows with the
+    length, at most 580 bytes a sample (float64), not the ~8 kB of every step's covariances.
+    Without the scale-error and gauge runs, which a record of more than ``SCALE_RUNS_UP_TO``
+    samples skips (with them: 1,227 bytes a sample kept and about 860 of scratch; the peak
+    grows by about 1.3 kB, ``BYTES_PER_SAMPLE``; they are batched with the translation block
+    and segmented alike).  Without smoothing, :func:`jaxins.ekf.filter_smooth` by segments of
+    577 samples against :func:`jaxins.ekf.filter`.  (One test: the segmented program
+    compiled for its memory is the one whose numbers are compared.)"""
     _record, _truth, recon = runs[5]
     prep = recon.prepared
     n = prep.inputs.t.shape[0]
+    assert n % 64 and (n // 2) % 64  # a last, shorter segment in both
     single = prep.inputs._replace(accel_scale=None)
 
     def compiled(m):

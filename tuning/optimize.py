@@ -391,7 +391,7 @@ def _objective_jvp(primals, tangents):
 def _solve(steps: int, rtol: float, atol: float, gtol: float) -> Callable:
     """One cycle of :class:`TrustBFGS` from each row of ``u0s`` in the coordinates whitened
     by ``As``, on the objective of ``token``: compiled once a process for each shape and
-    these options, not once a fit (its tracing and compilation took about 2.5 s)."""
+    these options, not once a fit (its tracing and compilation took about 0.8 s a block)."""
     solver = TrustBFGS(rtol=rtol, atol=atol, gtol=gtol)
 
     @jax.jit
