@@ -709,10 +709,10 @@ def track_problem(
         """The attitude (quaternions) of a forward gravity-only pass on the problem so far."""
         return forward_tilt()[0]
 
-    def forward_tilt() -> tuple[np.ndarray, np.ndarray]:
+    def forward_tilt(levels: rc.ReconstructSettings = model) -> tuple[np.ndarray, np.ndarray]:
         """The attitude (quaternions) of a forward gravity-only pass on the problem so far,
         and the σ of its tilt (the horizontal rotation error's, rad, both axes together)."""
-        first = build(settings=model, gravity_rows=gravity, zupt_rows=zupt_rows)
+        first = build(settings=levels, gravity_rows=gravity, zupt_rows=zupt_rows)
         q, tilt_variance = rc.forward_attitude(first.attitude, first.inputs)
         return np.asarray(q), np.sqrt(np.asarray(tilt_variance))
 
@@ -732,11 +732,21 @@ def track_problem(
         # a body held within reach (the velocity bound) does not accelerate steadily
         if math.isfinite(s.sustained_gate) and s.velocity_bound is None:
             gate, candidates, zupt_candidates = None, gravity, zupt_rows
+            # the passes that judge the readings run the defaults' levels (the motion
+            # allowance, decided in advance): given smaller ones (levels tuned on the
+            # readings this gate kept), they were dragged by the readings they judge, and a
+            # drive tracked with its own tuned levels came out 2-15° off at up to 25σ
+            judge = dataclasses.replace(
+                model,
+                attitude=_motion_levels(
+                    record, rest, dataclasses.replace(s, attitude={}), in_motion=not independent
+                )[0],
+            )
             # twice: the second pass does not read what the first refused, so that its
             # attitude is not dragged by those readings, and it judges every candidate anew
             # (a rest refused on the first pass's dragged attitude is read again)
             for _ in range(2):
-                q, tilt_sigma = forward_tilt()
+                q, tilt_sigma = forward_tilt(judge)
                 a_n = rest_mod.navigation_acceleration(q, record.accel, g=s.g)
                 if gate is None:
                     # a tilt error δθ shows as an acceleration g δθ: where 2σ of the first

@@ -189,6 +189,24 @@ def test_a_vehicle_s_steady_acceleration_is_not_read_as_gravity(drives):
         assert not any("accelerated steadily" in note for note in ungated.notes)
 
 
+def test_levels_tuned_on_a_drive_do_not_drag_the_passes_that_judge_its_readings(drives):
+    """Levels as ``jaxins tune --track`` fits them on a drive (one gravity reading's σ about
+    0.09 m/s², from the readings the gate kept: the accelerometer's noise and the cruise; a
+    gyro-bias walk of 0.003-0.009 rad/s/√s): the passes that judge the readings run the
+    defaults' motion allowance, the final pass the given levels.  When the judging passes ran
+    the given levels, drives tracked with their own tuned levels came out 2.3-15° off, at up
+    to 25σ (``experiments/drives.py``'s drives); here within 3σ at every sample."""
+    levels = {"accel_sigma": 0.09, "gyro_bias_walk": 0.005}
+    for truth, smoothed, *_ in drives.values():
+        tuned = track(smoothed.record, attitude=levels)
+        given, default = (
+            np.asarray(r.problem.levels.attitude.accel_sigma) for r in (tuned, smoothed)
+        )
+        assert np.all(given < 0.1 * default)  # the final pass ran the given levels
+        assert np.abs(_inclination_z(tuned, truth)).max() < 3.0
+        assert any("accelerated steadily" in note for note in tuned.notes)
+
+
 def test_a_rest_is_cut_where_its_force_turns_and_a_steady_acceleration_is_no_rest():
     """10 s still, then 8 s speeding up at 2 m/s² along body x with no rotation: the rest
     detector's ``| |f| - g |`` test (0.2 m/s² here) takes all 18 s for one rest.  The force
