@@ -782,6 +782,15 @@ def track_problem(
                         else "."
                     )
                 )
+                given = s.attitude.get("accel_sigma")
+                if given is not None and np.min(given) < s.sustained_gate:
+                    notes.append(
+                        f"the gravity readings' σ given ({np.min(given):.3g} m/s² a reading) "
+                        f"is below the gate on steady accelerations ({s.sustained_gate:g} "
+                        "m/s²), which cannot refuse a steady acceleration smaller than itself: "
+                        "where the body moved, the inclination's σ may be too small (levels "
+                        "tuned on simulated drives left one of twelve up to 7.6σ off)."
+                    )
             rest = rest & ~steady
         if independent and gravity_correlated:
             gravity = thinned_rows(record.t, gravity, s.gravity_correlation)

@@ -195,7 +195,8 @@ def test_levels_tuned_on_a_drive_do_not_drag_the_passes_that_judge_its_readings(
     gyro-bias walk of 0.003-0.009 rad/s/√s): the passes that judge the readings run the
     defaults' motion allowance, the final pass the given levels.  When the judging passes ran
     the given levels, drives tracked with their own tuned levels came out 2.3-15° off, at up
-    to 25σ (``experiments/drives.py``'s drives); here within 3σ at every sample."""
+    to 25σ (``experiments/drives.py``'s drives); here within 3σ at every sample, but a note
+    says that a σ below the gate is a risk."""
     levels = {"accel_sigma": 0.09, "gyro_bias_walk": 0.005}
     for truth, smoothed, *_ in drives.values():
         tuned = track(smoothed.record, attitude=levels)
@@ -205,6 +206,10 @@ def test_levels_tuned_on_a_drive_do_not_drag_the_passes_that_judge_its_readings(
         assert np.all(given < 0.1 * default)  # the final pass ran the given levels
         assert np.abs(_inclination_z(tuned, truth)).max() < 3.0
         assert any("accelerated steadily" in note for note in tuned.notes)
+        # the gate cannot refuse a steady acceleration below itself: a σ given below it
+        # is said to be a risk (one of twelve drives with its own tuned levels: 7.6σ)
+        assert any("below the gate on steady accelerations" in note for note in tuned.notes)
+    assert not any("below the gate" in note for note in smoothed.notes)
 
 
 def test_a_rest_is_cut_where_its_force_turns_and_a_steady_acceleration_is_no_rest():
