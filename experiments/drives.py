@@ -3,14 +3,16 @@ the gate on sustained accelerations (the default) and without it (``--sustained-
 
 Run from the repository root (about 2 minutes on the 2-core machine)::
 
-    PYTHONPATH=. python experiments/drives.py [--seeds 6] [--vibration 0,0.3] [--out DIR]
+    PYTHONPATH=. python experiments/drives.py [--seeds 6] [--vibration 0,0.3] [--tuned] [--out DIR]
 
 Each drive is :func:`jaxins.simulate.simulate_drive` with its defaults (10 s at rest, speeding
 up at 1.5–3 m/s² to 8–20 m/s, three turns of 60–180° at 0.1–0.3 rad/s, braking at 2–4 m/s²,
 10 s at rest; 70–95 s at 100 Hz), a MEMS unit with gyro scale errors of 0.2–0.4 %, and the
 vibration while moving given by ``--vibration`` (m/s² RMS).  For each drive and setting,
 forward and smoothed: the RMS inclination error, the median σ, the largest ``|error| / σ``
-and the fraction of samples beyond 2σ and 3σ.  Writes ``drives.json`` to ``--out`` (default
+and the fraction of samples beyond 2σ and 3σ.  ``--tuned`` adds a setting: the attitude
+levels ``jaxins tune --track --block attitude`` fits on each drive itself (about 40 s more
+a drive).  Writes ``drives.json`` to ``--out`` (default
 ``experiments/out/drives``).
 """
 
@@ -59,12 +61,28 @@ def scores(result: jaxins.TrackResult, truth: sim.MotionTruth) -> dict[str, floa
     }
 
 
+def tuned_levels(record) -> dict[str, float]:
+    """The attitude levels ``jaxins tune --track --block attitude`` fits on the record (no
+    truth)."""
+    from tuning import TuneSettings, tune
+
+    return tune(
+        record, TuneSettings(block="attitude"), track=jaxins.TrackSettings()
+    ).attitude.values
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--seeds", type=int, default=6)
     parser.add_argument("--vibration", default="0,0.3", metavar="A,B", help="m/s² RMS")
     parser.add_argument("--out", default=str(ROOT / "experiments" / "out" / "drives"))
+    parser.add_argument(
+        "--tuned",
+        action="store_true",
+        help="also track each drive with the attitude levels jaxins tune --track fits on it",
+    )
     args = parser.parse_args(argv)
+    settings = dict(SETTINGS)
     vibrations = [float(v) for v in args.vibration.split(",")]
     start = time.time()
     rows = []
@@ -75,7 +93,9 @@ def main(argv: list[str] | None = None) -> int:
         for seed in range(args.seeds):
             drive = sim.DriveConfig(vibration_m_s2=vibration)
             record, truth = sim.simulate_drive(seed, drive, SENSOR)
-            for name, options in SETTINGS.items():
+            if args.tuned:
+                settings["tuned"] = {"attitude": tuned_levels(record)}
+            for name, options in settings.items():
                 for smooth in (False, True):
                     result = jaxins.track(record, smooth=smooth, **options)
                     row = {
@@ -95,7 +115,7 @@ def main(argv: list[str] | None = None) -> int:
                         f"{100 * row['beyond_3sigma']:.0f} % |",
                         flush=True,
                     )
-    for name in SETTINGS:
+    for name in settings:
         for smooth in (False, True):
             sel = [r for r in rows if r["setting"] == name and r["smoothed"] == smooth]
             print(
