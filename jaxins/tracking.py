@@ -206,7 +206,8 @@ class TrackSettings:
             pass's tilt, as an acceleration ``g δθ``, exceeds :data:`UNKNOWN_TILT_GATES`
             gates (a record with no rest to level on, at its start; long fast motion), nor
             with a velocity bound (a body within reach does not accelerate steadily).
-            ``inf``: no such gate.
+            The passes that judge run the defaults' levels, whatever ``attitude`` gives
+            (smaller ones are dragged by the readings they judge).  ``inf``: no such gate.
         accel_bias_states: carry the accelerometer biases in the attitude block.
         attitude, translation: noise levels and model options given (names as
             :data:`jaxins.reconstruct.ATTITUDE_TUNABLE`, SI units): they replace the
