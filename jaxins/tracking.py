@@ -737,12 +737,11 @@ def track_problem(
             # allowance, decided in advance): given smaller ones (levels tuned on the
             # readings this gate kept), they were dragged by the readings they judge, and a
             # drive tracked with its own tuned levels came out 2-15° off at up to 25σ
-            judge = dataclasses.replace(
-                model,
-                attitude=_motion_levels(
-                    record, rest, dataclasses.replace(s, attitude={}), in_motion=not independent
-                )[0],
-            )
+            judge = model
+            if s.attitude:
+                defaults = dataclasses.replace(s, attitude={})
+                allowance, _ = _motion_levels(record, rest, defaults, in_motion=not independent)
+                judge = dataclasses.replace(model, attitude=allowance)
             # twice: the second pass does not read what the first refused, so that its
             # attitude is not dragged by those readings, and it judges every candidate anew
             # (a rest refused on the first pass's dragged attitude is read again)

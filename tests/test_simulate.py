@@ -535,16 +535,7 @@ def test_a_drive_is_a_vehicle_on_a_level_road():
     from jaxins import quaternion as quat
     from jaxins.strapdown import strapdown
 
-    exact = sim.SensorConfig(
-        gyro_bias_deg_s=(0.0, 0.0, 0.0),
-        gyro_arw_deg_sqrt_h=0.0,
-        gyro_lsb_deg_s=0.0,
-        gyro_range_deg_s=2000.0,
-        accel_bias_mg=(0.0, 0.0, 0.0),
-        accel_vrw_g_sqrt_hz=0.0,
-        accel_lsb_mg=0.0,
-        accel_range_g=16.0,
-    )
+    exact = sim.SensorConfig.ideal(gyro_range_deg_s=2000.0, accel_range_g=16.0)
     record, truth = sim.simulate_drive(1, sim.DriveConfig(), exact)
     v = truth.velocity_n
     rest = (truth.t < truth.motion_start) | (truth.t > truth.motion_end + 0.5)
