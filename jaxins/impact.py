@@ -50,7 +50,7 @@ from jaxtyping import ArrayLike, Float
 
 from jaxins.sampling import SampleResponse
 
-__all__ = ["ONSET_MODELS", "ImpactOnset", "impact_onset"]
+__all__ = ["ONSET_MODELS", "ImpactOnset", "OnsetProfile", "impact_onset", "onset_profile"]
 
 #: the onset models of :func:`impact_onset`, simplest first
 ONSET_MODELS = ("step", "ramp", "step_ramp", "smooth", "s_curve", "ramp_quadratic")
@@ -234,13 +234,9 @@ def impact_onset(
     Raises:
         ValueError: when no onset model fits at all.
     """
-    t = np.asarray(t, dtype=float)
-    f = np.asarray(f, dtype=float)
-    steps = np.diff(t)
-    dt = float(np.median(steps[steps > 0]))
-    search_back = max(4 * dt, 0.04) if search_back is None else search_back
-    pre_window = max(8 * dt, 0.1) if pre_window is None else pre_window
-    post_window = max(8 * dt, 0.06) if post_window is None else post_window
+    t, f, dt, search_back, pre_window, post_window = _windows(
+        t, f, search_back, pre_window, post_window
+    )
     t_first = t[max(earliest, 1) - 1]
     while True:
         onset, edge = _locate(
@@ -270,22 +266,119 @@ def impact_onset(
 _EDGE = 1e-3
 
 
-def _locate(
+def _windows(t, f, search_back, pre_window, post_window):
+    """The arrays as floats, the median sample interval and the windows' defaults
+    (:func:`impact_onset`)."""
+    t = np.asarray(t, dtype=float)
+    f = np.asarray(f, dtype=float)
+    steps = np.diff(t)
+    dt = float(np.median(steps[steps > 0]))
+    search_back = max(4 * dt, 0.04) if search_back is None else search_back
+    pre_window = max(8 * dt, 0.1) if pre_window is None else pre_window
+    post_window = max(8 * dt, 0.06) if post_window is None else post_window
+    return t, f, dt, search_back, pre_window, post_window
+
+
+class OnsetProfile(NamedTuple):
+    """What the samples say about each onset time, model by model (:func:`onset_profile`).
+
+    Attributes:
+        times: the onset grid ``τ``, s (1/100 sample, 400 points at most).
+        rss: per model of :data:`ONSET_MODELS`, its least residual sum of squares over the
+            rise times and shape powers at each ``τ``, (m/s²)²; inf where no fit with the
+            model's positive amplitudes exists.
+        n: the samples fitted.
+    """
+
+    times: np.ndarray
+    rss: dict[str, np.ndarray]
+    n: int
+
+
+def onset_profile(
+    t: Float[ArrayLike, " n"],
+    f: Float[ArrayLike, " n"],
+    first_rise: int,
+    *,
+    search_back: float | None = None,
+    pre_window: float | None = None,
+    post_window: float | None = None,
+    earliest: int = 1,
+    signed: bool = True,
+    response: SampleResponse | None = None,
+    min_rise: float = 0.0,
+) -> OnsetProfile:
+    """The onset models' profile over the onset time: the fits :func:`impact_onset` weighs,
+    before any noise level or prior enters.
+
+    Divided by the noise variance, ``rss[model]`` at ``τ`` is the squared distance, in noise
+    σ, from the samples to the nearest rise of that model starting at ``τ``.  On samples
+    without noise (a simulation) it says which onset times another shape of rise would read
+    the same as the truth within the noise: what no estimator can tell apart.
+
+    Args:
+        t, f, first_rise, search_back, pre_window, post_window, earliest, signed, response:
+            as :func:`impact_onset` (the range is not widened here).
+        min_rise: the shortest rise time fitted, s (at least one sample interval, as in
+            :func:`impact_onset`): a longer one restricts the models to rises over at least
+            ``min_rise`` times the impact speed of embedment.
+
+    Returns:
+        An :class:`OnsetProfile`.
+    """
+    t, f, dt, search_back, pre_window, post_window = _windows(
+        t, f, search_back, pre_window, post_window
+    )
+    t_lo = max(t[first_rise] - search_back, t[max(earliest, 1) - 1])
+    taus, _, tables, n = _tables(
+        t,
+        f,
+        first_rise,
+        dt,
+        t_lo,
+        pre_window=pre_window,
+        post_window=post_window,
+        earliest=earliest,
+        signed=signed,
+        response=SampleResponse() if response is None else response,
+        min_rise=min_rise,
+    )
+    rss = {
+        model: np.min(
+            np.stack([r for by_rise in by_power.values() for r in by_rise.values()]), axis=0
+        )
+        for model, by_power in tables.items()
+    }
+    return OnsetProfile(taus, rss, n)
+
+
+class _Tables(NamedTuple):
+    """The least-squares fits of every onset model over the search range's ``τ`` grid:
+    ``rss[model][power][rise]`` is the RSS per ``τ`` (m²/s⁴; inf where an amplitude that must
+    be positive is not), over ``n`` samples, with ``rises`` the coarse grid of rise times."""
+
+    taus: np.ndarray
+    rises: np.ndarray
+    rss: dict[str, dict[float, dict[float, np.ndarray]]]
+    n: int
+
+
+def _tables(
     t: np.ndarray,
     f: np.ndarray,
     first_rise: int,
     dt: float,
     t_lo: float,
-    noise_sigma: float,
     *,
     pre_window: float,
     post_window: float,
     earliest: int,
     signed: bool,
     response: SampleResponse,
-) -> tuple[ImpactOnset, float]:
-    """:func:`impact_onset` over the range ``(t_lo, t[first_rise]]``, and the posterior's
-    density at ``t_lo`` relative to its peak."""
+    min_rise: float = 0.0,
+) -> _Tables:
+    """Fit every onset model at every ``τ`` of ``(t_lo, t[first_rise]]`` and rise time (from
+    one sample interval or ``min_rise``, whichever is longer)."""
     t_hi = t[first_rise]
     j_lo = max(int(np.searchsorted(t, t_lo - pre_window)), max(earliest, 1))
     j_hi = min(int(np.searchsorted(t, t_hi + post_window)), t.shape[0] - 1)
@@ -295,12 +388,12 @@ def _locate(
     mid = 0.5 * (a + b) - t_hi
     trend = np.stack([np.ones_like(mid), mid / max(pre_window, dt)], axis=-1)
     n = idx.shape[0]
-    sigma2 = max(noise_sigma, 1e-12) ** 2
 
     # the onset grid: 1/100 of a sample (at most 400 points) over the search range; rise
     # times log-spaced
     taus = np.arange(t_lo, t_hi + 1e-12, max(dt / 100.0, (t_hi - t_lo) / 400.0))
-    rises = np.geomspace(dt, max(0.3, 8 * dt), 20)
+    shortest = max(dt, min_rise)
+    rises = np.geomspace(shortest, max(0.3, 8 * dt, 2 * shortest), 20)
     # the models' means over these cells, weighted by K, are what the sensor read
     lo, hi, kernel = response.onset_weights(a, b, t_lo)
     chunks = [_intervals(lo, hi, c) for c in np.array_split(taus, max(1, taus.size // 200))]
@@ -337,8 +430,40 @@ def _locate(
                 best = min(table, key=lambda r, table=table: float(np.min(table[r])))
                 if not np.isfinite(table[best]).any():
                     break
-                grid = np.geomspace(max(best / ratio, dt), best * ratio, 9)
+                grid = np.geomspace(max(best / ratio, shortest), best * ratio, 9)
                 ratio = ratio ** (1.0 / 4.0)
+    return _Tables(taus, rises, tables, n)
+
+
+def _locate(
+    t: np.ndarray,
+    f: np.ndarray,
+    first_rise: int,
+    dt: float,
+    t_lo: float,
+    noise_sigma: float,
+    *,
+    pre_window: float,
+    post_window: float,
+    earliest: int,
+    signed: bool,
+    response: SampleResponse,
+) -> tuple[ImpactOnset, float]:
+    """:func:`impact_onset` over the range ``(t_lo, t[first_rise]]``, and the posterior's
+    density at ``t_lo`` relative to its peak."""
+    taus, rises, tables, n = _tables(
+        t,
+        f,
+        first_rise,
+        dt,
+        t_lo,
+        pre_window=pre_window,
+        post_window=post_window,
+        earliest=earliest,
+        signed=signed,
+        response=response,
+    )
+    sigma2 = max(noise_sigma, 1e-12) ** 2
 
     # the misfit of the best model scales the noise (quasi-likelihood)
     least = {

@@ -10,7 +10,7 @@ import pytest
 
 from jaxins import events
 from jaxins import simulate as sim
-from jaxins.impact import ONSET_MODELS, impact_onset
+from jaxins.impact import ONSET_MODELS, impact_onset, onset_profile
 
 G = 9.80665
 
@@ -165,3 +165,51 @@ def test_bad_onset_options_are_refused():
         sim.LaunchConfig(soil_onset="spike")
     with pytest.raises(ValueError, match="soil_onset_length_m must be positive"):
         sim.LaunchConfig(soil_onset_length_m=0.0)
+
+
+def test_the_onset_profile_is_the_least_squares_fit_of_each_onset():
+    """``onset_profile``'s step model against a least-squares fit written out here from
+    sub-sampled intervals (a straight trend, the jump and the tail ``(u)_+``, the jump >= 0),
+    at every tenth onset of its grid: the same residual sums of squares."""
+    rng = np.random.default_rng(3)
+    rate, noise = 100.0, 0.05
+    t, y, _, k = synthetic(rate, 0.3, "step", noise, rng)
+    first = _first_rise(y, k, noise)
+    # windows that end between stamps, so which samples they hold is not a matter of rounding
+    back, pre, post = 0.0405, 0.1005, 0.0605
+    prof = onset_profile(
+        t, y, first, search_back=back, pre_window=pre, post_window=post, signed=True
+    )
+    # from the first stamp at or after the trend window's start to the first at or after the
+    # post window's end
+    j = np.arange(
+        np.searchsorted(t, t[first] - back - pre), np.searchsorted(t, t[first] + post) + 1
+    )
+    assert prof.n == j.size
+    sub = (np.arange(4000) + 0.5) / 4000.0
+    for tau in prof.times[::10]:
+        u = t[j - 1, None] + (t[j] - t[j - 1])[:, None] * sub[None, :] - tau
+        X = np.stack(
+            [np.ones(j.size), t[j], np.mean(u > 0, axis=1), np.mean(np.maximum(u, 0), axis=1)],
+            axis=1,
+        )
+        beta, *_ = np.linalg.lstsq(X, y[j], rcond=None)
+        rss = float(np.sum((y[j] - X @ beta) ** 2))
+        expect = rss if beta[2] >= 0 else math.inf
+        got = float(prof.rss["step"][np.flatnonzero(prof.times == tau)[0]])
+        assert got == pytest.approx(expect, rel=2e-3), tau
+
+
+@pytest.mark.parametrize("shape", ("step", "ramp", "step_ramp"))
+def test_the_onset_profile_is_least_at_the_contact_of_a_shape_the_models_hold(shape):
+    """Noise-free records of a jump, a ramp and both, the contact anywhere in an interval:
+    the profile over all models is least within 0.05 sample of the contact, where the model
+    of that shape is within a fifth of the paper's accelerometer noise σ of the samples (the
+    records' tail grows as a parabola, the models' as a line)."""
+    for frac in (0.0, 0.25, 0.5, 0.75):
+        t, y, tau, k = synthetic(100.0, frac, shape, 0.0)
+        prof = onset_profile(t, y, _first_rise(y, k, 0.0))
+        least = np.min(np.stack(list(prof.rss.values())), axis=0)
+        assert abs(prof.times[np.argmin(least)] - tau) * 100.0 <= 0.05, (shape, frac)
+        at = np.argmin(np.abs(prof.times - tau))
+        assert math.sqrt(prof.rss[shape][at]) <= 0.2 * 0.0006 * G * 10.0, (shape, frac)
