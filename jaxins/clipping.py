@@ -1,12 +1,17 @@
 """Samples clipped at a sensor's range.
 
 A sensor driven past its full scale reads its full-scale value, the same code sample after
-sample, whatever the true value beyond it.  Noise never holds a channel's extreme value for
+sample, whatever the true value beyond it.  Noise seldom holds a channel's extreme value for
 several samples in a row, so where the range is not given it is found from the data: an
 axis clipped where its largest (or smallest) value is held for :data:`MIN_RUN` consecutive
-samples and lies more than :data:`MIN_SIGMAS` noise σ (or quantisation steps) from zero: a
+samples and lies more than :data:`MIN_SIGMAS` noise σ (or quantisation steps) from zero (a
 coarsely quantised channel at rest can repeat its top code, a few σ from zero; a clipped spin
-or impact is thousands.
+or impact is thousands), and where the run is one the noise would not make: so long that
+noise dithering the codes would hold one for it with a chance below :data:`CHANCE`, or
+entered or left by a jump of more than :data:`MIN_JUMP_SIGMAS` σ (a force driven past the
+range within a sample).  A slow swing's peak, its rate near zero, holds its top code for a
+few samples often enough: a 3-sample run at −5 °/s on a ±250 °/s gyro, its neighbours 1σ
+away, had been taken for a clip and its "shortfall" filled with 12,000 °/s.
 
 What a clipped sample costs is for its reader to say: an accelerometer clipped through the
 impact voids everything integrated through it (:func:`jaxins.reconstruct.results_from_summary`);
@@ -16,6 +21,7 @@ a gyro clipped on one axis leaves the rotation about that axis there unknown
 
 from __future__ import annotations
 
+import math
 from typing import NamedTuple
 
 import numpy as np
@@ -27,6 +33,10 @@ from jaxins import rest as rest_mod
 MIN_RUN = 3
 #: and the noise σ (:func:`jaxins.rest.robust_noise`) that extreme must lie beyond
 MIN_SIGMAS = 50.0
+#: the chance below which noise holding one code for a whole run makes the run a clip
+CHANCE = 1e-6
+#: or the jump, in noise σ, by which the run is entered or left
+MIN_JUMP_SIGMAS = 5.0
 
 
 class ClipLevels(NamedTuple):
@@ -65,7 +75,8 @@ def clip_levels(
     ``|x_i| >= full_scale`` (to 1e-9 relative).  Without it, each axis's largest and smallest
     finite values are its levels where held for ``min_run`` consecutive samples at more than
     ``min_sigmas`` times the axis's noise σ (:func:`jaxins.rest.robust_noise`) or its
-    quantisation step from zero.  NaN samples are ignored.
+    quantisation step from zero, in a run the noise would not make (the module docstring).
+    NaN samples are ignored.
     """
     x = np.asarray(x, dtype=float)
     n_axes = x.shape[1]
@@ -88,14 +99,23 @@ def clip_levels(
         steps = np.abs(np.diff(finite))
         lsb = float(steps[steps > 0].min()) if np.any(steps > 0) else 0.0
         # a channel quantised coarsely enough that most steps are 0 has a robust σ of 0
-        floor = min_sigmas * max(rest_mod.robust_noise(finite), lsb)
+        sigma = max(rest_mod.robust_noise(finite), lsb)
+        # the chance that noise of σ puts two samples of a slowly varying signal on one code
+        repeat = min(0.5, lsb / (2.0 * math.sqrt(math.pi) * sigma)) if lsb > 0 else 0.5
+        long_run = 1 + math.ceil(math.log(CHANCE) / math.log(repeat))
         for sign, out in ((1.0, high), (-1.0, low)):
             extreme = float(np.max(sign * finite))
-            if extreme <= floor or extreme <= 0:
+            if extreme <= min_sigmas * sigma or extreme <= 0:
                 continue
             at = sign * col >= extreme * (1.0 - 1e-9)
-            if any(stop - start >= min_run for start, stop in rest_mod.intervals(at)):
-                out[axis] = sign * extreme * (1.0 - 1e-9)
+            for start, stop in rest_mod.intervals(at):
+                if stop - start < min_run:
+                    continue
+                beside = sign * col[[i for i in (start - 1, stop) if 0 <= i < col.size]]
+                jump = np.nanmax(extreme - beside, initial=0.0)
+                if stop - start >= long_run or jump > MIN_JUMP_SIGMAS * sigma:
+                    out[axis] = sign * extreme * (1.0 - 1e-9)
+                    break
     return ClipLevels(low, high)
 
 

@@ -151,11 +151,23 @@ def draw_launches(
     return out
 
 
+#: the key of a batched summary that says the launch's filters broke down
+#: (:func:`jaxins.reconstruct.unhealthy_samples`): ``jaxins reconstruct`` would refuse it
+UNHEALTHY = "unhealthy"
+#: the note of such a launch, whose results are then not counted
+REFUSED_NOTE = (
+    "The filters' states became non-finite or a covariance broke down, so jaxins "
+    "reconstruct would refuse this record; it is left out of the statistics."
+)
+
+
 @partial(jax.jit, static_argnames=("smoothed", "subtract_bias", "long_axis"))
 def _batched(attitude, translation, inputs, extra, *, smoothed, subtract_bias, long_axis):
     def one(a, t, i, e):
         core = rc.reconstruct_core(a, t, i, smoothed=smoothed, subtract_bias=subtract_bias)
-        return rc.summarize_core(core, i, *e, long_axis=long_axis)
+        nonfinite, negative = rc.unhealthy_samples(core)
+        summary = rc.summarize_core(core, i, *e, long_axis=long_axis)
+        return {**summary, UNHEALTHY: jnp.any(nonfinite | negative)}
 
     return jax.vmap(one)(attitude, translation, inputs, extra)
 
@@ -277,6 +289,12 @@ class MonteCarloResult:
             }
         return out
 
+    @property
+    def refused(self) -> int:
+        """Launches whose filters broke down (:data:`REFUSED_NOTE`), left out of every
+        statistic."""
+        return sum(1 for notes in self.notes if REFUSED_NOTE in notes)
+
     def errors(self, key: str) -> np.ndarray:
         """Estimate minus truth over launches (azimuth wrapped to ±180°)."""
         return _error(key, self.estimate[key], self.truth[key])
@@ -309,7 +327,11 @@ def summarise(
     sigma = {k: np.full(len(draws), np.nan) for k in COMPARED}
     notes = []
     for i, ((_, _, tr), prep, summary) in enumerate(zip(draws, prepared, summaries, strict=True)):
+        summary = dict(summary)
+        refused = bool(summary.pop(UNHEALTHY, False))
         values, sig, why = rc.results_from_summary(prep, summary)
+        if refused:
+            values, sig, why = {}, {}, [REFUSED_NOTE]
         notes.append(tuple(why))
         for key, attr in COMPARED.items():
             truth[key][i] = float(getattr(tr, attr))
@@ -456,6 +478,7 @@ def report(result: MonteCarloResult) -> dict[str, Any]:
         "by_rate_hz": result.grouped("rate_hz"),
         "by_long_axis": result.grouped("long_axis"),
         "not_estimated": sum(1 for notes in result.notes if notes),
+        "refused": result.refused,
         "timing_s": result.timing,
     }
 
@@ -506,6 +529,11 @@ def format_table(result: MonteCarloResult) -> str:
         )
     if n < TARGET_N:
         lines.append(f"  (only {n} launches: the targets are stated for N >= {TARGET_N})")
+    if result.refused:
+        lines.append(
+            f"{result.refused} of {n} launches refused and left out: their filters broke "
+            "down (jaxins reconstruct refuses such a record; report it to the developers)"
+        )
     lines += _group_lines(result)
     return "\n".join(lines) + "\n"
 

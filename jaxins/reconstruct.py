@@ -2034,33 +2034,41 @@ def check_memory(prep: Prepared, available: float | None = None) -> None:
 HEALTH_SAMPLES = 100_000
 
 
+def unhealthy_samples(core: CoreResult) -> tuple[Bool[Array, " n"], Bool[Array, " n"]]:
+    """Per sample of ``core``: a state or kept variance not finite; a kept variance below
+    zero beyond round-off (:func:`jaxins.precision.health_rtol` of the largest).  Pure JAX,
+    so that a batch (``jax.vmap``) is judged by the rule :func:`check_health` applies."""
+    per_sample = ("attitude_x", "attitude_bias_variance", "attitude_rotation_P")
+    per_sample += ("translation_x", "translation_variance")
+    n = core.attitude_x.shape[0]
+    nonfinite = jnp.zeros(n, dtype=bool)
+    for field_ in per_sample:
+        values = jnp.asarray(getattr(core, field_))
+        nonfinite |= ~jnp.isfinite(values.reshape(n, -1)).all(axis=1)
+    rtol = health_rtol(core.attitude_x.dtype)
+    negative = jnp.zeros(n, dtype=bool)
+    for field_ in ("attitude_bias_variance", "translation_variance"):
+        var = jnp.asarray(getattr(core, field_))
+        lowest = var.min(axis=1)
+        scale = jnp.maximum(jnp.maximum(var.max(axis=1), -lowest), jnp.finfo(var.dtype).tiny)
+        negative |= lowest / scale < -rtol
+    return nonfinite, negative
+
+
 def check_health(core: CoreResult, t: np.ndarray) -> None:
     """Refuse a filter output whose states are not finite or whose covariances are not
     symmetric positive semi-definite (:func:`jaxins.precision.covariance_health`: the
     rotation error's at every sample up to :data:`HEALTH_SAMPLES` and a regular subset
     beyond, the full ones at the ends; and no variance below zero), with one sentence; in
     float32 that is how a long record fails."""
-    per_sample = ("attitude_x", "attitude_bias_variance", "attitude_rotation_P")
-    per_sample += ("translation_x", "translation_variance")
-    bad = np.zeros(t.size, dtype=bool)
-    for field_ in per_sample:
-        values = np.asarray(getattr(core, field_))
-        bad |= ~np.isfinite(values.reshape(values.shape[0], -1)).all(axis=1)
+    nonfinite, negative = (np.asarray(v) for v in unhealthy_samples(core))
     problem = None
-    if bad.any():
-        k = int(np.argmax(bad))
+    if nonfinite.any():
+        k = int(np.argmax(nonfinite))
         problem = "the filters' states became non-finite"
-    else:
-        rtol = health_rtol(np.asarray(core.attitude_x).dtype)
-        for field_ in ("attitude_bias_variance", "translation_variance"):
-            var = np.asarray(getattr(core, field_))
-            lowest = var.min(axis=1).astype(np.float64)
-            scale = np.maximum(np.maximum(var.max(axis=1), -lowest), np.finfo(np.float64).tiny)
-            negative = lowest / scale < -rtol
-            if negative.any():
-                k = int(np.argmax(negative))
-                problem = "the filters' covariances broke down (a negative variance)"
-                break
+    elif negative.any():
+        k = int(np.argmax(negative))
+        problem = "the filters' covariances broke down (a negative variance)"
     if problem is None:
         rows = np.unique(np.linspace(0, t.size - 1, min(t.size, HEALTH_SAMPLES)).astype(int))
         checks = (

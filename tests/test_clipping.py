@@ -131,3 +131,24 @@ def test_a_clipped_axis_makes_its_rotation_unknown_in_the_attitude_noise():
     extra = (RANGE + 0.5) ** 2 * att.GYRO_CLIP_TIME
     expected = base.at[:4, :4].add(extra * jnp.outer(half_xi[:, 2], half_xi[:, 2]))
     np.testing.assert_allclose(grown, expected, rtol=1e-12, atol=1e-18)
+
+
+def test_a_slow_swing_holding_its_top_code_is_not_a_clip():
+    """A ±250 °/s gyro whose x axis peaks at -4.95 °/s in the pile's wobble just before the
+    impact, three samples on the one code there, their neighbours 1σ away: noise and a rate
+    near zero do that (a Monte Carlo launch; it had been taken for a clip, the "shortfall"
+    filled with 12,000 °/s and the translation block's covariance broke down).  The same
+    three samples driven past a range by a jump are a clip."""
+    draw = 50 * 1_000_003 + 25  # jaxins montecarlo 64 --seed 50 --onsets ramp --rates 50,100
+    rng = np.random.default_rng([draw, 0])
+    launch = sim.sample_launch_config(rng, soil_onsets=("ramp",))
+    sensor = sim.sample_sensor_config(rng, imu_rates_hz=(50.0, 100.0))
+    record, truth = sim.simulate_launch(draw * 7, launch, sensor)
+    x = np.asarray(record.gyro)[:, 0]
+    k = int(np.argmin(x))
+    assert np.sum(x == x[k]) == 3 and x[k] == x[k + 2]  # the run at the extreme
+    assert truth.saturated_gyro == 0
+    assert clipping.clip_levels(record.gyro).axes == ()
+    jumped = np.asarray(record.gyro).copy()
+    jumped[k : k + 3, 0] = -3.0  # rad/s: entered and left by a jump of thousands of σ
+    assert clipping.clip_levels(jumped).axes == (0,)

@@ -232,3 +232,31 @@ def test_montecarlo_draws_a_heaving_hang(monkeypatch, capsys):
     assert 5.0 <= heaving.hang_heave_period_s <= 15.0
     heave = ("hang_heave_m", "hang_heave_period_s", "hang_heave_phase_deg")
     assert dataclasses.replace(heaving, **{k: getattr(still, k) for k in heave}) == still
+
+
+def test_a_launch_whose_filters_break_down_is_refused_not_counted(batch):
+    """A gyro reading of 200 rad/s for three samples (what a clip's "shortfall" was once
+    filled with) turns the translation block's covariance indefinite: ``jaxins reconstruct``
+    refuses the record, and the batch leaves it out of the statistics with a note and counts
+    it, by the same rule (:func:`jaxins.reconstruct.unhealthy_samples`)."""
+    draws, prepared, summaries, _ = batch
+    good = prepared[0]
+    gyro = np.asarray(good.inputs.gyro).copy()
+    k = int(np.searchsorted(np.asarray(good.inputs.t), draws[0][2].impact_time)) - 10
+    gyro[k : k + 3, 0] = -200.0
+    bad = dataclasses.replace(
+        good, problem=good.problem._replace(inputs=good.inputs._replace(gyro=gyro))
+    )
+    core_fn, _ = rc.compiled_reconstruction(bad)
+    core = core_fn(bad.attitude, bad.translation, bad.inputs)
+    with pytest.raises(ValueError, match=r"non-finite|broke down"):
+        rc.check_health(core, np.asarray(bad.inputs.t))
+    both = mc.reconstruct_batch([bad, good], batch_size=2)
+    result = mc.summarise(draws[:2], [bad, good], both, rc.ReconstructSettings())
+    assert result.refused == 1 and mc.REFUSED_NOTE in result.notes[0]
+    assert np.isnan(result.estimate["final_depth_m"][0])
+    alone, _, _ = rc.results_from_summary(good, summaries[0])
+    assert result.estimate["final_depth_m"][1] == alone["final_depth_m"]
+    assert result.statistics["final_depth_m"]["n"] == 1
+    assert mc.report(result)["refused"] == 1
+    assert "1 of 2 launches refused" in mc.format_table(result)
