@@ -59,8 +59,13 @@ from jaxins import simulate as sim  # noqa: E402
 jaxins.enable_float64()
 
 RATES = (50.0, 100.0, 200.0, 250.0)
-#: issue 12's p95 targets for the penetration, m
-TARGET = {50.0: 0.2, 100.0: 0.1, 200.0: 0.1, 250.0: 0.1}
+
+
+def target(rate: float) -> float:
+    """Issue 12's p95 target for the penetration, m: 0.1 m at 100 Hz and above, else 0.2 m."""
+    return 0.1 if rate >= 100.0 else 0.2
+
+
 #: d with Φ(-d/2) = 10 %
 D10 = 2.0 * 1.2815515655446004
 #: the simulator's world: a jump, or a rise whose force is a line and a parabola in the
@@ -73,19 +78,19 @@ def _phi(x: np.ndarray) -> np.ndarray:
     return 0.5 * (1.0 + np.vectorize(math.erf)(np.asarray(x) / math.sqrt(2.0)))
 
 
-def draws(n: int, seed: int, vrw: tuple[float, float], bias_mg: float):
+def draws(n, seed, vrw, bias_mg, onsets=sim.SOIL_ONSETS, rates=RATES):
     """The launches and sensors of :func:`jaxins.montecarlo.draw_launches` for
-    ``penetration_onsets.py``'s options, simulated on a noise-free sensor of the same rate:
-    ``[(draw, launch, sensor, record, truth), ...]``."""
+    ``penetration_onsets.py``'s options (or ``jaxins montecarlo --onsets --rates``'), simulated
+    on a noise-free sensor of the same rate: ``[(draw, launch, sensor, record, truth), ...]``."""
     out = []
     for i in range(n):
         draw = seed * 1_000_003 + i
         for attempt in range(3):
             rng = np.random.default_rng([draw, attempt])
-            launch = sim.sample_launch_config(rng, soil_onsets=sim.SOIL_ONSETS)
+            launch = sim.sample_launch_config(rng, soil_onsets=onsets)
             sensor = sim.sample_sensor_config(
                 rng,
-                imu_rates_hz=RATES,
+                imu_rates_hz=rates,
                 accel_bias_max_mg=bias_mg,
                 accel_vrw_range_g_sqrt_hz=vrw,
             )
@@ -109,7 +114,7 @@ def look_alikes(launch, sensor, record, truth) -> dict[str, float]:
     first_rise = int(rise[0])
     dt = float(np.median(np.diff(t)))
     v = truth.impact_speed_m_s
-    target = TARGET[sensor.imu_rate_hz]
+    goal = target(sensor.imu_rate_hz)
     row = {}
     families = {
         "all": (impact.ONSET_MODELS, 0.0),
@@ -135,7 +140,7 @@ def look_alikes(launch, sensor, record, truth) -> dict[str, float]:
         shift = v * np.abs(prof.times - truth.impact_time)
         near = d <= D10
         row[f"b10_{name}"] = float(np.max(shift[near]) / 2) if near.any() else 0.0
-        far = shift >= 2 * target
+        far = shift >= 2 * goal
         d_t = float(np.min(d[far])) if far.any() else math.inf
         row[f"p_{name}"] = float(_phi(-d_t / 2) / 2)
     return row
@@ -147,6 +152,8 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--seed", type=int, default=12)
     parser.add_argument("--accel-vrw", default="0.0004,0.0008", metavar="LO,HI")
     parser.add_argument("--accel-bias-max", type=float, default=5.0, metavar="MG")
+    parser.add_argument("--onsets", default=",".join(sim.SOIL_ONSETS), metavar="LIST")
+    parser.add_argument("--rates", default="50,100,200,250", metavar="HZ[,HZ...]")
     parser.add_argument(
         "--launches", default=None, metavar="CSV",
         help="penetration_onsets.py's launches.csv of the same draws: the measured errors beside",
@@ -155,7 +162,10 @@ def main(argv: list[str] | None = None) -> int:
     vrw = tuple(float(v) for v in args.accel_vrw.split(","))
     clock = time.perf_counter()
     rows = []
-    for draw, launch, sensor, record, truth in draws(args.n, args.seed, vrw, args.accel_bias_max):
+    onsets = tuple(args.onsets.split(","))
+    rates = tuple(float(r) for r in args.rates.split(","))
+    drawn = draws(args.n, args.seed, vrw, args.accel_bias_max, onsets, rates)
+    for draw, launch, sensor, record, truth in drawn:
         row = look_alikes(launch, sensor, record, truth)
         row.update(draw=draw, onset=launch.soil_onset, rate=sensor.imu_rate_hz)
         rows.append(row)
@@ -163,16 +173,17 @@ def main(argv: list[str] | None = None) -> int:
     if args.launches:
         with open(args.launches, encoding="utf-8") as fh:
             for r in csv.DictReader(fh):
-                err = float(r["penetration_m_est"]) - float(r["penetration_m_true"])
-                measured[int(r["draw"])] = abs(err)
+                if r["penetration_m_est"]:  # blank: not estimated (counted below as missing)
+                    err = float(r["penetration_m_est"]) - float(r["penetration_m_true"])
+                    measured[int(r["draw"])] = abs(err)
     print(f"{len(rows)} launches, seed {args.seed}, {time.perf_counter() - clock:.0f} s")
     print(
         "| onset | rate (Hz) | n | target (m) | d(τ₀) median | b10 all \\| sim (m) "
         "| P(>target) all \\| sim | measured: p95 \\| beyond target |"
     )
     print("|---|---|---|---|---|---|---|---|")
-    for onset in sim.SOIL_ONSETS:
-        for rate in RATES:
+    for onset in onsets:
+        for rate in rates:
             group = [r for r in rows if r["onset"] == onset and r["rate"] == rate]
             if not group:
                 continue
@@ -183,10 +194,12 @@ def main(argv: list[str] | None = None) -> int:
             cell = "-"
             errs = np.array([measured[r["draw"]] for r in group if r["draw"] in measured])
             if errs.size:
-                beyond = float(np.mean(errs > TARGET[rate]))
+                beyond = float(np.mean(errs > target(rate)))
                 cell = f"{np.percentile(errs, 95):.3f} \\| {100 * beyond:.0f} %"
+                if errs.size < len(group):
+                    cell += f" ({len(group) - errs.size} not estimated)"
             print(
-                f"| {onset} | {rate:g} | {len(group)} | {TARGET[rate]:g} "
+                f"| {onset} | {rate:g} | {len(group)} | {target(rate):g} "
                 f"| {np.median(col('d_truth')):.2f} "
                 f"| {np.median(col('b10_all')):.3f} \\| {np.median(col('b10_sim')):.3f} "
                 f"| {100 * col('p_all').mean():.1f} \\| {100 * col('p_sim').mean():.1f} % "
