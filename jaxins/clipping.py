@@ -158,14 +158,16 @@ def fill_shortfall(
     Between two rests the gyros must carry the gravity direction read at the first
     (``up_start``, body axes, at sample ``start``) to the one read at the second
     (``up_stop``, at sample ``stop``), so the shortfall ``c_i`` (rad/s, the same over an
-    axis's clipped samples) is the smallest that brings the one within the least angle of
+    axis's clipped samples) is the one that brings the one within the least angle of
     the other, searched over one turn of the rotation it adds (``0 ≤ c_i T_i < 2π``, with
-    ``T_i`` the axis's clipped time: more turns end in about the same attitude) on a
-    ``grid``, refined twice; several axes in turn, twice.  Only where the gravity direction
-    is away from the axis does it tell ``c_i``; near it any value leaves the gravity where it
-    is.  This sets where the attitude filter linearises; the rotation's σ comes from the
-    clipped axis's noise (:class:`jaxins.attitude.AttitudeTheta`).  Samples outside
-    ``start``–``stop`` are not changed.
+    ``T_i`` the axis's clipped time: more turns end in about the same attitude) and up to the
+    clip level itself (the true rate at most twice the range, as the attitude block's noise
+    on a clipped axis assumes; a few clipped samples would otherwise take a whole turn in
+    their few milliseconds) on a ``grid``, refined twice; several axes in turn, twice.  Only
+    where the gravity direction is away from the axis does it tell ``c_i``; near it any value
+    leaves the gravity where it is.  This sets where the attitude filter linearises; the
+    rotation's σ comes from the clipped axis's noise (:class:`jaxins.attitude.AttitudeTheta`).
+    Samples outside ``start``–``stop`` are not changed.
     """
     t = np.asarray(t, dtype=float)
     gyro = np.asarray(gyro, dtype=float)
@@ -198,7 +200,8 @@ def fill_shortfall(
 
     for _ in range(2 if len(axes) > 1 else 1):
         for i in axes:
-            span = 2.0 * np.pi / float(np.sum(dt[steps[:, i]]))
+            level = max(abs(v) for v in (levels.low[i], levels.high[i]) if np.isfinite(v))
+            span = min(2.0 * np.pi / float(np.sum(dt[steps[:, i]])), level)
             lo, hi = 0.0, span
             for _refine in range(3):
                 c = np.linspace(lo, hi, grid if _refine == 0 else 33)

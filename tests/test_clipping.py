@@ -152,3 +152,35 @@ def test_a_slow_swing_holding_its_top_code_is_not_a_clip():
     jumped = np.asarray(record.gyro).copy()
     jumped[k : k + 3, 0] = -3.0  # rad/s: entered and left by a jump of thousands of σ
     assert clipping.clip_levels(jumped).axes == (0,)
+
+
+def test_a_short_clip_is_not_filled_with_a_whole_turn():
+    """Three samples clipped at the swing's peak (the rule given the range there): a whole
+    turn in 30 ms ends where no shortfall does, and the gravity readings cannot tell them
+    apart; the shortfall stays within the clip level, as the attitude block's noise on a
+    clipped axis assumes."""
+    draw = 50 * 1_000_003 + 25
+    rng = np.random.default_rng([draw, 0])
+    launch = sim.sample_launch_config(rng, soil_onsets=("ramp",))
+    sensor = sim.sample_sensor_config(rng, imu_rates_hz=(50.0, 100.0))
+    record, _ = sim.simulate_launch(draw * 7, launch, sensor)
+    gyro = np.asarray(record.gyro)
+    k = int(np.argmin(gyro[:, 0]))
+    levels = clipping.ClipLevels(
+        np.array([gyro[k, 0] * (1 - 1e-9), -np.inf, -np.inf]), np.full(3, np.inf)
+    )
+    ev = events.detect_events(record.t, record.gyro, record.accel)
+    before, after = ev.rest_masks(record.t)
+    accel = np.asarray(record.accel)
+    filled, shortfall = clipping.fill_shortfall(
+        record.t,
+        gyro,
+        levels,
+        start=int(np.flatnonzero(before)[-1]),
+        stop=int(np.flatnonzero(after)[0]),
+        up_start=accel[before].mean(axis=0),
+        up_stop=accel[after].mean(axis=0),
+        gyro_bias=0.5 * (gyro[before].mean(axis=0) + gyro[after].mean(axis=0)),
+    )
+    assert 0.0 <= shortfall[0] <= abs(gyro[k, 0])
+    assert np.max(np.abs(filled[:, 0])) <= 2.0 * abs(gyro[k, 0])
