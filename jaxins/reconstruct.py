@@ -2274,6 +2274,27 @@ def results_from_summary(
     del g
     if prep.has_depth and not saturated:
         notes += _gauge_scale_note(summary)
+        if "gauge_depth_change_m" in summary and gauge_against_imu(summary) is None:
+            declared = (s.translation or {}).get("gauge_scale_sigma") or 0.0
+            if ev is None or ev.rest_before is None:
+                why = "There is no rest before release"
+            elif ev.rest_after is None:
+                why = "There is no rest after the stop"
+            else:
+                why = "The rests hold no depth samples"
+            notes.append(
+                f"{why} to compare the depth gauge's change of depth with the IMU's, so "
+                "neither the gauge's scale (the water density or gravity it was converted "
+                "with, or its calibration) nor the IMU clock's rate could be checked: the "
+                "impact speed and the final depth follow the gauge as read, the penetration "
+                "the IMU's clock, and their σ allow for neither being off"
+                + (
+                    f", but for the gauge's scale's {100 * declared:.2g} % (1σ) declared."
+                    if declared > 0
+                    else "; declare the gauge's scale 1σ with --gauge-scale-sigma where it is "
+                    "known only so well (a seawater column's density alone varies by 0.3 %)."
+                )
+            )
     notes += tip_and_seabed(values, sigma, s, summary)
     return values, sigma, notes
 

@@ -133,6 +133,10 @@ def test_a_pile_heaving_on_its_wire_before_release(seed, amplitude, period, phas
     r = rc.reconstruct(record)
     assert r.events.moving_hang is not None
     assert any("heaving on the wire" in note for note in r.notes)
+    # nothing to check the gauge's scale and the IMU's clock against: said, not hidden
+    unchecked = "There is no rest before release to compare the depth gauge's change"
+    assert any(note.startswith(unchecked) for note in r.notes)
+    assert not any(note.startswith(unchecked) for note in still.notes)
     rest = r.events.rest_mask(record.t)
     assert np.all(np.abs(truth.velocity_n[rest, 2]) < 0.02)  # no zero-velocity update moves
     for key in ("final_inclination_deg", "final_depth_m", "penetration_m", "impact_speed_m_s"):
