@@ -1553,6 +1553,13 @@ class Problem(NamedTuple):
 SCALE_RUNS_UP_TO = 1_000_000
 
 
+#: the velocity prior's 1σ, m/s, of a record that starts with the pile heaving on its wire:
+#: a heave of 2 m at a 5 s period peaks at 2.5 m/s (a wide 30 m/s, as for a record that
+#: starts in the fall, made the translation block's variances span 10¹¹, and a 30 Hz launch's
+#: predicted covariance lost its positive definiteness through the impact)
+HANG_SPEED_SIGMA = 3.0
+
+
 def build_problem(
     record: ImuRecord,
     settings: ReconstructSettings,
@@ -1561,6 +1568,7 @@ def build_problem(
     gravity_rows: Bool[np.ndarray, " n"],
     level_rows: Bool[np.ndarray, " n"] | None,
     at_rest_start: bool,
+    hanging_start: bool = False,
     zupt_rows: Bool[np.ndarray, " n"] | None = None,
     heading: HeadingAid | None = None,
     gravity_scale: Float[np.ndarray, " n"] | None = None,
@@ -1577,7 +1585,8 @@ def build_problem(
     attitude block may read as gravity (the gravity gate and any NIS gate apply on top);
     ``level_rows``: the samples to level the initial attitude on, or None for the first 10
     with a wide (20°) tilt prior; ``at_rest_start``: the record starts at rest (velocity
-    prior 0.01 m/s, else 30 m/s); ``zupt_rows``: the zero-velocity updates (default
+    prior 0.01 m/s, else 30 m/s, or :data:`HANG_SPEED_SIGMA` where ``hanging_start``: it
+    starts with the pile heaving on its wire); ``zupt_rows``: the zero-velocity updates (default
     ``rest``); ``heading``: the magnetometer's heading aid (:class:`HeadingAid`), or None;
     ``gravity_scale``: :attr:`CoreInputs.gravity_scale` (default 1); ``gyro_clip``: where the
     gyro clipped (default: :func:`gyro_clip_levels` of the record), and ``gyro_shortfall``
@@ -1675,7 +1684,7 @@ def build_problem(
         t_kw,
         d0,
         sigma_z0,
-        0.01 if at_rest_start else 30.0,
+        0.01 if at_rest_start else HANG_SPEED_SIGMA if hanging_start else 30.0,
         s.g,
         levels,
         heading_args,
@@ -1835,6 +1844,7 @@ def prepare(record: ImuRecord, settings: ReconstructSettings | None = None) -> P
         gravity_rows=gravity_rows & ~outliers.imu_samples,
         level_rows=level_rows,
         at_rest_start=ev.rest_before is not None or ev.static,
+        hanging_start=ev.moving_hang is not None and ev.moving_hang[0] <= 0.0,
         gravity_scale=heave_removed(t, record.accel, ev),
         gyro_clip=clip,
         gyro_shortfall=shortfall,

@@ -613,3 +613,35 @@ def test_a_gyro_clipped_by_a_fast_spin_leaves_an_honest_inclination():
             "final_inclination_deg"
         ]
         assert abs(z) > 10.0, (seed, z)
+
+
+def test_a_launch_hanging_in_heave_at_30_hz_is_not_refused():
+    """A Monte Carlo launch (30 Hz, heave 0.76 m, spin, no rest before release) whose
+    translation block started from a 30 m/s velocity prior: its variances spanned 10¹¹, the
+    predicted covariance lost its positive definiteness through the impact and the record
+    was refused.  From the hang's prior it reconstructs within its σ."""
+    draw = 62 * 1_000_003 + 38  # jaxins montecarlo 60 --seed 62 (README, heave)
+    rng = np.random.default_rng([draw, 0])
+    launch = sim.sample_launch_config(
+        rng,
+        max_final_tilt_deg=15.0,
+        soil_onsets=sim.SOIL_ONSETS,
+        long_axes=("x", "-y"),
+        heave_max_m=2.0,
+        spin_max_deg_s=200.0,
+    )
+    sensor = sim.sample_sensor_config(
+        rng,
+        scale_error_max=0.003,
+        misalignment_max_rad=1e-3,
+        accel_bias_walk_max_mg_sqrt_s=0.5,
+        gyro_bias_walk_max_deg_s_sqrt_s=0.005,
+        imu_rates_hz=(30.0, 100.0, 250.0),
+    )
+    record, truth = sim.simulate_launch(draw * 7, launch, sensor)
+    assert sensor.imu_rate_hz == 30.0 and launch.hang_heave_m > 0.7
+    r = rc.reconstruct(record, rc.ReconstructSettings(long_axis=truth.long_axis))
+    assert r.events.moving_hang is not None
+    for key in ("final_inclination_deg", "final_depth_m", "penetration_m", "impact_speed_m_s"):
+        error = r.values[key] - getattr(truth, key)
+        assert abs(error) < 3 * r.sigma[key], (key, error, r.sigma[key])
