@@ -320,8 +320,8 @@ def onset_profile(
         t, f, first_rise, search_back, pre_window, post_window, earliest, signed, response:
             as :func:`impact_onset` (the range is not widened here).
         min_rise: the shortest rise time fitted, s (at least one sample interval, as in
-            :func:`impact_onset`): a longer one restricts the models to rises over at least
-            ``min_rise`` times the impact speed of embedment.
+            :func:`impact_onset`): a longer one restricts the models to rises that last at
+            least that long (over an embedment of ``min_rise`` times the impact speed).
 
     Returns:
         An :class:`OnsetProfile`.
