@@ -237,21 +237,22 @@ def impact_onset(
     t, f, dt, search_back, pre_window, post_window = _windows(
         t, f, search_back, pre_window, post_window
     )
+    response = SampleResponse() if response is None else response
     t_first = t[max(earliest, 1) - 1]
     while True:
-        onset, edge = _locate(
+        fits = _tables(
             t,
             f,
             first_rise,
             dt,
             max(t[first_rise] - search_back, t_first),
-            noise_sigma,
             pre_window=pre_window,
             post_window=post_window,
             earliest=earliest,
             signed=signed,
-            response=SampleResponse() if response is None else response,
+            response=response,
         )
+        onset, edge = _locate(fits, noise_sigma, response)
         if (
             edge <= _EDGE
             or search_back >= max_search_back
@@ -436,33 +437,11 @@ def _tables(
 
 
 def _locate(
-    t: np.ndarray,
-    f: np.ndarray,
-    first_rise: int,
-    dt: float,
-    t_lo: float,
-    noise_sigma: float,
-    *,
-    pre_window: float,
-    post_window: float,
-    earliest: int,
-    signed: bool,
-    response: SampleResponse,
+    fits: _Tables, noise_sigma: float, response: SampleResponse
 ) -> tuple[ImpactOnset, float]:
-    """:func:`impact_onset` over the range ``(t_lo, t[first_rise]]``, and the posterior's
-    density at ``t_lo`` relative to its peak."""
-    taus, rises, tables, n = _tables(
-        t,
-        f,
-        first_rise,
-        dt,
-        t_lo,
-        pre_window=pre_window,
-        post_window=post_window,
-        earliest=earliest,
-        signed=signed,
-        response=response,
-    )
+    """:func:`impact_onset` from the fits over its search range, and the posterior's
+    density at the range's early end relative to its peak."""
+    taus, rises, tables, n = fits
     sigma2 = max(noise_sigma, 1e-12) ** 2
 
     # the misfit of the best model scales the noise (quasi-likelihood)
