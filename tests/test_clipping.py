@@ -14,6 +14,7 @@ import jaxins  # noqa: F401
 from jaxins import attitude as att
 from jaxins import clipping, events
 from jaxins import quaternion as quat
+from jaxins import reconstruct as rc
 from jaxins import simulate as sim
 from jaxins.strapdown import strapdown
 
@@ -133,17 +134,23 @@ def test_a_clipped_axis_makes_its_rotation_unknown_in_the_attitude_noise():
     np.testing.assert_allclose(grown, expected, rtol=1e-12, atol=1e-18)
 
 
+def swinging_launch():
+    """The Monte Carlo launch of ``jaxins montecarlo 64 --seed 50 --onsets ramp --rates
+    50,100`` (draw 25) whose x gyro holds its extreme code for three samples."""
+    draw = 50 * 1_000_003 + 25
+    rng = np.random.default_rng([draw, 0])
+    launch = sim.sample_launch_config(rng, soil_onsets=("ramp",))
+    sensor = sim.sample_sensor_config(rng, imu_rates_hz=(50.0, 100.0))
+    return sim.simulate_launch(draw * 7, launch, sensor)
+
+
 def test_a_slow_swing_holding_its_top_code_is_not_a_clip():
     """A ±250 °/s gyro whose x axis peaks at -4.95 °/s in the pile's wobble just before the
     impact, three samples on the one code there, their neighbours 1σ away: noise and a rate
     near zero do that (a Monte Carlo launch; it had been taken for a clip, the "shortfall"
     filled with 12,000 °/s and the translation block's covariance broke down).  The same
     three samples driven past a range by a jump are a clip."""
-    draw = 50 * 1_000_003 + 25  # jaxins montecarlo 64 --seed 50 --onsets ramp --rates 50,100
-    rng = np.random.default_rng([draw, 0])
-    launch = sim.sample_launch_config(rng, soil_onsets=("ramp",))
-    sensor = sim.sample_sensor_config(rng, imu_rates_hz=(50.0, 100.0))
-    record, truth = sim.simulate_launch(draw * 7, launch, sensor)
+    record, truth = swinging_launch()
     x = np.asarray(record.gyro)[:, 0]
     k = int(np.argmin(x))
     assert np.sum(x == x[k]) == 3 and x[k] == x[k + 2]  # the run at the extreme
@@ -159,28 +166,14 @@ def test_a_short_clip_is_not_filled_with_a_whole_turn():
     turn in 30 ms ends where no shortfall does, and the gravity readings cannot tell them
     apart; the shortfall stays within the clip level, as the attitude block's noise on a
     clipped axis assumes."""
-    draw = 50 * 1_000_003 + 25
-    rng = np.random.default_rng([draw, 0])
-    launch = sim.sample_launch_config(rng, soil_onsets=("ramp",))
-    sensor = sim.sample_sensor_config(rng, imu_rates_hz=(50.0, 100.0))
-    record, _ = sim.simulate_launch(draw * 7, launch, sensor)
+    record, _ = swinging_launch()
     gyro = np.asarray(record.gyro)
     k = int(np.argmin(gyro[:, 0]))
     levels = clipping.ClipLevels(
         np.array([gyro[k, 0] * (1 - 1e-9), -np.inf, -np.inf]), np.full(3, np.inf)
     )
     ev = events.detect_events(record.t, record.gyro, record.accel)
-    before, after = ev.rest_masks(record.t)
-    accel = np.asarray(record.accel)
-    filled, shortfall = clipping.fill_shortfall(
-        record.t,
-        gyro,
-        levels,
-        start=int(np.flatnonzero(before)[-1]),
-        stop=int(np.flatnonzero(after)[0]),
-        up_start=accel[before].mean(axis=0),
-        up_stop=accel[after].mean(axis=0),
-        gyro_bias=0.5 * (gyro[before].mean(axis=0) + gyro[after].mean(axis=0)),
-    )
+    filled, shortfall = rc._shortfall_filled(record, ev, levels)
+    filled = np.asarray(filled.gyro)
     assert 0.0 <= shortfall[0] <= abs(gyro[k, 0])
     assert np.max(np.abs(filled[:, 0])) <= 2.0 * abs(gyro[k, 0])
