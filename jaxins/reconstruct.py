@@ -2044,23 +2044,27 @@ def check_memory(prep: Prepared, available: float | None = None) -> None:
 HEALTH_SAMPLES = 100_000
 
 
-def unhealthy_samples(core: CoreResult) -> tuple[Bool[Array, " n"], Bool[Array, " n"]]:
+def unhealthy_samples(
+    core: CoreResult, *, xp: Any = jnp
+) -> tuple[Bool[Array, " n"], Bool[Array, " n"]]:
     """Per sample of ``core``: a state or kept variance not finite; a kept variance below
-    zero beyond round-off (:func:`jaxins.precision.health_rtol` of the largest).  Pure JAX,
-    so that a batch (``jax.vmap``) is judged by the rule :func:`check_health` applies."""
+    zero beyond round-off (:func:`jaxins.precision.health_rtol` of the largest).  ``xp``:
+    the array library, JAX (traceable, so that a batch under ``jax.vmap`` is judged by the
+    rule :func:`check_health` applies) or NumPy (``check_health``'s, on the host, where JAX's
+    eager operations would first compile a program each: 1.3 s on a 60 s launch)."""
     per_sample = ("attitude_x", "attitude_bias_variance", "attitude_rotation_P")
     per_sample += ("translation_x", "translation_variance")
     n = core.attitude_x.shape[0]
-    nonfinite = jnp.zeros(n, dtype=bool)
+    nonfinite = xp.zeros(n, dtype=bool)
     for field_ in per_sample:
-        values = jnp.asarray(getattr(core, field_))
-        nonfinite |= ~jnp.isfinite(values.reshape(n, -1)).all(axis=1)
+        values = xp.asarray(getattr(core, field_))
+        nonfinite |= ~xp.isfinite(values.reshape(n, -1)).all(axis=1)
     rtol = health_rtol(core.attitude_x.dtype)
-    negative = jnp.zeros(n, dtype=bool)
+    negative = xp.zeros(n, dtype=bool)
     for field_ in ("attitude_bias_variance", "translation_variance"):
-        var = jnp.asarray(getattr(core, field_))
+        var = xp.asarray(getattr(core, field_))
         lowest = var.min(axis=1)
-        scale = jnp.maximum(jnp.maximum(var.max(axis=1), -lowest), jnp.finfo(var.dtype).tiny)
+        scale = xp.maximum(xp.maximum(var.max(axis=1), -lowest), xp.finfo(var.dtype).tiny)
         negative |= lowest / scale < -rtol
     return nonfinite, negative
 
@@ -2071,7 +2075,7 @@ def check_health(core: CoreResult, t: np.ndarray) -> None:
     rotation error's at every sample up to :data:`HEALTH_SAMPLES` and a regular subset
     beyond, the full ones at the ends; and no variance below zero), with one sentence; in
     float32 that is how a long record fails."""
-    nonfinite, negative = (np.asarray(v) for v in unhealthy_samples(core))
+    nonfinite, negative = unhealthy_samples(core, xp=np)
     problem = None
     if nonfinite.any():
         k = int(np.argmax(nonfinite))
