@@ -1320,16 +1320,17 @@ class HeadingAid(NamedTuple):
         max_deviation: reject a reading whose ``|m|`` differs from the reference field's by
             more than this (the magnetometer's unit): steel nearby.
         nis_gate: the heading update's NIS gate (χ²₁).
-
-    The reference field is the mean reading over the levelling rows, turned to the
-    navigation frame by the initial attitude, so the heading stays relative to the initial
-    one (the navigation x axis), as without the aid.
+        reference: the reference field, body axes (the magnetometer's unit): the mean of the
+            readings over the levelling rows.  :func:`build_problem` turns it to the
+            navigation frame by the initial attitude, so the heading stays relative to the
+            initial one (the navigation x axis), as without the aid.
     """
 
     rows: np.ndarray
     sigma: float
     max_deviation: float
     nis_gate: float
+    reference: np.ndarray
 
 
 @partial(jax.jit, static_argnames=("accel_bias", "velocity", "gauge_lag"))
@@ -1669,7 +1670,7 @@ def build_problem(
         mag = np.asarray(record.mag, dtype=float)
         mag_rows = np.asarray(heading.rows, dtype=bool) & np.isfinite(mag).all(axis=1)
         heading_args = (
-            mag[level_rows].mean(axis=0),
+            np.asarray(heading.reference, dtype=float),
             heading.sigma,
             heading.max_deviation,
             heading.nis_gate,

@@ -507,6 +507,7 @@ def heading_aid(
         sigma=sigma,
         max_deviation=s.mag_gate * total,
         nis_gate=s.heading_nis_gate / readings,
+        reference=reference,
     )
     return aid, int(finite.sum() - rows.sum())
 
@@ -917,6 +918,19 @@ def track(record: ImuRecord, settings: TrackSettings | None = None, **options: A
             f"{rejected} gravity readings were refused by the | |f| - g | gate or the NIS gate "
             "(the body was accelerating)."
         )
+    if "heading" in nis:
+        offered = int(np.isfinite(np.asarray(problem.inputs.mag)).all(axis=1).sum())
+        refused = offered - nis["heading"].count
+        if refused:
+            notes.append(
+                f"{refused} of the {offered} magnetometer readings the field's gates kept were "
+                "refused by the heading update's NIS gate"
+                + (
+                    ": none was used, so the heading is the gyro's alone."
+                    if refused == offered
+                    else " (the heading is the gyro's alone there)."
+                )
+            )
     return TrackResult(
         record=record,
         settings=s,

@@ -541,3 +541,21 @@ def test_float32_track_matches_float64_or_refuses(motion_csv, tmp_path, capsys):
     else:
         err = done.stderr.strip().splitlines()
         assert done.returncode == 2 and "float64" in err[-1]
+
+
+def test_a_magnetometer_sampled_on_every_other_row_aids_the_heading():
+    """A magnetometer slower than the IMU leaves its cells empty between readings: the
+    reference field is the mean of the readings at the levelling rows, not of the empty
+    cells (which made it NaN, so that every heading update was refused, silently). With
+    every other row empty the heading update takes the other half, and the heading stays
+    within 3σ at every sample."""
+    record, truth = sim.simulate_motion(0, MOTIONS["300 deg/s, 1 g"], SENSOR)
+    mag = np.array(record.mag, dtype=float)
+    mag[1::2] = np.nan
+    sparse = track(dataclasses.replace(record, mag=mag), magnetometer=True, smooth=False)
+    assert sparse.aids[:2] == ("gravity", "heading")
+    offered = int(np.isfinite(np.asarray(sparse.problem.inputs.mag)).all(axis=1).sum())
+    assert record.n // 2 - offered < 0.05 * record.n
+    assert sparse.nis["heading"].count > 0.95 * offered
+    _, (h, hs) = _errors(sparse, truth)
+    assert np.abs(h / hs).max() < 3.0
