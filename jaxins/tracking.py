@@ -119,9 +119,13 @@ UNKNOWN_TILT_GATES = 4.0
 #: allowances (gyro noise ×3, 1 m/s² on each gravity reading) cover what the sensor adds
 REST_NOISE_TAUS: tuple[float, ...] = ()
 #: the averaging times at which the rests' bias random walks may raise the walks' levels
-#: (:func:`jaxins.rest_noise.rest_bias_walk`): none, for the same reason (a body's sway at
-#: seconds is not its sensor's bias), so the declared walks stand
-REST_WALK_TAUS: tuple[float, ...] = ()
+#: (:func:`jaxins.rest_noise.rest_bias_walk`): 8 s and longer, where a body's sway (at 0.1 to
+#: a few seconds, and of zero mean rate) has averaged out; only records with minutes of rest
+#: hold the 20 pairs of means that takes.  Without it a gyro bias wandering at 0.01 °/s/√s
+#: (a cheap unit warming up) drifted the tilt at two 140 s rests whose motion-allowed
+#: gravity could not hold it, the drifted rest was then taken for a steady acceleration, and
+#: the inclination ended 34° off with a σ of 3.6°
+REST_WALK_TAUS: tuple[float, ...] = (8.0, 16.0, 32.0, 64.0)
 
 
 @dataclass(frozen=True)

@@ -559,3 +559,21 @@ def test_a_magnetometer_sampled_on_every_other_row_aids_the_heading():
     assert sparse.nis["heading"].count > 0.95 * offered
     _, (h, hs) = _errors(sparse, truth)
     assert np.abs(h / hs).max() < 3.0
+
+
+def test_a_gyro_bias_that_wanders_is_read_from_long_rests():
+    """Two rests of 140 s around a 20 s motion, the gyro's biases wandering at
+    0.01 °/s/√s: the walk is read from the rests (their Allan variance at 8 to 64 s, where a
+    body's sway has averaged out), within 25 % of the truth, and the inclination stays within
+    3σ at every sample. With the declared walk alone the tilt drifted at the first rest, that
+    rest's gravity was taken for a steady acceleration, and the inclination ended 34° off
+    with a σ of 3.6° (seed 0)."""
+    sensor = dataclasses.replace(SENSOR, gyro_bias_rw_deg_s_sqrt_s=0.01)
+    motion = sim.MotionConfig(duration_s=300.0, rest_s=140.0)
+    for seed in range(2):
+        record, truth = sim.simulate_motion(seed, motion, sensor)
+        result = track(record)
+        walk = np.asarray(result.problem.levels.attitude.gyro_bias_walk)
+        assert np.allclose(walk, math.radians(0.01), rtol=0.25), (seed, walk)
+        (e, s), _ = _errors(result, truth)
+        assert np.abs(e / s).max() < 3.0, (seed, np.abs(e / s).max())
