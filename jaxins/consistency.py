@@ -67,6 +67,7 @@ __all__ = [
     "Finding",
     "InconsistentRecordError",
     "check_launch",
+    "check_rests",
     "require_consistent",
 ]
 
@@ -85,6 +86,12 @@ MAX_FALL_SPEED_M_S = 100.0
 #: an accelerometer bias the check must allow for (m/s², 1σ): 5 mg, the MEMS datasheet
 #: range that the attitude block's prior also uses
 ACCEL_BIAS_SIGMA = 0.005 * 9.80665
+#: the gyro scale-factor error :func:`check_rests` allows for, of the angle turned through
+#: between the rests (a MEMS unit's is 0.1 to 0.5 %)
+GYRO_SCALE_ALLOWANCE = 0.01
+#: :func:`check_rests`'s floor: a vehicle's cruise reads as a rest, its force off gravity by
+#: the road's grade (a simulated drive's first and last "rests" read 5.4° apart)
+MIN_REST_ANGLE_DEG = 15.0
 #: a check fails beyond this many σ of its budget ...
 K_SIGMA = 5.0
 #: ... and never below these floors: a 5° gravity direction, 15 % of the fall's depth change
@@ -179,7 +186,16 @@ def check_launch(
     n_rest = int(min(before.sum(), after.sum()))
     clipped = () if gyro_clip is None else gyro_clip.axes
     findings = [
-        _gravity(path, accel[after].mean(axis=0), bias0, bias1, events, duration, n_rest, clipped)
+        _gravity(
+            path,
+            accel[after].mean(axis=0),
+            bias0,
+            bias1,
+            events.gyro_noise,
+            duration,
+            n_rest,
+            clipped,
+        )
     ]
     findings.append(_speed(path, duration))
     if record.depth is not None:
@@ -189,6 +205,95 @@ def check_launch(
             gauge = float(depth[after & have].mean() - depth[before & have].mean())
             findings.append(_depth(path, gauge, duration, g))
     return (*mounting, *findings)
+
+
+def check_rests(
+    record: ImuRecord,
+    rest: np.ndarray,
+    gyro_noise: float,
+    *,
+    gyro_clip: clipping.ClipLevels | None = None,
+) -> Finding | None:
+    """:data:`GRAVITY` for any record (:func:`jaxins.track`): the gyros alone must carry the
+    gravity direction from the end of the first rest to the start of the last, as for a
+    launch, with a scale-factor error of :data:`GYRO_SCALE_ALLOWANCE` of the angle turned
+    through allowed for, and never below :data:`MIN_REST_ANGLE_DEG`.  None where the record
+    has fewer than two rests.  A gyro in rad/s read as °/s turns 57 times too little: on a
+    hand-held record the predicted gravity direction stays put while the accelerometer's
+    turns by tens of degrees.  NumPy only (no compilation per record length)."""
+    runs = rest_mod.intervals(rest)
+    if len(runs) < 2:
+        return None
+    (a0, b0), (a1, b1) = runs[0], runs[-1]
+    t = np.asarray(record.t, dtype=float)
+    gyro, accel = np.asarray(record.gyro, dtype=float), np.asarray(record.accel, dtype=float)
+    bias0, bias1 = gyro[a0:b0].mean(axis=0), gyro[a1:b1].mean(axis=0)
+    bias = 0.5 * (bias0 + bias1)
+    rates = gyro[b0 : a1 + 1] - bias  # the samples from the first rest's last to the last's first
+    steps = np.diff(t[b0 - 1 : a1 + 1])
+    turned = float(np.sum(np.linalg.norm(rates, axis=1) * steps))
+    # the body's turn from the first rest to the last: the product of each interval's
+    # rotation (constant rate over it), multiplied pairwise
+    q = _rotation_quaternions(rates * steps[:, None])
+    while q.shape[0] > 1:
+        if q.shape[0] % 2:
+            q = np.concatenate([q, [[1.0, 0.0, 0.0, 0.0]]])
+        q = _multiply(q[0::2], q[1::2])
+    turn = q[0] / np.linalg.norm(q[0])
+    up0 = accel[a0:b0].mean(axis=0)
+    up0 = up0 / np.linalg.norm(up0)
+    # a direction fixed in the navigation frame, seen from the body after the turn C: Cᵀ up0
+    up_pred = _rotate(_conjugate(turn), up0)
+    return _gravity(
+        None,
+        accel[a1:b1].mean(axis=0),
+        bias0,
+        bias1,
+        gyro_noise,
+        float(t[a1] - t[b0 - 1]),
+        int(min(b0 - a0, b1 - a1)),
+        () if gyro_clip is None else gyro_clip.axes,
+        turned=turned,
+        start=f"the first rest (t = {t[b0 - 1]:.3g} s)",
+        end=f"the last (t = {t[a1]:.3g} s)",
+        min_angle=MIN_REST_ANGLE_DEG,
+        up_pred=up_pred,
+        samples=steps.size,
+    )
+
+
+def _rotation_quaternions(v: np.ndarray) -> np.ndarray:
+    """``[cos(|v|/2), sin(|v|/2) v/|v|]`` per row of rotation vectors ``v`` (rad)."""
+    angle = np.linalg.norm(v, axis=1, keepdims=True)
+    half = 0.5 * angle
+    with np.errstate(invalid="ignore", divide="ignore"):
+        axis = np.where(angle > 0, v / angle, 0.0)
+    return np.concatenate([np.cos(half), np.sin(half) * axis], axis=1)
+
+
+def _multiply(p: np.ndarray, q: np.ndarray) -> np.ndarray:
+    """Hamilton products ``p ⊗ q`` row by row (scalar first, as :mod:`jaxins.quaternion`)."""
+    a1, b1, c1, d1 = p.T
+    a2, b2, c2, d2 = q.T
+    return np.stack(
+        [
+            a1 * a2 - b1 * b2 - c1 * c2 - d1 * d2,
+            a1 * b2 + b1 * a2 + c1 * d2 - d1 * c2,
+            a1 * c2 - b1 * d2 + c1 * a2 + d1 * b2,
+            a1 * d2 + b1 * c2 - c1 * b2 + d1 * a2,
+        ],
+        axis=1,
+    )
+
+
+def _conjugate(q: np.ndarray) -> np.ndarray:
+    return q * np.array([1.0, -1.0, -1.0, -1.0])
+
+
+def _rotate(q: np.ndarray, v: np.ndarray) -> np.ndarray:
+    """``q`` applied to the vector ``v``."""
+    qv = np.concatenate([[0.0], v])
+    return _multiply(_multiply(q[None], qv[None]), _conjugate(q)[None])[0, 1:]
 
 
 def require_consistent(
@@ -282,12 +387,25 @@ def _gravity(
     f1,
     bias0,
     bias1,
-    events: LaunchEvents,
+    gyro_noise: float,
     duration: float,
     n_rest: int,
     clipped: tuple[int, ...] = (),
+    *,
+    turned: float = 0.0,
+    start: str = "the rest before release",
+    end: str = "the rest after the stop",
+    min_angle: float = MIN_ANGLE_DEG,
+    up_pred: np.ndarray | None = None,
+    samples: int | None = None,
 ) -> Finding:
-    up_pred = np.asarray(_up_in_body(path.q[-1]))
+    """:data:`GRAVITY` from the gyro-only ``path`` between two rests (``f1``: the mean specific
+    force at the second); ``turned``: the angle the gyros turned through between them, rad,
+    of which a scale-factor error of :data:`GYRO_SCALE_ALLOWANCE` is allowed for; ``up_pred``:
+    the up direction the gyros predict there, body axes, over ``samples`` steps (default:
+    ``path``'s)."""
+    if up_pred is None:
+        up_pred = np.asarray(_up_in_body(path.q[-1]))
     up_meas = f1 / np.linalg.norm(f1)
     angle = math.degrees(math.acos(float(np.clip(up_pred @ up_meas, -1.0, 1.0))))
     # a rotation about body axis e_i, unknown where that gyro clipped, turns a direction at
@@ -296,27 +414,25 @@ def _gravity(
     # the bias used is the rests' mean: half their difference is its error (at least the
     # noise of a mean), times the time between; the gyro noise as an angle random walk;
     # an accelerometer bias tilts the gravity direction at each rest
-    bias_error = max(
-        0.5 * float(np.linalg.norm(bias1 - bias0)), events.gyro_noise / math.sqrt(n_rest)
-    )
-    dt = duration / max(path.q.shape[0] - 1, 1)
-    walk = events.gyro_noise * math.sqrt(duration * dt)
+    bias_error = max(0.5 * float(np.linalg.norm(bias1 - bias0)), gyro_noise / math.sqrt(n_rest))
+    dt = duration / max(path.q.shape[0] - 1 if samples is None else samples, 1)
+    walk = gyro_noise * math.sqrt(duration * dt)
     sigma = math.degrees(
         math.hypot(bias_error * duration, walk, math.sqrt(2.0) * ACCEL_BIAS_SIGMA / 9.80665)
     )
-    budget = K_SIGMA * sigma + unknown
-    allowed = max(MIN_ANGLE_DEG + unknown, budget)
+    budget = K_SIGMA * sigma + unknown + math.degrees(GYRO_SCALE_ALLOWANCE * turned)
+    allowed = max(min_angle + unknown, budget)
     passed = bool(angle <= allowed)
     doubt = ""
     if passed:
         message = (
-            f"the gyros carry the gravity direction from the rest before release to the rest "
-            f"after the stop within {angle:.2g}° of the accelerometer's (allowed {allowed:.2g}°)."
+            f"the gyros carry the gravity direction from {start} to {end} within {angle:.2g}° "
+            f"of the accelerometer's (allowed {allowed:.2g}°)."
         )
         if angle > budget:
             doubt = (
-                f"the gyros carry the gravity direction from the rest before release to the "
-                f"rest after the stop only within {angle:.2g}° of the accelerometer's, more "
+                f"the gyros carry the gravity direction from {start} to {end} only within "
+                f"{angle:.2g}° of the accelerometer's, more "
                 f"than the sensors' errors explain ({budget:.2g}°; refused beyond "
                 f"{allowed:.2g}°): a gyro scale error (its unit or full-scale range: rad/s "
                 "read as °/s is 57 times too small) or an accelerometer bias above 5 mg would "
@@ -325,12 +441,13 @@ def _gravity(
             )
     else:
         message = (
-            f"the gyros, integrated from the rest before release to the rest after the stop, "
+            f"the gyros, integrated from {start} to {end}, "
             f"predict a gravity direction {angle:.3g}° from the one the accelerometer reads "
-            f"there (the sensors' errors allow {allowed:.2g}°), so the gyro record cannot be "
-            "rad/s in the body axes of the accelerometer: if it is in degrees per second read "
-            "it with --gyro-units deg/s, and check that the gyro and accelerometer columns "
-            "name the same axes."
+            f"there (the sensors' errors allow {allowed:.2g}°), so the gyro record is not in "
+            "the unit it was read in, or not in the accelerometer's body axes: a gyro in "
+            "degrees per second needs --gyro-units deg/s, one in rad/s must not have it (read "
+            "as °/s it turns 57 times too little); check also that the gyro and accelerometer "
+            "columns name the same axes."
         )
     return Finding(GRAVITY, passed, angle, allowed, message, doubt)
 

@@ -213,6 +213,9 @@ class TrackSettings:
             The passes that judge run the defaults' levels, whatever ``attitude`` gives
             (smaller ones are dragged by the readings they judge).  ``inf``: no such gate.
         accel_bias_states: carry the accelerometer biases in the attitude block.
+        accept_inconsistent: track a record whose gyros do not carry the gravity direction
+            from its first rest to its last (:func:`jaxins.consistency.check_rests`: a gyro
+            unit mistake), refused by default, with a ``note:`` that says so.
         attitude, translation: noise levels and model options given (names as
             :data:`jaxins.reconstruct.ATTITUDE_TUNABLE`, SI units): they replace the
             allowance and the record's own levels.  A given ``accel_sigma`` is one
@@ -252,6 +255,7 @@ class TrackSettings:
     sustained_window: float = 4.0
     sustained_rate: float = 0.5
     accel_bias_states: bool = True
+    accept_inconsistent: bool = False
     attitude: Mapping[str, Any] = field(default_factory=dict)
     translation: Mapping[str, Any] = field(default_factory=dict)
 
@@ -855,12 +859,25 @@ def track(record: ImuRecord, settings: TrackSettings | None = None, **options: A
     """
     import jax
 
+    from jaxins import consistency
     from jaxins import reconstruct as rc
 
     s = _settings(settings, options)
     built = track_problem(record, s)
+    consistent = consistency.check_rests(
+        record, built.rest, built.problem.noise["gyro_sigma"], gyro_clip=built.problem.gyro_clip
+    )
+    notes = list(built.notes)
+    if consistent is not None and not consistent.passed:
+        if not s.accept_inconsistent:
+            raise consistency.InconsistentRecordError(
+                consistent.message[0].upper()
+                + consistent.message[1:]
+                + " Track it anyway with --accept-inconsistent."
+            )
+        notes.append(f"the record's channels contradict each other: {consistent.message}")
     record, problem, rest, zupt_rows = built.record, built.problem, built.rest, built.zupt_rows
-    zupt, use_depth, notes = built.zupt, built.use_depth, list(built.notes)
+    zupt, use_depth = built.zupt, built.use_depth
     core = rc.reconstruct_core(
         problem.attitude,
         problem.translation,

@@ -577,3 +577,22 @@ def test_a_gyro_bias_that_wanders_is_read_from_long_rests():
         assert np.allclose(walk, math.radians(0.01), rtol=0.25), (seed, walk)
         (e, s), _ = _errors(result, truth)
         assert np.abs(e / s).max() < 3.0, (seed, np.abs(e / s).max())
+
+
+def test_a_gyro_read_in_the_wrong_unit_is_refused(tmp_path, capsys):
+    """A motion's gyro, in rad/s, read with ``--gyro-units deg/s`` turns 57 times too
+    little: the gyros no longer carry the gravity direction from the first rest to the last
+    (:func:`jaxins.consistency.check_rests`; 129° against 15° allowed here), and the record
+    is refused with one sentence naming the option (an independent hand-held record tracked
+    so came out 35° RMS off in inclination, up to 45σ); ``--accept-inconsistent`` tracks it
+    with a note. Read right, the check passes: the other tests track these motions."""
+    record, _ = sim.simulate_motion(0, MOTIONS["300 deg/s, 1 g"], SENSOR)
+    path = tmp_path / "motion.csv"
+    write_record(path, record)
+    argv = ["track", str(path), "--gyro-units", "deg/s", "--no-figures", "--out", str(tmp_path)]
+    assert main(argv) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert "--gyro-units deg/s" in err[-1] and "57 times" in err[-1]
+    assert "Traceback" not in "\n".join(err)
+    assert main([*argv, "--accept-inconsistent"]) == 0
+    assert "channels contradict each other" in capsys.readouterr().err

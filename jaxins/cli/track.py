@@ -16,6 +16,7 @@ import os
 import sys
 
 from jaxins._json import json_ready
+from jaxins.cli._checks import add_consistency_option
 from jaxins.cli._options import (
     add_aid_options,
     add_long_axis_option,
@@ -91,6 +92,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     )
     add_record_options(parser)
     add_long_axis_option(parser)
+    add_consistency_option(parser)
     aids = parser.add_argument_group("aids")
     add_aid_options(aids)
     aids.add_argument(
@@ -168,6 +170,7 @@ def _settings(args: argparse.Namespace):
         stances=args.stances,
         magnetometer=args.mag,
         velocity_bound=args.velocity_bound,
+        accept_inconsistent=args.accept_inconsistent,
         rest=rest,
         attitude=levels.get("attitude", {}),
         translation=levels.get("translation", {}),
