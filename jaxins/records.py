@@ -68,6 +68,9 @@ CANONICAL_COLUMNS = (*REQUIRED_COLUMNS, "depth", "pressure", "temp", *MAG_COLUMN
 GYRO_UNITS = {"rad/s": 1.0, "deg/s": math.pi / 180.0}
 #: accelerometer units; "g" is multiplied by the ``g`` option of :func:`read_record`
 ACCEL_UNITS = ("m/s^2", "g")
+#: the accelerometer's unit ``g``: standard gravity (ISO 80000-3), in which datasheets give
+#: sensitivities, whatever the site's gravity ``g`` is
+STANDARD_GRAVITY = 9.80665
 #: factor from each raw magnetometer unit to µT
 MAG_UNITS = {"uT": 1.0, "nT": 1e-3, "gauss": 100.0}
 #: the median magnitude of a magnetometer's field in µT: the Earth's is 22 to 67 µT, and a
@@ -321,7 +324,10 @@ def read_record(
             CSV cells may be double-quoted (RFC 4180), as may the header names.
         time_units: raw unit of the ``t`` column: ``"s"``, ``"ms"``, ``"us"`` or ``"ns"``.
         gyro_units: raw gyro unit, ``"rad/s"`` or ``"deg/s"``.
-        accel_units: raw accelerometer unit, ``"m/s^2"`` or ``"g"`` (times ``g``).
+        accel_units: raw accelerometer unit, ``"m/s^2"`` or ``"g"`` (times
+            :data:`STANDARD_GRAVITY`, not the site's ``g``: a datasheet's g is the standard
+            one, and converting with the local value would scale the accelerometer by up to
+            0.3 %).
         pressure_units: raw unit of a ``pressure`` column: ``"Pa"``, ``"kPa"``, ``"dbar"``
             or ``"bar"``; always absolute pressure.
         mag_units: raw unit of the ``mx, my, mz`` columns: ``"uT"``, ``"nT"`` or ``"gauss"``.
@@ -331,7 +337,7 @@ def read_record(
             the unit conversion as ``(raw - offset) / scale``.
         rho: water density, kg/m^3, for pressure -> depth.
         p_atm: atmospheric pressure at the surface, Pa.
-        g: gravity, m/s^2 (accelerometer unit ``"g"`` and pressure -> depth).
+        g: the site's gravity, m/s^2 (pressure -> depth, and the unit checks).
         gap_factor: steps longer than this many nominal (median) steps are reported as gaps.
         stamps: how the time stamps are taken (:data:`jaxins.stamps.STAMP_MODES`):
             ``"auto"`` reads the samples on the regular clock the stamps scatter about,
@@ -864,7 +870,7 @@ def _build(
     # absurd cells (1e308) may overflow below; they are reported as errors, never as warnings
     with np.errstate(over="ignore", invalid="ignore"):
         gyro = imu[:, 1:4] * GYRO_UNITS[gyro_units]
-        accel = imu[:, 4:7] * (g if accel_units == "g" else 1.0)
+        accel = imu[:, 4:7] * (STANDARD_GRAVITY if accel_units == "g" else 1.0)
         if calibration is not None:
             gyro, accel = calibration.apply(gyro, accel)
         # the cells are finite; only a factor above 1 or a calibration can overflow them

@@ -140,9 +140,11 @@ def test_crlf_bom_spaces_and_extra_columns(tmp_path):
 def test_units_conversions(tmp_path):
     rows = [f"{k * 0.01},90,-180,45,0.1,-0.2,1.0" for k in range(5)]
     path = write_csv(tmp_path / "u.csv", HEADER, rows)
+    # the accelerometer's g is standard gravity whatever the site's g (here 9.81) is: read
+    # with the local value, a unit in g was 0.1-0.3 % off its scale
     rec = read_record(path, gyro_units="deg/s", accel_units="g", g=9.81)
     np.testing.assert_allclose(rec.gyro, np.tile([np.pi / 2, -np.pi, np.pi / 4], (5, 1)))
-    np.testing.assert_allclose(rec.accel, np.tile([0.981, -1.962, 9.81], (5, 1)))
+    np.testing.assert_allclose(rec.accel, np.tile([0.1, -0.2, 1.0], (5, 1)) * 9.80665)
 
 
 @pytest.mark.parametrize(("unit", "factor"), [("Pa", 1), ("kPa", 1e3), ("dbar", 1e4), ("bar", 1e5)])

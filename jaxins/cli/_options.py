@@ -50,7 +50,10 @@ def add_record_options(parser: argparse.ArgumentParser, *, positional: bool = Tr
         "--gyro-units", choices=tuple(GYRO_UNITS), default="rad/s", help="raw gyro unit"
     )
     group.add_argument(
-        "--accel-units", choices=ACCEL_UNITS, default="m/s^2", help="raw accelerometer unit"
+        "--accel-units",
+        choices=ACCEL_UNITS,
+        default="m/s^2",
+        help="raw accelerometer unit (g: standard gravity, 9.80665 m/s^2, whatever --g is)",
     )
     group.add_argument(
         "--pressure-units",
@@ -84,7 +87,9 @@ def add_record_options(parser: argparse.ArgumentParser, *, positional: bool = Tr
     group.add_argument(
         "--p-atm", type=float, default=101325.0, help="atmospheric pressure at the surface, Pa"
     )
-    group.add_argument("--g", type=float, default=9.80665, help="gravity, m/s^2")
+    group.add_argument(
+        "--g", type=float, default=9.80665, help="the site's gravity, m/s^2 (pressure to depth)"
+    )
     group.add_argument(
         "--gap-factor",
         type=float,
