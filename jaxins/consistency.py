@@ -187,12 +187,13 @@ def check_launch(
     clipped = () if gyro_clip is None else gyro_clip.axes
     findings = [
         _gravity(
-            path,
+            np.asarray(_up_in_body(path.q[-1])),
             accel[after].mean(axis=0),
             bias0,
             bias1,
             events.gyro_noise,
             duration,
+            path.q.shape[0] - 1,
             n_rest,
             clipped,
         )
@@ -234,66 +235,29 @@ def check_rests(
     turned = float(np.sum(np.linalg.norm(rates, axis=1) * steps))
     # the body's turn from the first rest to the last: the product of each interval's
     # rotation (constant rate over it), multiplied pairwise
-    q = _rotation_quaternions(rates * steps[:, None])
+    q = quat.from_rotation_vector(rates * steps[:, None], xp=np)
     while q.shape[0] > 1:
         if q.shape[0] % 2:
             q = np.concatenate([q, [[1.0, 0.0, 0.0, 0.0]]])
-        q = _multiply(q[0::2], q[1::2])
-    turn = q[0] / np.linalg.norm(q[0])
+        q = quat.multiply(q[0::2], q[1::2], xp=np)
     up0 = accel[a0:b0].mean(axis=0)
-    up0 = up0 / np.linalg.norm(up0)
-    # a direction fixed in the navigation frame, seen from the body after the turn C: Cᵀ up0
-    up_pred = _rotate(_conjugate(turn), up0)
+    # a direction fixed in the navigation frame, seen from the body after the turn
+    up_pred = quat.rotate_inverse(q[0] / np.linalg.norm(q[0]), up0 / np.linalg.norm(up0), xp=np)
     return _gravity(
-        None,
+        up_pred,
         accel[a1:b1].mean(axis=0),
         bias0,
         bias1,
         gyro_noise,
         float(t[a1] - t[b0 - 1]),
+        steps.size,
         int(min(b0 - a0, b1 - a1)),
         () if gyro_clip is None else gyro_clip.axes,
         turned=turned,
         start=f"the first rest (t = {t[b0 - 1]:.3g} s)",
         end=f"the last (t = {t[a1]:.3g} s)",
         min_angle=MIN_REST_ANGLE_DEG,
-        up_pred=up_pred,
-        samples=steps.size,
     )
-
-
-def _rotation_quaternions(v: np.ndarray) -> np.ndarray:
-    """``[cos(|v|/2), sin(|v|/2) v/|v|]`` per row of rotation vectors ``v`` (rad)."""
-    angle = np.linalg.norm(v, axis=1, keepdims=True)
-    half = 0.5 * angle
-    with np.errstate(invalid="ignore", divide="ignore"):
-        axis = np.where(angle > 0, v / angle, 0.0)
-    return np.concatenate([np.cos(half), np.sin(half) * axis], axis=1)
-
-
-def _multiply(p: np.ndarray, q: np.ndarray) -> np.ndarray:
-    """Hamilton products ``p ⊗ q`` row by row (scalar first, as :mod:`jaxins.quaternion`)."""
-    a1, b1, c1, d1 = p.T
-    a2, b2, c2, d2 = q.T
-    return np.stack(
-        [
-            a1 * a2 - b1 * b2 - c1 * c2 - d1 * d2,
-            a1 * b2 + b1 * a2 + c1 * d2 - d1 * c2,
-            a1 * c2 - b1 * d2 + c1 * a2 + d1 * b2,
-            a1 * d2 + b1 * c2 - c1 * b2 + d1 * a2,
-        ],
-        axis=1,
-    )
-
-
-def _conjugate(q: np.ndarray) -> np.ndarray:
-    return q * np.array([1.0, -1.0, -1.0, -1.0])
-
-
-def _rotate(q: np.ndarray, v: np.ndarray) -> np.ndarray:
-    """``q`` applied to the vector ``v``."""
-    qv = np.concatenate([[0.0], v])
-    return _multiply(_multiply(q[None], qv[None]), _conjugate(q)[None])[0, 1:]
 
 
 def require_consistent(
@@ -383,12 +347,13 @@ def _up_in_body(q: Array) -> Array:
 
 
 def _gravity(
-    path,
+    up_pred: np.ndarray,
     f1,
     bias0,
     bias1,
     gyro_noise: float,
     duration: float,
+    steps: int,
     n_rest: int,
     clipped: tuple[int, ...] = (),
     *,
@@ -396,16 +361,11 @@ def _gravity(
     start: str = "the rest before release",
     end: str = "the rest after the stop",
     min_angle: float = MIN_ANGLE_DEG,
-    up_pred: np.ndarray | None = None,
-    samples: int | None = None,
 ) -> Finding:
-    """:data:`GRAVITY` from the gyro-only ``path`` between two rests (``f1``: the mean specific
-    force at the second); ``turned``: the angle the gyros turned through between them, rad,
-    of which a scale-factor error of :data:`GYRO_SCALE_ALLOWANCE` is allowed for; ``up_pred``:
-    the up direction the gyros predict there, body axes, over ``samples`` steps (default:
-    ``path``'s)."""
-    if up_pred is None:
-        up_pred = np.asarray(_up_in_body(path.q[-1]))
+    """:data:`GRAVITY` from the up direction ``up_pred`` (body axes) that the gyros alone
+    carry to the second of two rests over ``steps`` samples (``f1``: the mean specific force
+    there); ``turned``: the angle the gyros turned through between them, rad, of which a
+    scale-factor error of :data:`GYRO_SCALE_ALLOWANCE` is allowed for."""
     up_meas = f1 / np.linalg.norm(f1)
     angle = math.degrees(math.acos(float(np.clip(up_pred @ up_meas, -1.0, 1.0))))
     # a rotation about body axis e_i, unknown where that gyro clipped, turns a direction at
@@ -415,7 +375,7 @@ def _gravity(
     # noise of a mean), times the time between; the gyro noise as an angle random walk;
     # an accelerometer bias tilts the gravity direction at each rest
     bias_error = max(0.5 * float(np.linalg.norm(bias1 - bias0)), gyro_noise / math.sqrt(n_rest))
-    dt = duration / max(path.q.shape[0] - 1 if samples is None else samples, 1)
+    dt = duration / max(steps, 1)
     walk = gyro_noise * math.sqrt(duration * dt)
     sigma = math.degrees(
         math.hypot(bias_error * duration, walk, math.sqrt(2.0) * ACCEL_BIAS_SIGMA / 9.80665)

@@ -13,10 +13,13 @@ Conventions (used everywhere in jaxins):
   axis (tip to head); :func:`long_axis_matrix` maps pile axes onto the IMU's body axes.
 
 All functions are pure JAX, broadcast over leading batch dimensions, and are safe under
-``jit``, ``vmap`` and ``grad``.
+``jit``, ``vmap`` and ``grad``.  Those with an ``xp`` keyword also run on NumPy
+(``xp=np``): on the host, where JAX's eager operations would compile a program each.
 """
 
 from __future__ import annotations
+
+from typing import Any
 
 import jax.numpy as jnp
 import numpy as np
@@ -46,13 +49,15 @@ __all__ = [
 ]
 
 
-def multiply(p: Float[ArrayLike, "... 4"], q: Float[ArrayLike, "... 4"]) -> Float[Array, "... 4"]:
+def multiply(
+    p: Float[ArrayLike, "... 4"], q: Float[ArrayLike, "... 4"], *, xp: Any = jnp
+) -> Float[Array, "... 4"]:
     """Hamilton product ``p ⊗ q``: ``R(p ⊗ q) = R(p) R(q)``."""
-    p = jnp.asarray(p)
-    q = jnp.asarray(q)
-    a1, b1, c1, d1 = jnp.moveaxis(p, -1, 0)
-    a2, b2, c2, d2 = jnp.moveaxis(q, -1, 0)
-    return jnp.stack(
+    p = xp.asarray(p)
+    q = xp.asarray(q)
+    a1, b1, c1, d1 = xp.moveaxis(p, -1, 0)
+    a2, b2, c2, d2 = xp.moveaxis(q, -1, 0)
+    return xp.stack(
         [
             a1 * a2 - b1 * b2 - c1 * c2 - d1 * d2,
             a1 * b2 + b1 * a2 + c1 * d2 - d1 * c2,
@@ -75,16 +80,16 @@ def normalize(q: Float[ArrayLike, "... 4"]) -> Float[Array, "... 4"]:
     return q / jnp.linalg.norm(q, axis=-1, keepdims=True)
 
 
-def to_dcm(q: Float[ArrayLike, "... 4"]) -> Float[Array, "... 3 3"]:
+def to_dcm(q: Float[ArrayLike, "... 4"], *, xp: Any = jnp) -> Float[Array, "... 3 3"]:
     """Body-to-navigation rotation matrix ``R(q)`` (PAPER-NOTES form, orthonormal for unit q)."""
-    q = jnp.asarray(q)
-    a, b, c, d = jnp.moveaxis(q, -1, 0)
+    q = xp.asarray(q)
+    a, b, c, d = xp.moveaxis(q, -1, 0)
     rows = [
         [a * a + b * b - c * c - d * d, 2 * (b * c - a * d), 2 * (b * d + a * c)],
         [2 * (b * c + a * d), a * a - b * b + c * c - d * d, 2 * (c * d - a * b)],
         [2 * (b * d - a * c), 2 * (c * d + a * b), a * a - b * b - c * c + d * d],
     ]
-    return jnp.stack([jnp.stack(r, axis=-1) for r in rows], axis=-2)
+    return xp.stack([xp.stack(r, axis=-1) for r in rows], axis=-2)
 
 
 def from_dcm(dcm: Float[ArrayLike, "... 3 3"]) -> Float[Array, "... 4"]:
@@ -150,29 +155,29 @@ def rotate(q: Float[ArrayLike, "... 4"], v: Float[ArrayLike, "... 3"]) -> Float[
 
 
 def rotate_inverse(
-    q: Float[ArrayLike, "... 4"], v: Float[ArrayLike, "... 3"]
+    q: Float[ArrayLike, "... 4"], v: Float[ArrayLike, "... 3"], *, xp: Any = jnp
 ) -> Float[Array, "... 3"]:
     """Navigation vector ``v_n`` to body frame: ``R(q)^T v_n``."""
-    return jnp.einsum("...ji,...j->...i", to_dcm(q), jnp.asarray(v))
+    return xp.einsum("...ji,...j->...i", to_dcm(q, xp=xp), xp.asarray(v))
 
 
-def _safe_norm(x: Array, axis: int = -1) -> tuple[Array, Array]:
+def _safe_norm(x: Array, axis: int = -1, *, xp: Any = jnp) -> tuple[Array, Array]:
     """Norm and a mask of where it is tiny, with finite gradients at zero (double-where)."""
-    sq = jnp.sum(x * x, axis=axis)
-    tiny = sq < jnp.finfo(x.dtype).eps ** 2
-    return jnp.sqrt(jnp.where(tiny, 1.0, sq)), tiny
+    sq = xp.sum(x * x, axis=axis)
+    tiny = sq < xp.finfo(x.dtype).eps ** 2
+    return xp.sqrt(xp.where(tiny, 1.0, sq)), tiny
 
 
-def from_rotation_vector(phi: Float[ArrayLike, "... 3"]) -> Float[Array, "... 4"]:
+def from_rotation_vector(phi: Float[ArrayLike, "... 3"], *, xp: Any = jnp) -> Float[Array, "... 4"]:
     """Quaternion of the rotation by angle ``|phi|`` (rad) about ``phi / |phi|``."""
-    phi = jnp.asarray(phi)
-    angle, tiny = _safe_norm(phi)
+    phi = xp.asarray(phi)
+    angle, tiny = _safe_norm(phi, xp=xp)
     half = 0.5 * angle
     # sin(x/2)/x, with its Taylor series where |phi| is tiny
-    sq = jnp.sum(phi * phi, axis=-1)
-    k = jnp.where(tiny, 0.5 - sq / 48.0, jnp.sin(half) / angle)
-    w = jnp.where(tiny, 1.0 - sq / 8.0, jnp.cos(half))
-    return jnp.concatenate([w[..., None], k[..., None] * phi], axis=-1)
+    sq = xp.sum(phi * phi, axis=-1)
+    k = xp.where(tiny, 0.5 - sq / 48.0, xp.sin(half) / angle)
+    w = xp.where(tiny, 1.0 - sq / 8.0, xp.cos(half))
+    return xp.concatenate([w[..., None], k[..., None] * phi], axis=-1)
 
 
 def to_rotation_vector(q: Float[ArrayLike, "... 4"]) -> Float[Array, "... 3"]:

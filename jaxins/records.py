@@ -66,7 +66,7 @@ MAG_COLUMNS = ("mx", "my", "mz")
 CANONICAL_COLUMNS = (*REQUIRED_COLUMNS, "depth", "pressure", "temp", *MAG_COLUMNS)
 #: factor from each raw gyro unit to rad/s
 GYRO_UNITS = {"rad/s": 1.0, "deg/s": math.pi / 180.0}
-#: accelerometer units; "g" is multiplied by the ``g`` option of :func:`read_record`
+#: accelerometer units; "g" is multiplied by :data:`STANDARD_GRAVITY`
 ACCEL_UNITS = ("m/s^2", "g")
 #: the accelerometer's unit ``g``: standard gravity (ISO 80000-3), in which datasheets give
 #: sensitivities, whatever the site's gravity ``g`` is

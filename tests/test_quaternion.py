@@ -292,3 +292,19 @@ def test_rotation_and_quaternion_covariances_are_inverse():
     P_q = np.asarray(Q.quaternion_covariance(q, rotation_P))
     np.testing.assert_allclose(P_q @ q, 0.0, atol=1e-14)
     np.testing.assert_allclose(Q.rotation_covariance(q, P_q), rotation_P, rtol=1e-12)
+
+
+def test_numpy_forms_match_jax():
+    """``xp=np`` (the host's form, which compiles nothing) gives JAX's numbers."""
+    rng = np.random.default_rng(3)
+    phi = rng.normal(size=(5, 3))
+    phi[0] = 1e-12  # the Taylor branch
+    v = rng.normal(size=3)
+    q_np = Q.from_rotation_vector(phi, xp=np)
+    assert isinstance(q_np, np.ndarray)
+    np.testing.assert_allclose(q_np, Q.from_rotation_vector(phi), rtol=1e-12, atol=1e-15)
+    p_np = Q.multiply(q_np[:4], q_np[1:], xp=np)
+    np.testing.assert_allclose(p_np, Q.multiply(q_np[:4], q_np[1:]), rtol=1e-12, atol=1e-15)
+    np.testing.assert_allclose(
+        Q.rotate_inverse(p_np, v, xp=np), Q.rotate_inverse(p_np, v), rtol=1e-12, atol=1e-14
+    )
